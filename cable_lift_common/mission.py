@@ -1,0 +1,425 @@
+"""Mission files (missions/*.toml): schema, loading, validation and the models they define.
+
+`load_mission(path)` parses the TOML, checks every key and rule (raising
+`MissionError` with file, key path, line, rule and hint) and returns a `Mission`
+with the world (`World`, forest included) and the system (`SystemParams`) built.
+Units: metres, seconds, kilograms, newtons, degrees where the key says `_deg`.
+Frame: ENU world (z up).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from .params.controller import ControllerParams
+from .params.planner import PlannerParams
+from .params.simulation import SimulationParams
+from .params.smoother import SmootherParams
+from .schema import MissionError, Source, at_least, in_range, load_table, non_negative, param, positive
+from .so3 import Array, quat_wxyz_to_rot, rot_z
+from .system_model import (
+    GRAVITY,
+    SystemParams,
+    UavParams,
+    box_size_from_inertia,
+    equilateral_attach_points,
+    hover_equilibrium,
+    system_radius,
+)
+from .world import Box, World
+
+Vec3 = tuple[float, float, float]
+
+PAPER_PAYLOAD_INERTIA: Vec3 = (0.6875, 0.59375, 0.78333)
+PAPER_UAV_INERTIAS: tuple[Vec3, ...] = ((0.065, 0.030, 0.100), (0.052, 0.035, 0.095), (0.045, 0.048, 0.075))
+
+
+# ------------------------------------------------------------------ sections
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """Axis-aligned workspace box, ENU metres."""
+
+    lower: Vec3 = param((0.0, 0.0, 0.0), doc="lower corner (x, y, z), m", hint="e.g. [0, 0, 0]")
+    upper: Vec3 = param((50.0, 50.0, 15.0), doc="upper corner (x, y, z), m", hint="e.g. [50, 50, 15]")
+
+
+@dataclass(frozen=True)
+class BoxSpec:
+    """One box obstacle: axis-aligned, or oriented by a yaw angle or a quaternion (w, x, y, z)."""
+
+    center: Vec3 = param(doc="box centre (x, y, z), m", hint="e.g. center = [10, 10, 5]")
+    size: Vec3 = param(doc="edge lengths along the box's own axes, m", check=positive,
+                       hint="give three positive edge lengths, e.g. size = [2, 2, 4]")
+    yaw_deg: float | None = param(None, doc="rotation about world z, deg", hint="e.g. yaw_deg = 30")
+    quat_wxyz: tuple[float, ...] | None = param(None, doc="orientation quaternion (w, x, y, z)", length=4,
+                                                hint="e.g. quat_wxyz = [1, 0, 0, 0]; give either yaw_deg or quat_wxyz")
+
+
+@dataclass(frozen=True)
+class ForestSpec:
+    """Seeded generator of a cube forest: the same seed always gives the same cubes."""
+
+    count: int = param(doc="number of cubes", check=at_least(0), hint="e.g. count = 150")
+    seed: int = param(0, doc="generator seed", check=at_least(0), hint="a non-negative integer")
+    size_min: float = param(2.0, doc="smallest cube edge, m", check=positive, hint="e.g. 2.0")
+    size_max: float = param(5.0, doc="largest cube edge, m", check=positive, hint="e.g. 5.0")
+    keep_out: float = param(3.0, doc="radius of the cube-free spheres around start, goal and tracking start, m",
+                            check=non_negative, hint="e.g. 3.0")
+    random_yaw: bool = param(False, doc="give every cube a random yaw", hint="true or false")
+    on_ground: bool = param(False, doc="stand cubes on the workspace floor instead of floating them",
+                            hint="true or false")
+
+
+@dataclass(frozen=True)
+class ObstaclesSpec:
+    """Explicit boxes plus an optional seeded forest."""
+
+    box: tuple[BoxSpec, ...] = param((), doc="explicit box obstacles ([[obstacles.box]] tables)",
+                                     hint="write each box as an [[obstacles.box]] table")
+    forest: ForestSpec | None = param(None, doc="seeded cube forest ([obstacles.forest])",
+                                      hint="see README, 'Mission files'")
+
+
+@dataclass(frozen=True)
+class PayloadSpec:
+    """The rigid payload: a solid box whose size defaults to the one matching its inertia."""
+
+    mass: float = param(5.0, doc="payload mass m0, kg (Table III)", check=positive, hint="e.g. mass = 5.0")
+    inertia: Vec3 = param(PAPER_PAYLOAD_INERTIA, doc="principal moments J0 (xx, yy, zz), kg m^2 (Table III)",
+                          hint="e.g. inertia = [0.6875, 0.59375, 0.78333]")
+    inertia_products: Vec3 = param((0.0, 0.0, 0.0), doc="products of inertia (xy, xz, yz), kg m^2",
+                                   hint="usually [0, 0, 0]")
+    size: Vec3 | None = param(None, doc="box edges (x, y, z), m; default: the solid box with this inertia",
+                              check=positive, hint="three positive edge lengths, e.g. [0.91, 1.03, 0.77]")
+    attach_points: tuple[Vec3, ...] | None = param(
+        None, doc="cable attach points rho_i in the payload frame, m; default: triangle on the top face",
+        hint="three non-collinear points, e.g. [[0, 0.38, 0.39], [-0.33, -0.19, 0.39], [0.33, -0.19, 0.39]]")
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """One quadrotor."""
+
+    mass: float = param(1.0, doc="UAV mass m_i, kg (Table III)", check=positive, hint="e.g. mass = 1.0")
+    inertia: Vec3 = param((0.065, 0.030, 0.100), doc="principal moments J_i (xx, yy, zz), kg m^2",
+                          hint="e.g. inertia = [0.065, 0.030, 0.100]")
+    inertia_products: Vec3 = param((0.0, 0.0, 0.0), doc="products of inertia (xy, xz, yz), kg m^2",
+                                   hint="usually [0, 0, 0]")
+    max_thrust: float = param(60.0, doc="maximum collective thrust, N", check=positive, hint="e.g. 60")
+    radius: float = param(0.25, doc="radius of the cylinder bounding the airframe, m", check=positive,
+                          hint="e.g. 0.25")
+    height: float = param(0.10, doc="height of that cylinder, m", check=positive, hint="e.g. 0.1")
+
+
+def _paper_uavs() -> tuple[UavSpec, ...]:
+    return tuple(UavSpec(inertia=j) for j in PAPER_UAV_INERTIAS)
+
+
+@dataclass(frozen=True)
+class CablesSpec:
+    """Cable lengths (one per UAV) and the radius used for collision checks."""
+
+    lengths: tuple[float, ...] = param((0.75, 0.75, 0.75), doc="cable lengths l_i, m (Table III)",
+                                       check=positive, hint="one positive length per UAV, e.g. [0.75, 0.75, 0.75]")
+    radius: float = param(0.005, doc="cable radius for collision checks, m", check=positive, hint="e.g. 0.005")
+
+
+@dataclass(frozen=True)
+class SystemSpec:
+    """Payload, UAVs (in attach-point order) and cables."""
+
+    payload: PayloadSpec = param(factory=PayloadSpec, doc="[system.payload]", hint="see README")
+    uav: tuple[UavSpec, ...] = param(factory=_paper_uavs, doc="[[system.uav]] tables, one per cable",
+                                     hint="write one [[system.uav]] table per UAV")
+    cables: CablesSpec = param(factory=CablesSpec, doc="[system.cables]", hint="see README")
+
+
+@dataclass(frozen=True)
+class LimitsSpec:
+    """Trajectory and tension limits (Section V of the paper)."""
+
+    v_max: float = param(2.0, doc="payload speed bound, m/s", check=positive, hint="e.g. 2.0")
+    a_max: float = param(1.0, doc="payload acceleration bound, m/s^2", check=positive, hint="e.g. 1.0")
+    tension_min: float = param(1.0, doc="T_l, lower cable tension bound, N", check=non_negative, hint="e.g. 1.0")
+    tension_max: float = param(35.0, doc="T_u, upper cable tension bound, N", check=positive, hint="e.g. 35")
+    tilt_max_deg: float = param(22.0, doc="alpha_u, largest cable angle from vertical, deg",
+                                check=in_range(0.0, 89.0, open_lo=True), hint="e.g. 22")
+    payload_tilt_max_deg: float = param(10.0, doc="largest payload roll/pitch assumed for r_min, deg",
+                                        check=in_range(0.0, 89.0), hint="e.g. 10")
+    clearance_margin: float = param(0.0, doc="extra clearance added to r_min, m", check=non_negative,
+                                    hint="e.g. 0.2")
+
+
+@dataclass(frozen=True)
+class TrackingSpec:
+    """Where the payload actually is when tracking starts (defaults to the planner start)."""
+
+    start: Vec3 | None = param(None, doc="payload position at t = 0, m", hint="e.g. start = [7, 3, 8]")
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    """The whole mission file as written (before the world and system are built)."""
+
+    start: Vec3 = param(doc="planner start (payload centre), m", hint="e.g. start = [6, 2, 10]")
+    goal: Vec3 = param(doc="planner goal (payload centre), m", hint="e.g. goal = [40, 40, 5]")
+    name: str = param("", doc="mission name (default: file name)", hint="a short name")
+    description: str = param("", doc="one line about the mission", hint="free text")
+    workspace: WorkspaceSpec = param(factory=WorkspaceSpec, doc="[workspace]", hint="see README")
+    obstacles: ObstaclesSpec = param(factory=ObstaclesSpec, doc="[obstacles]", hint="see README")
+    system: SystemSpec = param(factory=SystemSpec, doc="[system]", hint="see README")
+    limits: LimitsSpec = param(factory=LimitsSpec, doc="[limits]", hint="see README")
+    tracking: TrackingSpec = param(factory=TrackingSpec, doc="[tracking]", hint="see README")
+    planner: PlannerParams = param(factory=PlannerParams, doc="[planner]", hint="see README")
+    smoother: SmootherParams = param(factory=SmootherParams, doc="[smoother]", hint="see README")
+    controller: ControllerParams = param(factory=ControllerParams, doc="[controller]", hint="see README")
+    simulation: SimulationParams = param(factory=SimulationParams, doc="[simulation]", hint="see README")
+
+
+# ------------------------------------------------------------------ mission
+@dataclass
+class Mission:
+    """A validated mission: the spec as written plus the world and system it defines."""
+
+    path: Path
+    spec: MissionSpec
+    world: World
+    system: SystemParams
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        """Mission name: the `name` key, else the file stem."""
+        return self.spec.name or self.path.stem
+
+    @property
+    def start(self) -> Array:
+        """Planner start, ENU m."""
+        return np.array(self.spec.start)
+
+    @property
+    def goal(self) -> Array:
+        """Planner goal, ENU m."""
+        return np.array(self.spec.goal)
+
+    @property
+    def tracking_start(self) -> Array:
+        """Payload position when tracking starts, ENU m."""
+        return np.array(self.spec.tracking.start if self.spec.tracking.start is not None else self.spec.start)
+
+    @property
+    def limits(self) -> LimitsSpec:
+        """The [limits] section."""
+        return self.spec.limits
+
+    @cached_property
+    def r_min(self) -> float:
+        """System radius r_min (geometry at the tilt bounds) plus the clearance margin, m."""
+        lim = self.spec.limits
+        return system_radius(self.system, np.deg2rad(lim.tilt_max_deg), np.deg2rad(lim.payload_tilt_max_deg)) \
+            + lim.clearance_margin
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read, validate and build a mission; raises MissionError on any broken rule."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(path, "", "file not found", "check the path; missions live in missions/*.toml") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MissionError(path, "", f"cannot be read ({exc})", "give a readable UTF-8 TOML file") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        line = getattr(exc, "lineno", None)
+        msg = getattr(exc, "msg", str(exc))
+        col = getattr(exc, "colno", None)
+        raise MissionError(path, "", f"TOML syntax error: {msg}" + (f" (column {col})" if col else ""),
+                           "fix the TOML syntax at that line (strings need quotes, arrays brackets, "
+                           "one key = value per line)", line) from None
+    src = Source(str(path), text)
+    spec = load_table(MissionSpec, raw, "", src)
+    warnings: list[str] = []
+    world = _build_world(spec, src)
+    system = _build_system(spec, src, warnings)
+    mission = Mission(path=path, spec=spec, world=world, system=system, warnings=warnings)
+    _check_mission(mission, src)
+    return mission
+
+
+# ------------------------------------------------------------------ builders
+def _box_rotation(b: BoxSpec, key: str, src: Source) -> Array:
+    if b.yaw_deg is not None and b.quat_wxyz is not None:
+        raise src.error(key + ".quat_wxyz", "a box takes either yaw_deg or quat_wxyz, not both",
+                        "remove one of the two keys")
+    if b.quat_wxyz is not None:
+        q = np.array(b.quat_wxyz)
+        if not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+            raise src.error(key + ".quat_wxyz", "quaternion must be non-zero", "e.g. [1, 0, 0, 0] for no rotation")
+        return quat_wxyz_to_rot(q)
+    if b.yaw_deg is not None:
+        return rot_z(np.deg2rad(b.yaw_deg))
+    return np.eye(3)
+
+
+def generate_forest(f: ForestSpec, lower: Array, upper: Array, keep_out_points: list[Array]) -> list[Box]:
+    """Cubes of seeded random size, position (and yaw) outside the keep-out spheres.
+
+    Deterministic: numpy's PCG64 seeded with `f.seed`; each candidate draws the same
+    numbers in the same order, and a candidate that would enter a keep-out sphere is
+    redrawn (at most 200 times per cube, then the cube is skipped).
+    """
+    rng = np.random.default_rng(f.seed)
+    boxes: list[Box] = []
+    probe = np.array(keep_out_points, dtype=float).reshape(-1, 3)
+    for _ in range(f.count):
+        for _attempt in range(200):
+            s = rng.uniform(f.size_min, f.size_max)
+            xy = rng.uniform(lower[:2] + s / 2, upper[:2] - s / 2)
+            z = lower[2] + s / 2 if f.on_ground else rng.uniform(lower[2] + s / 2, upper[2] - s / 2)
+            yaw = rng.uniform(0.0, np.pi / 2) if f.random_yaw else 0.0
+            box = Box(center=np.array([xy[0], xy[1], z]), size=np.full(3, s), rotation=rot_z(yaw))
+            if probe.size == 0 or World(lower, upper, [box]).obstacle_clearance(probe).min() >= f.keep_out:
+                boxes.append(box)
+                break
+    return boxes
+
+
+def _build_world(spec: MissionSpec, src: Source) -> World:
+    lower, upper = np.array(spec.workspace.lower), np.array(spec.workspace.upper)
+    if np.any(upper <= lower):
+        raise src.error("workspace.upper", f"must exceed workspace.lower on every axis (lower {list(lower)}, "
+                        f"upper {list(upper)})", "swap or fix the corners")
+    boxes = []
+    for i, b in enumerate(spec.obstacles.box):
+        key = f"obstacles.box[{i}]"
+        boxes.append(Box(center=np.array(b.center), size=np.array(b.size), rotation=_box_rotation(b, key, src)))
+    f = spec.obstacles.forest
+    if f is not None:
+        if f.size_min > f.size_max:
+            raise src.error("obstacles.forest.size_min", f"must not exceed size_max ({f.size_min} > {f.size_max})",
+                            "make size_min <= size_max")
+        if np.any(upper - lower < f.size_max):
+            raise src.error("obstacles.forest.size_max", "cubes this large do not fit in the workspace",
+                            "reduce size_max below the smallest workspace edge")
+        keep = [np.array(spec.start), np.array(spec.goal)]
+        if spec.tracking.start is not None:
+            keep.append(np.array(spec.tracking.start))
+        boxes.extend(generate_forest(f, lower, upper, keep))
+    return World(lower, upper, boxes)
+
+
+def _inertia_matrix(diag: Vec3, products: Vec3) -> Array:
+    jxy, jxz, jyz = products
+    return np.array([[diag[0], jxy, jxz], [jxy, diag[1], jyz], [jxz, jyz, diag[2]]])
+
+
+def _check_inertia(j: Array, key: str, src: Source, warnings: list[str], what: str) -> None:
+    eig = np.linalg.eigvalsh(j)
+    if np.any(eig <= 0.0):
+        raise src.error(key, f"inertia of the {what} is not positive definite (eigenvalues "
+                        f"{', '.join(f'{e:.4g}' for e in eig)})",
+                        "give positive principal moments and products small enough that the matrix stays "
+                        "positive definite")
+    a, b, c = sorted(eig)
+    if c > a + b + 1e-12:
+        warnings.append(f"{src.path}: {key}: the {what}'s principal moments break the triangle inequality "
+                        f"({c:.4g} > {a:.4g} + {b:.4g}); no real body has them, but the equations of motion "
+                        "only need a positive definite inertia, so it is kept.")
+
+
+def _build_system(spec: MissionSpec, src: Source, warnings: list[str]) -> SystemParams:
+    p = spec.system.payload
+    j0 = _inertia_matrix(p.inertia, p.inertia_products)
+    _check_inertia(j0, "system.payload.inertia", src, warnings, "payload")
+    if p.size is not None:
+        size = np.array(p.size)
+    else:
+        try:
+            if any(p.inertia_products):
+                raise ValueError("principal axes are not the payload axes")
+            size = box_size_from_inertia(p.mass, p.inertia)
+        except ValueError:
+            raise src.error("system.payload.inertia", "no solid box has this inertia, so the payload size cannot "
+                            "be derived", "give system.payload.size = [x, y, z] explicitly") from None
+    rho = np.array(p.attach_points) if p.attach_points is not None else equilateral_attach_points(size)
+    uavs = spec.system.uav
+    n = len(uavs)
+    if n < 3:
+        raise src.error("system.uav", f"needs at least 3 UAVs (got {n}): the allocation needs rank 6",
+                        "write three [[system.uav]] tables")
+    if len(rho) != n:
+        raise src.error("system.payload.attach_points", f"has {len(rho)} points for {n} UAVs",
+                        "give one attach point per [[system.uav]] table")
+    if len(spec.system.cables.lengths) != n:
+        raise src.error("system.cables.lengths", f"has {len(spec.system.cables.lengths)} lengths for {n} UAVs",
+                        "give one cable length per [[system.uav]] table")
+    # Allocation P = [I ... I; hat(rho_1) ... hat(rho_n)] must have rank 6: collinear points fail.
+    centred = rho - rho.mean(axis=0)
+    if np.linalg.matrix_rank(centred, tol=1e-6) < 2:
+        raise src.error("system.payload.attach_points", "attach points are collinear, so the cables cannot "
+                        "produce a moment about that line (allocation rank < 6)",
+                        "place the three points on a triangle, e.g. on the payload's top face")
+    half = size / 2.0
+    if np.any(np.abs(rho) > half + 1e-9):
+        warnings.append(f"{src.path}: system.payload.attach_points lie outside the payload box {list(size)}.")
+    uav_params = []
+    for i, u in enumerate(uavs):
+        j = _inertia_matrix(u.inertia, u.inertia_products)
+        _check_inertia(j, f"system.uav[{i}].inertia", src, warnings, f"UAV {i + 1}")
+        uav_params.append(UavParams(mass=u.mass, inertia=j, max_thrust=u.max_thrust, radius=u.radius,
+                                    height=u.height))
+    return SystemParams(payload_mass=p.mass, payload_inertia=j0, payload_size=size, attach_points=rho,
+                        uavs=tuple(uav_params), cable_lengths=np.array(spec.system.cables.lengths),
+                        cable_radius=spec.system.cables.radius)
+
+
+# ------------------------------------------------------------------ checks
+def _check_mission(m: Mission, src: Source) -> None:
+    lim = m.spec.limits
+    if lim.tension_min >= lim.tension_max:
+        raise src.error("limits.tension_min", f"T_l = {lim.tension_min} N must be below T_u = {lim.tension_max} N",
+                        "lower tension_min or raise tension_max")
+    hover = hover_equilibrium(m.system)
+    if not hover.feasible:
+        raise src.error("system.payload.attach_points", "with vertical cables some tension would be negative "
+                        f"({', '.join(f'{t:.2f}' for t in hover.tensions)} N): the centre of mass is not above "
+                        "the attach-point triangle", "move the attach points so their triangle contains the "
+                        "centre of mass seen from above")
+    worst = float(hover.tensions.max())
+    if lim.tension_max < worst:
+        raise src.error("limits.tension_max", f"T_u = {lim.tension_max} N is below the hover tension per cable "
+                        f"({worst:.2f} N for m0 = {m.system.payload_mass} kg)",
+                        f"raise tension_max above {worst:.2f} N or lighten the payload")
+    for i, (u, f) in enumerate(zip(m.system.uavs, hover.thrusts)):
+        if u.max_thrust < f:
+            raise src.error(f"system.uav[{i}].max_thrust", f"{u.max_thrust} N is below the hover need of UAV "
+                            f"{i + 1} ({f:.2f} N = m_i g + its cable tension)",
+                            f"raise max_thrust above {f:.2f} N (about twice is sensible)")
+    r_min = m.r_min
+    points = [("start", m.start), ("goal", m.goal)]
+    if m.spec.tracking.start is not None:
+        points.append(("tracking.start", m.tracking_start))
+    for key, p in points:
+        if m.world.boundary_clearance(p[None])[0] < 0.0:
+            raise src.error(key, f"{list(p)} lies outside the workspace {list(m.world.lower)} .. "
+                            f"{list(m.world.upper)}", "move the point inside [workspace]")
+        nearest = m.world.nearest_obstacle(p)
+        if nearest is not None and nearest.signed_distance <= 0.0:
+            raise src.error(key, f"{list(p)} lies inside obstacle {nearest.index} (of {m.world.num_obstacles}, "
+                            "forest cubes counted after explicit boxes)",
+                            "move the point or the obstacle, or raise obstacles.forest.keep_out")
+        c = m.world.clearance_at(p)
+        if c < r_min:
+            raise src.error(key, f"clearance {c:.3f} m at {list(p)} is below the system radius r_min = "
+                            f"{r_min:.3f} m", "move the point away from obstacles and walls by at least "
+                            f"{r_min - c:.3f} m, or raise obstacles.forest.keep_out")
+
+
+__all__ = ["Mission", "MissionError", "MissionSpec", "load_mission", "generate_forest", "GRAVITY"]

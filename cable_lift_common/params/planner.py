@@ -1,0 +1,68 @@
+"""[planner] section: Stage I, Enhanced Tube-RRT* (paper Table "param_setting" defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..schema import at_least, in_range, param, positive, probability
+
+VARIANTS = ("enhanced", "stube", "aetube", "tube")
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Stage I parameters. Paper values: Table I; the rest: docs/design.md, 'Planner constants'."""
+
+    variant: str = param("enhanced", doc="planner variant", choices=VARIANTS,
+                         hint="use enhanced, stube, aetube or tube")
+    seed: int = param(0, doc="random seed; same mission + seed gives the same path bit for bit",
+                      check=at_least(0), hint="use a non-negative integer")
+    max_iterations: int = param(4000, doc="iteration budget", check=at_least(1), hint="e.g. 4000")
+    time_limit_s: float = param(30.0, doc="wall-time cap, s", check=positive, hint="e.g. 30")
+    stop_at_first: bool = param(False, doc="stop at the first solution instead of using the whole budget",
+                                hint="true or false")
+    epsilon_u: float = param(0.2, doc="uniform mixture coefficient (Table I)", check=probability, hint="e.g. 0.2")
+    p_goal: float = param(0.2, doc="goal-bias probability (Table I)", check=probability, hint="e.g. 0.2")
+    kappa_p: float = param(10.0, doc="Beta prior strength (Table I)", check=positive, hint="e.g. 10")
+    step: float = param(3.0, doc="epsilon_0, extension step size, m (Table I)", check=positive, hint="e.g. 3")
+    turn_beta: float = param(2.5, doc="beta, turning-angle factor of epsilon_1 (Table I)", check=positive,
+                             hint="e.g. 2.5")
+    turn_tau: float = param(0.5, doc="tau in (0, 1] of epsilon_1 (not in the paper)",
+                            check=in_range(0.0, 1.0, open_lo=True), hint="e.g. 0.5")
+    softmin_alpha: float = param(8.0, doc="alpha of the soft-min step (Table I)", check=positive, hint="e.g. 8")
+    d0: float = param(3.0, doc="potential-field influence distance, m (Table I)", check=positive, hint="e.g. 3")
+    p_e: float = param(0.2, doc="random-direction fallback probability (Table I)", check=probability,
+                       hint="e.g. 0.2")
+    v_ref: float = param(1.0, doc="reference speed of the turning cost, m/s (Table I)", check=positive,
+                         hint="e.g. 1.0")
+    dt: float = param(0.01, doc="time interval of the turning cost, s (Table I)", check=positive, hint="e.g. 0.01")
+    w_a: float = param(1.0, doc="turning-acceleration cost weight (Table I)", check=positive, hint="e.g. 1")
+    w_l: float = param(1.0, doc="length cost weight (Table I)", check=positive, hint="e.g. 1")
+    d_ref: float = param(2.3, doc="length normalization, m (Table I)", check=positive, hint="e.g. 2.3")
+    regions: int = param(27, doc="K, number of Voronoi subregions (not in the paper)", check=at_least(1),
+                         hint="e.g. 27")
+    density_samples: int = param(400, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
+                                 check=at_least(1), hint="e.g. 400")
+    r_max: float = param(5.0, doc="cap on a node's tube radius, m (not in the paper)", check=positive,
+                         hint="e.g. 5")
+    gamma: float = param(2000.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,
+                         hint="e.g. 2000")
+    goal_tolerance: float = param(1.0, doc="distance at which a node connects to the goal, m", check=positive,
+                                  hint="e.g. 1.0")
+    sq_a: float = param(1.0, doc="superquadric potential amplitude A (not in the paper)", check=positive,
+                        hint="e.g. 1")
+    sq_eta: float = param(1.0, doc="superquadric potential decay eta (not in the paper)", check=positive,
+                          hint="e.g. 1")
+    sq_shape_a: float = param(2.0, doc="superquadric shape exponent a (not in the paper)", check=positive,
+                              hint="e.g. 2")
+    sq_shape_b: float = param(2.0, doc="superquadric shape exponent b (not in the paper)", check=positive,
+                              hint="e.g. 2")
+    k_rep: float = param(1.0, doc="repulsion gain K_rep (not in the paper)", check=positive, hint="e.g. 1")
+    k_att: float = param(0.05, doc="attraction gain K_att (not in the paper)", check=positive, hint="e.g. 0.05")
+    k_line: float = param(0.2, doc="line-term gain K_line (not in the paper)", check=positive, hint="e.g. 0.2")
+    f0: float = param(1.0, doc="F_0 of the adaptive weight alpha (not in the paper)", check=positive,
+                      hint="e.g. 1")
+    k_lambda: float = param(1.0, doc="k_lambda, density step coefficient (not in the paper)", check=positive,
+                            hint="e.g. 1")
+    s_lambda_max: float = param(0.5, doc="S_lambda,max, density step saturation (not in the paper)",
+                                check=positive, hint="e.g. 0.5")

@@ -1,0 +1,224 @@
+"""Typed TOML tables -> frozen dataclasses, refusing bad input with one clear message.
+
+Every mission section is a dataclass whose fields carry their rule and a hint
+(`param(...)`). `load_table` walks a parsed TOML table against such a class and
+raises `MissionError` naming the file, the key path (and its line when it can be
+found), the rule that was broken and how to fix it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import types
+import typing
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+Check = Callable[[Any], str | None]  # returns the broken rule, or None when fine
+
+
+class MissionError(Exception):
+    """A mission file broke a rule; str() is the one-paragraph message for the user."""
+
+    def __init__(self, path: str | Path, key: str, rule: str, hint: str, line: int | None = None) -> None:
+        self.path = str(path)
+        self.key = key
+        self.rule = rule
+        self.hint = hint
+        self.line = line
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = f"{self.path}" + (f", line {self.line}" if self.line else "")
+        key = f" key '{self.key}':" if self.key else ""
+        return f"error in mission {where}:{key} {self.rule}. Hint: {self.hint}"
+
+
+# ------------------------------------------------------------------ fields
+def param(default: Any = dataclasses.MISSING, *, doc: str, check: Check | None = None,
+          hint: str = "", length: int | None = None, choices: tuple[str, ...] | None = None,
+          factory: Callable[[], Any] | None = None) -> Any:
+    """A mission field: its default, what it means, the rule it must satisfy and a hint."""
+    meta = {"doc": doc, "check": check, "hint": hint, "length": length, "choices": choices}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def positive(x: Any) -> str | None:
+    """Rule: strictly positive (every element for vectors)."""
+    vals = _flat(x)
+    return None if all(v > 0 for v in vals) else "must be positive"
+
+
+def non_negative(x: Any) -> str | None:
+    """Rule: zero or more (every element for vectors)."""
+    return None if all(v >= 0 for v in _flat(x)) else "must not be negative"
+
+
+def probability(x: Any) -> str | None:
+    """Rule: a probability in [0, 1]."""
+    return None if 0.0 <= x <= 1.0 else "must be a probability in [0, 1]"
+
+
+def in_range(lo: float, hi: float, *, open_lo: bool = False) -> Check:
+    """Rule: lo <= x <= hi (or lo < x with open_lo)."""
+    def check(x: Any) -> str | None:
+        ok = (x > lo if open_lo else x >= lo) and x <= hi
+        return None if ok else f"must lie in {'(' if open_lo else '['}{lo}, {hi}]"
+    return check
+
+
+def at_least(lo: float) -> Check:
+    """Rule: x >= lo."""
+    return lambda x: None if x >= lo else f"must be at least {lo}"
+
+
+def _flat(x: Any) -> list[float]:
+    if isinstance(x, (list, tuple)):
+        out: list[float] = []
+        for v in x:
+            out.extend(_flat(v))
+        return out
+    return [x]
+
+
+# ------------------------------------------------------------ line lookup
+@dataclass
+class Source:
+    """The file being loaded and its text, for messages that point at a line."""
+
+    path: str
+    text: str = ""
+
+    def line_of(self, keypath: str) -> int | None:
+        """Best-effort line of `a.b[2].c` in the TOML text (None when not found)."""
+        parts = re.findall(r"([^.\[\]]+)(?:\[(\d+)\])?", keypath)
+        if not parts or not self.text:
+            return None
+        *tables, (leaf, _) = parts
+        header = ".".join(name for name, _ in tables)
+        index = int(tables[-1][1]) if tables and tables[-1][1] else None
+        current, seen = "", -1
+        lines = self.text.splitlines()
+        for number, raw in enumerate(lines, start=1):
+            line = raw.strip()
+            m = re.match(r"^\[\[\s*([^\]]+?)\s*\]\]", line) or re.match(r"^\[\s*([^\]]+?)\s*\]", line)
+            if m:
+                current = m.group(1).replace(" ", "")
+                if line.startswith("[[") and current == header:
+                    seen += 1
+                continue
+            if re.match(rf"^{re.escape(leaf)}\s*=", line) or re.match(rf"^\"{re.escape(leaf)}\"\s*=", line):
+                if current == header and (index is None or seen == index):
+                    return number
+            if not header and re.match(rf"^{re.escape(leaf)}\s*=", line) and current == "":
+                return number
+        # fall back to the table header itself
+        for number, raw in enumerate(lines, start=1):
+            if re.match(rf"^\[+\s*{re.escape(keypath)}\s*\]+", raw.strip()):
+                return number
+        return None
+
+    def error(self, key: str, rule: str, hint: str) -> MissionError:
+        """A MissionError for `key`, with its line when the text shows it."""
+        return MissionError(self.path, key, rule, hint, self.line_of(key) if key else None)
+
+
+# ---------------------------------------------------------------- loading
+_TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+def load_table(cls: type, table: Any, keypath: str, src: Source) -> Any:
+    """Build dataclass `cls` from a TOML table, checking keys, types and rules."""
+    if not isinstance(table, dict):
+        raise src.error(keypath, "must be a table", f"write it as [{keypath}] with key = value lines")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    for key in table:
+        if key not in fields:
+            close = _closest(key, list(fields))
+            raise src.error(_join(keypath, key), "unknown key",
+                            f"valid keys here are {', '.join(sorted(fields))}" + (f"; did you mean '{close}'?" if close else ""))
+    values = {}
+    for name, f in fields.items():
+        if name not in table:
+            continue
+        kp = _join(keypath, name)
+        values[name] = _convert(hints[name], table[name], kp, f.metadata, src)
+        check = f.metadata.get("check")
+        if check is not None and values[name] is not None:
+            broken = check(values[name])
+            if broken:
+                raise src.error(kp, f"{broken} (got {table[name]!r})", f.metadata.get("hint") or f.metadata.get("doc", ""))
+    return cls(**values)
+
+
+def _convert(tp: Any, value: Any, kp: str, meta: dict, src: Source) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    hint = meta.get("hint") or meta.get("doc", "")
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(inner[0], value, kp, meta, src)
+    if dataclasses.is_dataclass(tp):
+        return load_table(tp, value, kp, src)
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise src.error(kp, f"must be a list (got {type(value).__name__} {value!r})", hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            length = meta.get("length")
+            if length is not None and len(value) != length:
+                raise src.error(kp, f"must have {length} elements (got {len(value)})", hint)
+            return tuple(_convert(args[0], v, f"{kp}[{i}]", {**meta, "length": None, "check": None}, src)
+                         for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise src.error(kp, f"must have {len(args)} elements (got {len(value)})", hint)
+        return tuple(_convert(a, v, f"{kp}[{i}]", meta, src) for i, (a, v) in enumerate(zip(args, value)))
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise src.error(kp, f"must be a number (got {type(value).__name__} {value!r})", hint)
+        if value != value or value in (float("inf"), float("-inf")):
+            raise src.error(kp, "must be a finite number", hint)
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise src.error(kp, f"must be an integer (got {type(value).__name__} {value!r})", hint)
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise src.error(kp, f"must be true or false (got {value!r})", hint)
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise src.error(kp, f"must be a string (got {type(value).__name__} {value!r})", hint)
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise src.error(kp, f"must be one of {', '.join(choices)} (got {value!r})", hint)
+        return value
+    raise TypeError(f"schema type {tp!r} at {kp} is not supported")  # programming error
+
+
+def _join(keypath: str, key: str) -> str:
+    return f"{keypath}.{key}" if keypath else key
+
+
+def _closest(word: str, options: list[str]) -> str | None:
+    import difflib
+
+    found = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    return found[0] if found else None
+
+
+def describe(cls: type) -> list[tuple[str, Any, str]]:
+    """(name, default, doc) of every field: used to document mission sections."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        default = f.default if f.default is not dataclasses.MISSING else (
+            f.default_factory() if f.default_factory is not dataclasses.MISSING else None)  # type: ignore[misc]
+        rows.append((f.name, default, f.metadata.get("doc", "")))
+    return rows

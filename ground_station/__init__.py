@@ -1,0 +1,1 @@
+"""Ground-station process: the user's CLI, mission files, Stage I planning and Stage II smoothing."""

@@ -1,0 +1,1 @@
+"""onboard process package (see README.md in this folder)."""

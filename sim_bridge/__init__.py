@@ -1,0 +1,1 @@
+"""sim_bridge process package (see README.md in this folder)."""
