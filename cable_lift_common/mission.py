@@ -9,6 +9,7 @@ Frame: ENU world (z up).
 
 from __future__ import annotations
 
+import re
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -237,9 +238,7 @@ def load_mission(path: str | Path) -> Mission:
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        line = getattr(exc, "lineno", None)
-        msg = getattr(exc, "msg", str(exc))
-        col = getattr(exc, "colno", None)
+        msg, line, col = _syntax_position(exc, text)
         raise MissionError(path, "", f"TOML syntax error: {msg}" + (f" (column {col})" if col else ""),
                            "fix the TOML syntax at that line (strings need quotes, arrays brackets, "
                            "one key = value per line)", line) from None
@@ -251,6 +250,22 @@ def load_mission(path: str | Path) -> Mission:
     mission = Mission(path=path, spec=spec, world=world, system=system, warnings=warnings)
     _check_mission(mission, src)
     return mission
+
+
+def _syntax_position(exc: tomllib.TOMLDecodeError, text: str) -> tuple[str, int | None, int | None]:
+    """Message, line and column of a TOML error (Python 3.11 keeps them only in the text)."""
+    msg = str(exc)
+    m = re.search(r"\s*\(at line (\d+), column (\d+)\)", msg)
+    if m:
+        return msg[: m.start()], int(m.group(1)), int(m.group(2))
+    if "(at end of document)" in msg:
+        return msg.replace(" (at end of document)", " at the end of the file"), max(1, len(text.splitlines())), None
+    return msg, None, None
+
+
+def _fmt(p: Array) -> str:
+    """A point as the user wrote it: [x, y, z] with plain floats."""
+    return "[" + ", ".join(f"{float(v):g}" if float(v) != int(v) else f"{float(v):.1f}" for v in p) + "]"
 
 
 # ------------------------------------------------------------------ builders
@@ -294,8 +309,8 @@ def generate_forest(f: ForestSpec, lower: Array, upper: Array, keep_out_points: 
 def _build_world(spec: MissionSpec, src: Source) -> World:
     lower, upper = np.array(spec.workspace.lower), np.array(spec.workspace.upper)
     if np.any(upper <= lower):
-        raise src.error("workspace.upper", f"must exceed workspace.lower on every axis (lower {list(lower)}, "
-                        f"upper {list(upper)})", "swap or fix the corners")
+        raise src.error("workspace.upper", f"must exceed workspace.lower on every axis (lower {_fmt(lower)}, "
+                        f"upper {_fmt(upper)})", "swap or fix the corners")
     boxes = []
     for i, b in enumerate(spec.obstacles.box):
         key = f"obstacles.box[{i}]"
@@ -368,7 +383,7 @@ def _build_system(spec: MissionSpec, src: Source, warnings: list[str]) -> System
                         "place the three points on a triangle, e.g. on the payload's top face")
     half = size / 2.0
     if np.any(np.abs(rho) > half + 1e-9):
-        warnings.append(f"{src.path}: system.payload.attach_points lie outside the payload box {list(size)}.")
+        warnings.append(f"{src.path}: system.payload.attach_points lie outside the payload box {_fmt(size)}.")
     uav_params = []
     for i, u in enumerate(uavs):
         j = _inertia_matrix(u.inertia, u.inertia_products)
@@ -408,16 +423,16 @@ def _check_mission(m: Mission, src: Source) -> None:
         points.append(("tracking.start", m.tracking_start))
     for key, p in points:
         if m.world.boundary_clearance(p[None])[0] < 0.0:
-            raise src.error(key, f"{list(p)} lies outside the workspace {list(m.world.lower)} .. "
-                            f"{list(m.world.upper)}", "move the point inside [workspace]")
+            raise src.error(key, f"{_fmt(p)} lies outside the workspace {_fmt(m.world.lower)} .. "
+                            f"{_fmt(m.world.upper)}", "move the point inside [workspace]")
         nearest = m.world.nearest_obstacle(p)
         if nearest is not None and nearest.signed_distance <= 0.0:
-            raise src.error(key, f"{list(p)} lies inside obstacle {nearest.index} (of {m.world.num_obstacles}, "
+            raise src.error(key, f"{_fmt(p)} lies inside obstacle {nearest.index} (of {m.world.num_obstacles}, "
                             "forest cubes counted after explicit boxes)",
                             "move the point or the obstacle, or raise obstacles.forest.keep_out")
         c = m.world.clearance_at(p)
         if c < r_min:
-            raise src.error(key, f"clearance {c:.3f} m at {list(p)} is below the system radius r_min = "
+            raise src.error(key, f"clearance {c:.3f} m at {_fmt(p)} is below the system radius r_min = "
                             f"{r_min:.3f} m", "move the point away from obstacles and walls by at least "
                             f"{r_min - c:.3f} m, or raise obstacles.forest.keep_out")
 

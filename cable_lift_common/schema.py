@@ -145,6 +145,9 @@ def load_table(cls: type, table: Any, keypath: str, src: Source) -> Any:
     values = {}
     for name, f in fields.items():
         if name not in table:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise src.error(_join(keypath, name), "is required but missing",
+                                f.metadata.get("hint") or f.metadata.get("doc", ""))
             continue
         kp = _join(keypath, name)
         values[name] = _convert(hints[name], table[name], kp, f.metadata, src)

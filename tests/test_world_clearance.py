@@ -1,0 +1,138 @@
+"""World clearance against a brute-force reference and against python-fcl."""
+
+from __future__ import annotations
+
+import fcl
+import numpy as np
+import pytest
+
+from cable_lift_common.mission import ForestSpec, generate_forest
+from cable_lift_common.so3 import exp_so3
+from cable_lift_common.world import Box, World
+
+
+def random_world(seed: int, n: int = 12, oriented: bool = True) -> World:
+    rng = np.random.default_rng(seed)
+    boxes = []
+    for _ in range(n):
+        r = exp_so3(rng.normal(size=3)) if oriented else np.eye(3)
+        boxes.append(Box(rng.uniform(2, 18, 3), rng.uniform(0.5, 4, 3), r))
+    return World([0, 0, 0], [20, 20, 20], boxes)
+
+
+def brute_force_box_distance(p: np.ndarray, box: Box, n: int = 60) -> float:
+    """Signed distance by sampling the six faces densely (independent of the SDF formula)."""
+    h = box.size / 2
+    g = np.linspace(-1, 1, n)
+    u, v = np.meshgrid(g, g)
+    pts = []
+    for axis in range(3):
+        a, b = [i for i in range(3) if i != axis]
+        for side in (-1, 1):
+            f = np.zeros((u.size, 3))
+            f[:, axis] = side * h[axis]
+            f[:, a] = u.ravel() * h[a]
+            f[:, b] = v.ravel() * h[b]
+            pts.append(f)
+    surface = box.center + np.concatenate(pts) @ box.rotation.T
+    d = np.linalg.norm(surface - p, axis=1).min()
+    local = box.rotation.T @ (p - box.center)
+    return -d if np.all(np.abs(local) <= h) else d
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_obstacle_distance_matches_brute_force(seed):
+    world = random_world(seed, n=4)
+    rng = np.random.default_rng(100 + seed)
+    pts = rng.uniform(0, 20, (40, 3))
+    ours = world.obstacle_distances(pts)
+    for i, p in enumerate(pts):
+        for j, box in enumerate(world.boxes):
+            ref = brute_force_box_distance(p, box)
+            # The nearest face grid point is at most half a cell diagonal from the true closest point,
+            # so |ref| exceeds |exact| by at most that, and never falls below it.
+            half_cell = np.max(box.size) / 59 * np.sqrt(2) / 2
+            assert np.sign(ours[i, j]) == np.sign(ref)
+            assert abs(ref) - half_cell - 1e-9 <= abs(ours[i, j]) <= abs(ref) + 1e-9
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_clearance_matches_fcl_for_outside_points(seed):
+    world = random_world(seed)
+    objects = [fcl.CollisionObject(fcl.Box(*b.size), fcl.Transform(b.rotation, b.center)) for b in world.boxes]
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 20, (300, 3))
+    ours = world.obstacle_clearance(pts)
+    probe_r = 1e-4
+    checked = 0
+    for p, d in zip(pts, ours):
+        if d <= 0.01:
+            continue
+        probe = fcl.CollisionObject(fcl.Sphere(probe_r), fcl.Transform(np.eye(3), p))
+        ref = min(fcl.distance(probe, o, fcl.DistanceRequest(), fcl.DistanceResult()) for o in objects) + probe_r
+        assert abs(ref - d) < 1e-5
+        checked += 1
+    assert checked > 100
+
+
+def test_boundary_clearance_is_signed_distance_to_the_walls():
+    w = World([0, 0, 0], [10, 20, 5])
+    pts = np.array([[5, 10, 2.5], [1, 10, 2.5], [5, 10, 4.9], [-1, 10, 2.5], [-3, -4, 2.5]])
+    assert np.allclose(w.boundary_clearance(pts), [2.5, 1.0, 0.1, -1.0, -5.0])
+    assert np.all(np.isinf(w.obstacle_clearance(pts)))
+
+
+def test_nearest_obstacle_closest_point_is_on_the_surface():
+    world = random_world(7)
+    rng = np.random.default_rng(7)
+    for p in rng.uniform(0, 20, (50, 3)):
+        near = world.nearest_obstacle(p)
+        assert near.index == int(np.argmin(world.obstacle_distances(p)[0]))
+        # the closest point is on the surface of that box
+        assert abs(world.obstacle_distances(near.closest_point)[0, near.index]) < 1e-9
+        if near.signed_distance > 0:
+            assert np.isclose(np.linalg.norm(near.closest_point - p), near.signed_distance)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_segment_clearance_is_the_minimum_along_the_segment(seed):
+    world = random_world(seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        a, b = rng.uniform(0, 20, (2, 3))
+        exact = world.segment_clearance(a, b)
+        t = np.linspace(0, 1, 20001)[:, None]
+        sampled = world.clearance(a + t * (b - a)).min()
+        step = np.linalg.norm(b - a) / 20000
+        assert exact <= sampled + 1e-9
+        assert exact >= sampled - step  # clearance is 1-Lipschitz
+
+
+def test_forest_is_deterministic_and_respects_keep_out():
+    spec = ForestSpec(count=60, seed=42, size_min=1.0, size_max=3.0, keep_out=2.0, random_yaw=True)
+    keep = [np.array([2.0, 2.0, 5.0]), np.array([18.0, 18.0, 5.0])]
+    a = generate_forest(spec, np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
+    b = generate_forest(spec, np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
+    assert len(a) == 60
+    assert all(np.array_equal(x.center, y.center) and np.array_equal(x.rotation, y.rotation) for x, y in zip(a, b))
+    world = World([0, 0, 0], [20, 20, 10], a)
+    assert world.obstacle_clearance(np.array(keep)).min() >= 2.0
+    other = generate_forest(ForestSpec(count=60, seed=43, size_min=1.0, size_max=3.0, keep_out=2.0),
+                            np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
+    assert not np.array_equal(a[0].center, other[0].center)
+
+
+@pytest.mark.parametrize("oriented", [False, True])
+def test_candidate_grid_is_exact(oriented):
+    """After the grid is built, vector and scalar clearance equal the brute-force minimum."""
+    world = random_world(11, n=60, oriented=oriented)
+    rng = np.random.default_rng(3)
+    warm = rng.uniform(0, 20, (6000, 3))
+    world.clearance(warm)  # crosses the build threshold
+    assert world._grid is not None
+    pts = np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
+                          np.round(rng.uniform(0, 20, (500, 3)))])  # on cell and box borders
+    brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
+    assert np.allclose(world.clearance(pts), brute, atol=1e-12)
+    scalar = np.array([world.clearance_at(p) for p in pts])
+    assert np.allclose(scalar, brute, atol=1e-12)
