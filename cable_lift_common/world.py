@@ -108,6 +108,8 @@ class World:
 
     def clearance(self, points: ArrayLike) -> Array:
         """Signed clearance (M,): min of obstacle and workspace-boundary distances."""
+        if self._grid is not None and np.ndim(points) == 2 and np.shape(points)[0] == 1:
+            return np.array([self.clearance_at(points[0])])  # scalar path: less numpy overhead
         return np.minimum(self.obstacle_clearance(points), self.boundary_clearance(points))
 
     def clearance_at(self, point: ArrayLike) -> float:
@@ -121,7 +123,8 @@ class World:
         ux, uy, uz = self._upper_t
         boundary = min(x - lx, y - ly, z - lz, ux - x, uy - y, uz - z)
         if self._grid is None or boundary < 0.0:
-            return float(self.clearance(np.array([[x, y, z]]))[0])
+            p = np.array([[x, y, z]])
+            return float(min(self.obstacle_clearance(p)[0], self.boundary_clearance(p)[0]))
         return min(boundary, self._grid.clearance_scalar(x, y, z))
 
     def nearest_obstacle(self, point: ArrayLike) -> NearestObstacle | None:
