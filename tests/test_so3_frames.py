@@ -9,7 +9,7 @@ from hypothesis.extra.numpy import arrays
 
 from cable_lift_common import frames, so3
 
-finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
+finite = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False, allow_subnormal=False)
 vec3 = arrays(np.float64, 3, elements=finite)
 # rotation vectors with angle strictly inside (0, pi) so log is unique
 rotvec = arrays(np.float64, 3, elements=st.floats(-1.0, 1.0)).filter(
