@@ -65,7 +65,7 @@ class BoxSpec:
 class ForestSpec:
     """Seeded generator of a cube forest: the same seed always gives the same cubes."""
 
-    count: int = param(doc="number of cubes", check=at_least(0), hint="e.g. count = 150")
+    count: int = param(doc="number of cubes", check=in_range(0, 10_000), hint="e.g. count = 150")
     seed: int = param(0, doc="generator seed", check=at_least(0), hint="a non-negative integer")
     size_min: float = param(2.0, doc="smallest cube edge, m", check=positive, hint="e.g. 2.0")
     size_max: float = param(5.0, doc="largest cube edge, m", check=positive, hint="e.g. 5.0")
@@ -245,10 +245,15 @@ def load_mission(path: str | Path) -> Mission:
     src = Source(str(path), text)
     spec = load_table(MissionSpec, raw, "", src)
     warnings: list[str] = []
-    world = _build_world(spec, src)
-    system = _build_system(spec, src, warnings)
-    mission = Mission(path=path, spec=spec, world=world, system=system, warnings=warnings)
-    _check_mission(mission, src)
+    try:
+        with np.errstate(all="raise"):
+            world = _build_world(spec, src, warnings)
+            system = _build_system(spec, src, warnings)
+            mission = Mission(path=path, spec=spec, world=world, system=system, warnings=warnings)
+            _check_mission(mission, src)
+    except (FloatingPointError, np.linalg.LinAlgError) as exc:
+        raise MissionError(path, "", f"the values give a degenerate model ({exc})",
+                           "check masses, inertias, sizes and lengths for values far too large or small") from None
     return mission
 
 
@@ -306,7 +311,7 @@ def generate_forest(f: ForestSpec, lower: Array, upper: Array, keep_out_points: 
     return boxes
 
 
-def _build_world(spec: MissionSpec, src: Source) -> World:
+def _build_world(spec: MissionSpec, src: Source, warnings: list[str]) -> World:
     lower, upper = np.array(spec.workspace.lower), np.array(spec.workspace.upper)
     if np.any(upper <= lower):
         raise src.error("workspace.upper", f"must exceed workspace.lower on every axis (lower {_fmt(lower)}, "
@@ -326,7 +331,11 @@ def _build_world(spec: MissionSpec, src: Source) -> World:
         keep = [np.array(spec.start), np.array(spec.goal)]
         if spec.tracking.start is not None:
             keep.append(np.array(spec.tracking.start))
-        boxes.extend(generate_forest(f, lower, upper, keep))
+        forest = generate_forest(f, lower, upper, keep)
+        if len(forest) < f.count:
+            warnings.append(f"{src.path}: obstacles.forest: placed {len(forest)} of {f.count} cubes; the rest did "
+                            "not fit outside the keep-out spheres (lower keep_out or count).")
+        boxes.extend(forest)
     return World(lower, upper, boxes)
 
 
@@ -376,8 +385,8 @@ def _build_system(spec: MissionSpec, src: Source, warnings: list[str]) -> System
         raise src.error("system.cables.lengths", f"has {len(spec.system.cables.lengths)} lengths for {n} UAVs",
                         "give one cable length per [[system.uav]] table")
     # Allocation P = [I ... I; hat(rho_1) ... hat(rho_n)] must have rank 6: collinear points fail.
-    centred = rho - rho.mean(axis=0)
-    if np.linalg.matrix_rank(centred, tol=1e-6) < 2:
+    sv = np.linalg.svd(rho - rho.mean(axis=0), compute_uv=False)
+    if sv[0] == 0.0 or sv[1] / sv[0] < 1e-3:  # relative: independent of the payload's scale
         raise src.error("system.payload.attach_points", "attach points are collinear, so the cables cannot "
                         "produce a moment about that line (allocation rank < 6)",
                         "place the three points on a triangle, e.g. on the payload's top face")
@@ -407,6 +416,10 @@ def _check_mission(m: Mission, src: Source) -> None:
                         f"({', '.join(f'{t:.2f}' for t in hover.tensions)} N): the centre of mass is not above "
                         "the attach-point triangle", "move the attach points so their triangle contains the "
                         "centre of mass seen from above")
+    if lim.tension_min > hover.tensions.min():
+        raise src.error("limits.tension_min", f"T_l = {lim.tension_min} N is above the hover tension of a cable "
+                        f"({hover.tensions.min():.2f} N), so the payload could not even hang still",
+                        f"lower tension_min below {hover.tensions.min():.2f} N (the paper uses 1 N)")
     worst = float(hover.tensions.max())
     if lim.tension_max < worst:
         raise src.error("limits.tension_max", f"T_u = {lim.tension_max} N is below the hover tension per cable "

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 Check = Callable[[Any], str | None]  # returns the broken rule, or None when fine
+MAX_MAGNITUDE = 1e9  # no quantity in a mission (m, s, kg, N, deg) is larger; bigger ones overflow the models
 
 
 class MissionError(Exception):
@@ -185,12 +186,14 @@ def _convert(tp: Any, value: Any, kp: str, meta: dict, src: Source) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise src.error(kp, f"must be a number (got {type(value).__name__} {value!r})", hint)
-        if value != value or value in (float("inf"), float("-inf")):
-            raise src.error(kp, "must be a finite number", hint)
+        if value != value or abs(value) > MAX_MAGNITUDE:
+            raise src.error(kp, f"must be a finite number of at most {MAX_MAGNITUDE:g} in size (got {value!r})", hint)
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise src.error(kp, f"must be an integer (got {type(value).__name__} {value!r})", hint)
+        if abs(value) > MAX_MAGNITUDE:
+            raise src.error(kp, f"must be at most {MAX_MAGNITUDE:g} in size (got {value!r})", hint)
         return value
     if tp is bool:
         if not isinstance(value, bool):

@@ -51,23 +51,28 @@ def exp_so3(w: ArrayLike) -> Array:
 
 
 def log_so3(r: ArrayLike) -> Array:
-    """Rotation vector of R (angle in [0, pi]); inverse of exp_so3 for one matrix."""
+    """Rotation vector of R (angle in [0, pi]); inverse of exp_so3 for one matrix.
+
+    The angle comes from atan2(|vee(R)|, (tr R - 1) / 2), accurate over the whole range;
+    near pi the axis comes from the symmetric part (R + R^T) / 4 + I / 2 = a a^T cos^2-free.
+    """
     r = np.asarray(r, dtype=float)
-    cos_theta = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
-    theta = float(np.arccos(cos_theta))
+    v = vee(r)  # sin(theta) * axis
+    s_theta = float(np.linalg.norm(v))
+    c_theta = (float(np.trace(r)) - 1.0) / 2.0
+    theta = float(np.arctan2(s_theta, c_theta))
     if theta < _SMALL_ANGLE:
-        return vee(r)  # sin(theta)/theta -> 1
-    if np.pi - theta < 1e-6:
-        # Near pi the antisymmetric part vanishes: take the axis from R + I.
-        m = (r + np.eye(3)) / 2.0
-        col = int(np.argmax(np.diag(m)))
-        axis = m[:, col] / np.sqrt(max(m[col, col], 1e-300))
-        axis /= np.linalg.norm(axis)
-        # Fix the sign with the (tiny) antisymmetric part when it is informative.
-        if np.dot(axis, vee(r)) < 0.0:
-            axis = -axis
-        return theta * axis
-    return theta / np.sin(theta) * vee(r)
+        return v  # theta / sin(theta) -> 1
+    if c_theta > -0.99:
+        return theta / s_theta * v
+    # Near pi: (R + R^T)/2 = cos(theta) I + (1 - cos(theta)) a a^T, so a a^T is read off it.
+    m = ((r + r.T) / 2.0 - c_theta * np.eye(3)) / (1.0 - c_theta)
+    col = int(np.argmax(np.diag(m)))
+    axis = m[:, col] / np.sqrt(max(m[col, col], 1e-300))
+    axis /= np.linalg.norm(axis)
+    if np.dot(axis, v) < 0.0:  # the antisymmetric part fixes the sign while it is informative
+        axis = -axis
+    return theta * axis
 
 
 def project_to_so3(m: ArrayLike) -> Array:

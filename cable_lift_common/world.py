@@ -225,14 +225,26 @@ class _CandidateGrid:
     def __init__(self, world: World) -> None:
         self.world = world
         extent = world.upper - world.lower
-        cell = float((np.prod(extent) / _GRID_CELLS) ** (1.0 / 3.0))
-        self.shape = np.maximum(np.ceil(extent / cell).astype(int), 1)
+        # Cubic cells of about volume / _GRID_CELLS; an axis thinner than a cell gets one layer
+        # and the cell size is recomputed over the other axes, so the total stays near _GRID_CELLS.
+        shape = np.ones(3, dtype=int)
+        free = np.ones(3, dtype=bool)
+        cell = 1.0
+        while free.any():
+            cell = float((np.prod(extent[free]) / _GRID_CELLS) ** (1.0 / free.sum()))
+            thin = free & (extent < cell)
+            if not thin.any():
+                break
+            free &= ~thin
+        shape[free] = np.maximum(np.ceil(extent[free] / cell).astype(int), 1)
+        self.shape = shape
         self.cell = extent / self.shape
         half_diag = float(np.linalg.norm(self.cell) / 2.0)
         axes = [world.lower[i] + (np.arange(self.shape[i]) + 0.5) * self.cell[i] for i in range(3)]
         centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         lists = []
-        for chunk in np.array_split(centres, max(1, len(centres) // 2000)):
+        per_chunk = max(1, 400_000 // world.num_obstacles)  # bounds the (chunk, N, 3) temporaries
+        for chunk in np.array_split(centres, max(1, len(centres) // per_chunk)):
             d = world.obstacle_distances(chunk)
             keep = d <= d.min(axis=1, keepdims=True) + 2.0 * half_diag
             lists.extend(np.nonzero(row)[0] for row in keep)

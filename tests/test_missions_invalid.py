@@ -19,10 +19,13 @@ BAD = sorted((Path(__file__).parent / "data" / "bad_missions").glob("*.toml"))
 
 
 def expectations(path: Path) -> list[str]:
+    """Fragments the message must contain: `# expect:`, `# hint:` and `# line: N` header lines."""
     out = []
     for line in path.read_text().splitlines():
         if line.startswith("# expect:") or line.startswith("# hint:"):
             out.append(line.split(":", 1)[1].strip())
+        elif line.startswith("# line:"):
+            out.append(f"line {line.split(':', 1)[1].strip()}:")
     return out
 
 
@@ -43,11 +46,15 @@ def test_malformed_mission_is_refused(path, capsys):
         assert fragment in err, f"expected {fragment!r} in {err!r}"
 
 
+CONSOLE_SCRIPT = Path(sys.executable).with_name("ground-station")
+
+
 @pytest.mark.parametrize("name", ["syntax_error", "negative_mass", "start_in_obstacle"])
 def test_refusal_through_the_console_script_has_no_traceback(name, tmp_path):
     path = Path(__file__).parent / "data" / "bad_missions" / f"{name}.toml"
     json_out = tmp_path / "out.json"
-    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "check", str(path), "--json", str(json_out)],
+    assert CONSOLE_SCRIPT.exists(), "the project must be installed (make test does it)"
+    proc = subprocess.run([str(CONSOLE_SCRIPT), "check", str(path), "--json", str(json_out)],
                           cwd=REPO, capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
@@ -66,3 +73,20 @@ def test_line_numbers_point_at_the_offending_key(capsys):
     err = capsys.readouterr().err
     line = next(i for i, l in enumerate(path.read_text().splitlines(), 1) if l.startswith("mass"))
     assert f"line {line}" in err
+
+
+def test_unwritable_json_path_is_refused_before_any_output(tmp_path, capsys):
+    code = main(["check", str(REPO / "missions" / "quick_small.toml"), "--json", str(tmp_path)])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert "is a directory" in captured.err and "Traceback" not in captured.err
+    assert captured.out == "", "no summary is printed when the output cannot be written"
+
+
+def test_fly_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
+    f = tmp_path / "taken"
+    f.write_text("keep me")
+    code = main(["fly", str(REPO / "missions" / "quick_small.toml"), "--out", str(f)])
+    assert code == 2
+    assert "is a file" in capsys.readouterr().err
+    assert f.read_text() == "keep me", "nothing already written is lost"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -111,3 +112,32 @@ def test_attitude_conversion_preserves_vectors(w, v_body_flu):
     q = so3.rot_to_quat_wxyz(r)
     back = frames.quat_ned_frd_to_enu_flu(frames.quat_enu_flu_to_ned_frd(q))
     assert np.allclose(so3.quat_wxyz_to_rot(back), r, atol=1e-9)
+
+
+@pytest.mark.parametrize("gap", [1e-3, 1e-5, 2e-6, 1e-9])
+def test_log_is_accurate_near_pi(gap):
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    w = (np.pi - gap) * axis
+    assert np.allclose(so3.log_so3(so3.exp_so3(w)), w, atol=1e-9)
+
+
+@given(rotvec, arrays(np.float64, (3, 3), elements=st.floats(-1e-3, 1e-3)))
+def test_projection_returns_the_nearest_rotation(w, noise):
+    r = so3.exp_so3(w)
+    assert np.allclose(so3.project_to_so3(r + noise), r, atol=5e-3)
+    # and no other rotation is closer (checked against nearby candidates)
+    m = r + noise
+    best = np.linalg.norm(m - so3.project_to_so3(m))
+    for k in range(3):
+        other = r @ so3.exp_so3(np.eye(3)[k] * 1e-3)
+        assert best <= np.linalg.norm(m - other) + 1e-12
+
+
+def test_projection_of_a_reflection_is_the_nearest_rotation():
+    m = np.diag([1.0, 2.0, -3.0])  # det < 0: the nearest rotation flips the smallest singular direction
+    r = so3.project_to_so3(m)
+    assert np.allclose(r, np.diag([-1.0, 1.0, -1.0]))
+    rng = np.random.default_rng(0)
+    best = np.linalg.norm(m - r)
+    for _ in range(2000):
+        assert best <= np.linalg.norm(m - so3.exp_so3(rng.normal(size=3) * 2)) + 1e-12

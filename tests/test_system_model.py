@@ -146,3 +146,15 @@ def test_system_volume_detects_collision_of_each_part():
     k = traj.first_violation_index
     assert all(not vol.check(pos[i], np.eye(3), q_up).collides for i in range(k))
     assert vol.check(pos[k], np.eye(3), q_up).collides
+
+
+def test_hover_equilibrium_with_an_asymmetric_triangle(paper_mission):
+    """Unequal tensions still balance force and both horizontal moments."""
+    rho = np.array([[0.40, 0.10, 0.38], [-0.30, 0.35, 0.38], [-0.20, -0.40, 0.38]])  # centroid off the COM
+    sys_ = dataclasses.replace(paper_mission.system, attach_points=rho)
+    hover = hover_equilibrium(sys_)
+    assert hover.feasible
+    assert np.ptp(hover.tensions) > 1.0  # genuinely unequal
+    assert np.isclose(hover.tensions.sum(), sys_.payload_mass * GRAVITY)
+    moment = sum(np.cross(r, [0, 0, t]) for r, t in zip(rho, hover.tensions))
+    assert np.allclose(moment, 0.0, atol=1e-12)

@@ -136,3 +136,28 @@ def test_candidate_grid_is_exact(oriented):
     assert np.allclose(world.clearance(pts), brute, atol=1e-12)
     scalar = np.array([world.clearance_at(p) for p in pts])
     assert np.allclose(scalar, brute, atol=1e-12)
+
+
+def test_candidate_grid_is_exact_where_the_nearest_box_changes_inside_a_cell():
+    """Many small boxes close together, queried at cell corners and on a fine lattice."""
+    rng = np.random.default_rng(5)
+    boxes = [Box(rng.uniform(1, 9, 3), rng.uniform(0.1, 0.4, 3), exp_so3(rng.normal(size=3))) for _ in range(80)]
+    world = World([0, 0, 0], [10, 10, 10], boxes)
+    world.clearance(rng.uniform(0, 10, (6000, 3)))
+    grid = world._grid
+    assert grid is not None
+    corners = np.stack(np.meshgrid(*[np.arange(n + 1) * c for n, c in zip(grid.shape, grid.cell)],
+                                   indexing="ij"), axis=-1).reshape(-1, 3)
+    lattice = rng.uniform(0, 10, (20000, 3))
+    pts = np.concatenate([corners, lattice])
+    brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
+    assert np.array_equal(world.clearance(pts), brute)
+
+
+def test_candidate_grid_stays_small_for_thin_workspaces():
+    from cable_lift_common.world import _GRID_CELLS, _CandidateGrid
+
+    for upper in ([1000, 1000, 0.001], [1000, 0.01, 0.001], [50, 50, 15]):
+        boxes = [Box(np.array([i * 0.03 * upper[0], upper[1] / 2, upper[2] / 2]), np.full(3, 0.001)) for i in range(30)]
+        grid = _CandidateGrid(World([0, 0, 0], upper, boxes))
+        assert np.prod(grid.shape) <= 1.2 * _GRID_CELLS

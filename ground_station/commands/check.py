@@ -12,7 +12,7 @@ from rich.table import Table
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
 
-from ..output import write_json
+from ..output import check_writable, write_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +56,8 @@ def summarize(m: Mission) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Validate, print the summary table, optionally write JSON."""
     console = Console()
+    if args.json:
+        check_writable(args.json)
     m = load_mission(args.mission)
     s = summarize(m)
     for w in s["warnings"]:

@@ -8,7 +8,7 @@ from rich.console import Console
 
 from cable_lift_common.mission import load_mission
 
-from ..output import default_run_dir, write_json
+from ..output import default_run_dir, run_dir, write_json
 from .check import summarize
 
 
@@ -26,17 +26,10 @@ def run(args: argparse.Namespace) -> int:
     """Check the mission, then run each stage, stopping at the first failure."""
     console = Console()
     mission = load_mission(args.mission)
-    out = default_run_dir(mission.name) if args.out is None else _ensure(args.out)
+    out = default_run_dir(mission.name) if args.out is None else run_dir(args.out)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
     summary = summarize(mission)
     write_json(out / "check.json", summary)
     console.print(f"check: valid; {summary['obstacles']['count']} obstacles, r_min {summary['r_min_m']:.3f} m")
     return 0
 
-
-def _ensure(path: str):
-    from pathlib import Path
-
-    p = Path(path)
-    p.mkdir(parents=True, exist_ok=True)
-    return p
