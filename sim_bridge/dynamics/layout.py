@@ -1,0 +1,67 @@
+"""Flat state-vector layout of the cascaded system and named views into it.
+
+The integrator works on one float64 vector so the numba kernels stay simple;
+`SystemState` gives every part a name (numpy views, no copies).
+Layout: payload x0 (3), v0 (3), R0 (9, row-major), Omega0 (3); then for each
+UAV i: q_i (3), omega_i (3), R_i (9), Omega_i (3). ENU world, FLU bodies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cable_lift_common.so3 import Array
+
+PAYLOAD_SIZE = 18
+CABLE_SIZE = 18
+#: offsets inside the payload block
+X0, V0, R0, W0 = 0, 3, 6, 15
+#: offsets inside one cable/UAV block
+Q, W, R, OM = 0, 3, 6, 15
+
+
+def state_size(n: int) -> int:
+    """Length of the state vector for n UAV-cable pairs."""
+    return PAYLOAD_SIZE + CABLE_SIZE * n
+
+
+class SystemState:
+    """Named views into a flat state vector y (edits through a view change y)."""
+
+    def __init__(self, y: Array) -> None:
+        self.y = y
+        n = (len(y) - PAYLOAD_SIZE) // CABLE_SIZE
+        self.n = n
+        blocks = y[PAYLOAD_SIZE:].reshape(n, CABLE_SIZE)
+        self.payload_position = y[X0:X0 + 3]
+        self.payload_velocity = y[V0:V0 + 3]
+        self.payload_rotation = y[R0:R0 + 9].reshape(3, 3)
+        self.payload_omega = y[W0:W0 + 3]
+        self.cable_directions = blocks[:, Q:Q + 3]
+        self.cable_omegas = blocks[:, W:W + 3]
+        self.uav_rotations = blocks[:, R:R + 9].reshape(n, 3, 3)
+        self.uav_omegas = blocks[:, OM:OM + 3]
+
+    @staticmethod
+    def zeros(n: int) -> "SystemState":
+        """A state with identity rotations, vertical cables (q_i = e3) and everything at rest at the origin."""
+        s = SystemState(np.zeros(state_size(n)))
+        s.payload_rotation[:] = np.eye(3)
+        s.uav_rotations[:] = np.eye(3)
+        s.cable_directions[:, 2] = 1.0
+        return s
+
+    def copy(self) -> "SystemState":
+        """An independent copy."""
+        return SystemState(self.y.copy())
+
+    def uav_positions(self, attach_points: Array, cable_lengths: Array) -> Array:
+        """(n, 3) UAV positions xi_i = xi_0 + R_0 rho_i + l_i q_i."""
+        return (self.payload_position + attach_points @ self.payload_rotation.T
+                + cable_lengths[:, None] * self.cable_directions)
+
+    def uav_velocities(self, attach_points: Array, cable_lengths: Array) -> Array:
+        """(n, 3) UAV velocities v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i)."""
+        arm = np.cross(self.payload_omega, attach_points) @ self.payload_rotation.T
+        dq = np.cross(self.cable_omegas, self.cable_directions)
+        return self.payload_velocity + arm + cable_lengths[:, None] * dq
