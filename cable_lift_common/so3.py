@@ -150,3 +150,12 @@ def tangent_projector(q: ArrayLike) -> Array:
     """Projector I - q q^T onto the tangent plane of S^2 at q (equals -hat(q)^2 for unit q)."""
     q = np.asarray(q, dtype=float)
     return np.eye(3) - np.outer(q, q)
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """Cross product of (..., 3) arrays, broadcasting; several times faster than np.cross on small arrays."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)

@@ -1,18 +1,37 @@
-"""[simulation] section: physics and autopilot rates of the simulator."""
+"""[simulation] section: physics and autopilot rates, autopilot gains, initial errors and wind."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..schema import param, positive
+from ..schema import at_least, in_range, non_negative, param, positive
+
+Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class SimulationParams:
-    """Physics step and vehicle autopilot rate; the time flown after the reference ends."""
+    """Physics step, vehicle attitude loop, the time flown after the reference ends, test conditions."""
 
-    physics_dt: float = param(0.001, doc="physics integration step, s", check=positive, hint="e.g. 0.001")
-    attitude_rate_hz: float = param(500.0, doc="vehicle attitude-loop rate, Hz (>= 500)", check=positive,
+    physics_dt: float = param(0.001, doc="physics integration step, s (chosen by measurement, docs/design.md)",
+                              check=in_range(1e-5, 0.01), hint="e.g. 0.001")
+    attitude_rate_hz: float = param(500.0, doc="vehicle attitude-loop rate, Hz (>= 500)", check=at_least(500.0),
                                     hint="e.g. 500")
-    settle_time_s: float = param(3.0, doc="time flown after the reference ends, s", check=positive,
+    attitude_k_r: float = param(400.0, doc="attitude gain k_R of every UAV autopilot, 1/s^2 (scaled by J_i)",
+                                check=positive, hint="e.g. 400")
+    attitude_k_omega: float = param(36.0, doc="body-rate gain k_Omega of every UAV autopilot, 1/s (scaled by J_i)",
+                                    check=positive, hint="e.g. 36")
+    settle_time_s: float = param(3.0, doc="time flown after the reference ends, s", check=non_negative,
                                  hint="e.g. 3")
+    initial_position_error: Vec3 = param((0.0, 0.0, 0.0), doc="payload position offset from the reference "
+                                         "at t = 0, m", hint="e.g. [0.5, 0, 0]")
+    initial_cable_error_deg: float = param(0.0, doc="each cable starts tilted by this angle from its planned "
+                                           "direction (azimuths spread evenly), deg",
+                                           check=in_range(0.0, 60.0), hint="e.g. 15")
+    wind_force: Vec3 = param((0.0, 0.0, 0.0), doc="steady wind force on the payload (Delta_xi0), N, ENU",
+                             hint="e.g. [2, 0, 0]")
+    wind_gust: Vec3 = param((0.0, 0.0, 0.0), doc="amplitude of a sinusoidal gust on the payload, N, ENU",
+                            hint="e.g. [1, 1, 0]")
+    wind_gust_period_s: float = param(4.0, doc="period of the gust, s", check=positive, hint="e.g. 4")
+    wind_uav_scale: float = param(0.2, doc="wind force on each UAV as a fraction of the payload's",
+                                  check=non_negative, hint="e.g. 0.2")

@@ -18,6 +18,10 @@ class Wrenches:
     uav_forces: Array
     uav_moments: Array
 
+    def __post_init__(self) -> None:
+        for name in ("payload_force", "payload_moment", "uav_forces", "uav_moments"):
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+
     @staticmethod
     def zero(n: int) -> "Wrenches":
         """No disturbance."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cable_lift_common.so3 import Array
+from cable_lift_common.so3 import Array, cross
 
 PAYLOAD_SIZE = 18
 CABLE_SIZE = 18
@@ -62,6 +62,6 @@ class SystemState:
 
     def uav_velocities(self, attach_points: Array, cable_lengths: Array) -> Array:
         """(n, 3) UAV velocities v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i)."""
-        arm = np.cross(self.payload_omega, attach_points) @ self.payload_rotation.T
-        dq = np.cross(self.cable_omegas, self.cable_directions)
+        arm = cross(self.payload_omega, attach_points) @ self.payload_rotation.T
+        dq = cross(self.cable_omegas, self.cable_directions)
         return self.payload_velocity + arm + cable_lengths[:, None] * dq

@@ -50,15 +50,16 @@ class CascadedDynamics:
         self._jinv = np.linalg.inv(self._j)
         self.max_thrust = np.array([u.max_thrust for u in system.uavs])
         self._calm = Wrenches.zero(n)
+        self._is_calm = self.wind.is_calm
 
     def wrenches(self, t: float) -> Wrenches:
         """Disturbance wrenches at time t (zero when calm)."""
-        return self._calm if self.wind.is_calm else self.wind.at(t, self.system.n)
+        return self._calm if self._is_calm else self.wind.at(t, self.system.n)
 
     def step(self, thrusts: Array, moments: Array, steps: int = 1, wrenches: Wrenches | None = None) -> StepReport:
         """Advance `steps` physics steps holding thrust f_i (saturated) and moments M_i (n, 3) constant."""
         f = np.asarray(thrusts, dtype=float)
-        clipped = np.clip(f, 0.0, self.max_thrust)
+        clipped = np.minimum(np.maximum(f, 0.0), self.max_thrust)
         saturated = clipped != f
         w = wrenches if wrenches is not None else self.wrenches(self.t)
         n = self.system.n
@@ -67,9 +68,7 @@ class CascadedDynamics:
         t_last = np.empty(n)
         advance(self.state.y, self.dt, int(steps), self._m0, self._j0, self._rho, self._m, self._l, self._j,
                 self._jinv, self.gravity, clipped, np.ascontiguousarray(moments, dtype=float),
-                np.asarray(w.payload_force, float), np.asarray(w.payload_moment, float),
-                np.ascontiguousarray(w.uav_forces, dtype=float), np.ascontiguousarray(w.uav_moments, dtype=float),
-                t_min, t_max, t_last)
+                w.payload_force, w.payload_moment, w.uav_forces, w.uav_moments, t_min, t_max, t_last)
         self.t += steps * self.dt
         slack = t_min <= self.slack_threshold
         new = int(np.count_nonzero(slack & ~self._was_slack))

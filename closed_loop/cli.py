@@ -1,0 +1,86 @@
+"""Command line of the in-process closed loop: fly, print metrics (rich), write JSON and plots."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from cable_lift_common.mission import Mission, load_mission
+from cable_lift_common.schema import MissionError
+from ground_station.errors import EXIT_BAD_INPUT, UserError
+from ground_station.output import write_json
+
+from .metrics import fidelity_violations, tracking_metrics
+from .plots import write_plots
+from .reference import choose_reference
+from .runner import run_closed_loop
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Arguments of `python -m closed_loop`."""
+    p = argparse.ArgumentParser(prog="python -m closed_loop",
+                                description="Fly MISSION's payload reference in one process (dynamics, UAV "
+                                            "attitude loops, centralized controller) and report tracking metrics.")
+    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
+    p.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (default: analytic reference)")
+    p.add_argument("--json", metavar="PATH", help="write the metrics as JSON")
+    p.add_argument("--out", metavar="DIR", help="write the PNG plots into DIR")
+    p.add_argument("--duration", type=float, metavar="S", help="fly S seconds instead of reference + settle time")
+    return p
+
+
+def print_metrics(console: Console, mission: Mission, metrics: dict[str, Any]) -> None:
+    """One table with every metric and the fidelity verdict."""
+    tr = metrics["tracking"]
+    t = Table(title=f"closed loop on {mission.name}", show_header=False)
+    t.add_column("what", style="bold")
+    t.add_column("value")
+    t.add_row("position error", f"RMS {100 * tr['pos_rms_m']:.2f} cm, max {100 * tr['pos_max_m']:.2f} cm, "
+              f"final {100 * tr['final_pos_err_m']:.2f} cm")
+    t.add_row("attitude error", f"RMS {tr['att_rms_deg']:.2f} deg, max {tr['att_max_deg']:.2f} deg")
+    t.add_row("tensions", f"{tr['min_tension_n']:.2f} .. {tr['max_tension_n']:.2f} N "
+              f"(T_l {mission.limits.tension_min}, T_u {mission.limits.tension_max}); slack events "
+              f"{tr['slack_events']}")
+    t.add_row("max swing", f"{tr['max_swing_deg']:.2f} deg (alpha_u {mission.limits.tilt_max_deg})")
+    t.add_row("collision free", str(tr["collision_free"]))
+    t.add_row("time", f"sim {metrics['sim_time_s']:.2f} s, wall {metrics['wall_time_s']:.2f} s, "
+              f"{metrics['real_time_factor']:.1f}x real time")
+    bad = fidelity_violations(mission, metrics)
+    t.add_row("fidelity bounds", "all met" if not bad else "[red]" + "; ".join(bad) + "[/red]")
+    console.print(t)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, fly, report."""
+    console = Console()
+    mission = load_mission(args.mission)
+    reference = choose_reference(mission, args.reference)
+    console.print(f"flying {reference.duration:.2f} s of reference (+ {mission.spec.simulation.settle_time_s} s "
+                  "settle)")
+    log = run_closed_loop(mission, reference, duration=args.duration)
+    metrics = tracking_metrics(mission, log)
+    print_metrics(console, mission, metrics)
+    if args.json:
+        write_json(args.json, metrics)
+    if args.out:
+        for path in write_plots(mission, log, args.out):
+            console.print(f"wrote {path}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: bad input exits 2 with one paragraph, no traceback."""
+    args = build_parser().parse_args(argv)
+    try:
+        return run(args)
+    except MissionError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code

@@ -1,0 +1,84 @@
+"""Centralized geometric controller, one step: estimate + payload setpoint -> per-UAV attitude and thrust.
+
+Structure (field notes section 5, after T. Lee, arXiv 1403.3684, rederived in ENU with
+q_i from payload to UAV; docs/design.md "Dynamics and control"), computed in law.py:
+1. payload PD + feed-forward: a_c = a_d - k_x e_x - k_v e_v, F_d = m_0 (a_c + g e3) (world);
+   e_R = vee(R_d^T R_0 - R_0^T R_d) / 2, dOmega_c = -k_R e_R - k_Omega e_Omega - hat(Omega_0) Omega_d
+   + dOmega_d, M_d = J_0 dOmega_c + Omega_0 x J_0 Omega_0 (body);
+2. allocation: P f = [R_0^T F_d; M_d], minimum norm plus the planned forces' null-space part; mu_i = R_0 f_i;
+3. desired cable directions q_id = mu_i / |mu_i| (the cable pulls the payload along +q_i);
+4. cable S^2 loop: u_i = (q_i . mu_i - m_i l_i |omega_i|^2) q_i + m_i (g e3 + a_i) - m_i l_i q_i x alpha_i,
+   a_i the commanded attach-point acceleration, alpha_i = -k_q (q_id x q_i) - k_w omega_i; this makes
+   T_i = q_i . mu_i (parallel part) and domega_i = alpha_i (perpendicular part) when a_i is met;
+5. each UAV's desired attitude from its thrust vector (b3 = u_i / |u_i|, heading e1), thrust |u_i|.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cable_lift_common.params.controller import ControllerParams
+from cable_lift_common.reference import PayloadSetpoint
+from cable_lift_common.so3 import Array
+from cable_lift_common.system_model import GRAVITY, SystemParams
+
+from .allocation import Allocation
+from .estimate import SystemEstimate
+from .law import attitude_from_thrust_kernel, control_kernel
+
+HEADING = np.array([1.0, 0.0, 0.0])  # every UAV's desired body x points east (yaw 0)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Per-UAV commands (what SET_ATTITUDE_TARGET carries, in ENU/FLU) and the controller's internals."""
+
+    rotations: Array  # (n, 3, 3) desired attitude R_id
+    thrusts: Array  # (n,) collective thrust, N
+    body_rates: Array  # (n, 3) body-rate feed-forward (zero: not used)
+    cable_directions_desired: Array  # (n, 3) q_id
+    cable_forces_desired: Array  # (n, 3) mu_i, world
+    cable_directions: Array  # (n, 3) q_i as estimated
+    force: Array  # (3,) F_d, world
+    moment: Array  # (3,) M_d, body
+
+
+def attitude_from_thrust(u: Array, heading: Array = HEADING) -> tuple[Array, Array]:
+    """(n, 3, 3) attitudes with body z along each thrust vector u (n, 3) and x toward `heading`; thrusts |u|."""
+    u = np.ascontiguousarray(u, dtype=float).reshape(-1, 3)
+    rot = np.empty((len(u), 3, 3))
+    thrust = np.array([attitude_from_thrust_kernel(ui, heading, rot[i]) for i, ui in enumerate(u)])
+    return rot, thrust
+
+
+class CentralizedController:
+    """The onboard computer's controller for the whole system (one call per control tick)."""
+
+    def __init__(self, system: SystemParams, params: ControllerParams, gravity: float = GRAVITY) -> None:
+        self.system = system
+        self.params = params
+        self.gravity = float(gravity)
+        self.allocation = Allocation(system.attach_points)
+        self._rho = np.ascontiguousarray(system.attach_points, dtype=float)
+        self._m = np.ascontiguousarray(system.uav_masses, dtype=float)
+        self._l = np.ascontiguousarray(system.cable_lengths, dtype=float)
+        self._j0 = np.ascontiguousarray(system.payload_inertia, dtype=float)
+        self._gains = np.array([params.k_x, params.k_v, params.k_r, params.k_omega, params.k_q, params.k_w])
+
+    def step(self, est: SystemEstimate, sp: PayloadSetpoint) -> ControlOutput:
+        """Desired attitude and thrust per UAV for this estimate and setpoint."""
+        n = self.system.n
+        rot, thrust = np.empty((n, 3, 3)), np.empty(n)
+        q_d, mu, q = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        f_d, m_d = np.empty(3), np.empty(3)
+        c = np.ascontiguousarray
+        control_kernel(c(est.payload_position, float), c(est.payload_velocity, float), c(est.payload_rotation, float),
+                       c(est.payload_omega, float), c(est.uav_positions, float), c(est.uav_velocities, float),
+                       c(sp.position, float), c(sp.velocity, float), c(sp.acceleration, float), c(sp.rotation, float),
+                       c(sp.angular_velocity, float), c(sp.angular_acceleration, float), c(sp.cable_forces, float),
+                       float(self.system.payload_mass), self._j0, self._rho, self._m, self._l, self.gravity,
+                       self._gains, bool(self.params.use_planned_forces), self.allocation.p_pinv,
+                       self.allocation.null_projector, HEADING, rot, thrust, q_d, mu, q, f_d, m_d)
+        return ControlOutput(rot, thrust, np.zeros((n, 3)), q_d, mu, q, f_d, m_d)

@@ -1,0 +1,90 @@
+"""The control law of geometric.py as one compiled kernel (numba): the per-tick maths without Python overhead.
+
+Same equations and order as documented in geometric.py; arrays in, arrays out.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def attitude_from_thrust_kernel(u, heading, rot_out):
+    """Write the attitude with body z along u and body x toward heading into rot_out; return |u|."""
+    f = np.sqrt(u @ u)
+    b3 = u / f
+    b2 = _cross(b3, heading)
+    b2 = b2 / np.sqrt(b2 @ b2)
+    b1 = _cross(b2, b3)
+    for r in range(3):
+        rot_out[r, 0] = b1[r]
+        rot_out[r, 1] = b2[r]
+        rot_out[r, 2] = b3[r]
+    return f
+
+
+@njit(cache=True)
+def cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q, omega):
+    """q_i = (xi_i - xi_0 - R_0 rho_i) / |.|; omega_i = q_i x (tangent relative velocity / chord)."""
+    for i in range(rho.shape[0]):
+        rel = uav_x[i] - x0 - r0 @ rho[i]
+        length = np.sqrt(rel @ rel)
+        qi = rel / length
+        dv = uav_v[i] - v0 - r0 @ _cross(w0, rho[i])
+        dv = dv - (dv @ qi) * qi
+        q[i] = qi
+        omega[i] = _cross(qi, dv / length)
+
+
+@njit(cache=True)
+def control_kernel(x0, v0, r0, w0, uav_x, uav_v, sp_p, sp_v, sp_a, sp_r, sp_w, sp_dw, sp_forces,
+                   m0, j0, rho, m, l, g, gains, use_planned, p_pinv, null_proj, heading,
+                   rot_out, thrust_out, qd_out, mu_out, q_out, fd_out, md_out):
+    """One controller tick: see geometric.py for the equations (steps 1 to 5)."""
+    kx, kv, kr, kw0, kq, kw = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    n = rho.shape[0]
+    omega = np.empty((n, 3))
+    cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q_out, omega)
+    e3 = np.array([0.0, 0.0, 1.0])
+    # 1. payload loop
+    a_cmd = sp_a - kx * (x0 - sp_p) - kv * (v0 - sp_v)
+    f_d = m0 * (a_cmd + g * e3)
+    rel = r0.T @ sp_r
+    d = rel.T - rel  # R_d^T R_0 - R_0^T R_d
+    e_r = 0.5 * np.array([d[2, 1], d[0, 2], d[1, 0]])
+    w_d = rel @ sp_w
+    dw_cmd = -kr * e_r - kw0 * (w0 - w_d) - _cross(w0, w_d) + rel @ sp_dw
+    m_d = j0 @ dw_cmd + _cross(w0, j0 @ w0)
+    # 2. allocation: minimum norm + null-space part of the planned forces (reference body frame)
+    wrench = np.empty(6)
+    wrench[:3] = r0.T @ f_d
+    wrench[3:] = m_d
+    fb = p_pinv @ wrench
+    if use_planned:
+        internal = np.empty(3 * n)
+        for i in range(n):
+            internal[3 * i:3 * i + 3] = sp_r.T @ sp_forces[i]
+        fb = fb + null_proj @ internal
+    for i in range(n):
+        mu = r0 @ fb[3 * i:3 * i + 3]
+        mu_out[i] = mu
+        # 3. desired cable direction
+        qd = mu / np.sqrt(mu @ mu)
+        qd_out[i] = qd
+        # 4. cable loop
+        qi = q_out[i]
+        wi = omega[i]
+        a_att = a_cmd + r0 @ (_cross(dw_cmd, rho[i]) + _cross(w0, _cross(w0, rho[i])))
+        alpha = -kq * _cross(qd, qi) - kw * wi
+        ml = m[i] * l[i]
+        u = ((qi @ mu) - ml * (wi @ wi)) * qi + m[i] * (g * e3 + a_att) - ml * _cross(qi, alpha)
+        # 5. desired attitude from the thrust vector
+        thrust_out[i] = attitude_from_thrust_kernel(u, heading, rot_out[i])
+    fd_out[:] = f_d
+    md_out[:] = m_d
