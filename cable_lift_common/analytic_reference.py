@@ -147,7 +147,7 @@ class AnalyticReference:
 def straight_toward(start: Array, goal: Array, world: World, clearance: float, max_length: float) -> Line:
     """The longest collision-free straight leg from start toward goal (segment clearance >= clearance).
 
-    Bisection on the fraction of the way to the goal (40 steps), capped at max_length.
+    Bisection on the fraction of the way to the goal (24 steps), capped at max_length.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     d = goal - start
@@ -155,7 +155,7 @@ def straight_toward(start: Array, goal: Array, world: World, clearance: float, m
     if world.segment_clearance(start, start + frac_max * d) >= clearance:
         return Line(start, start + frac_max * d)
     lo, hi = 0.0, frac_max
-    for _ in range(40):
+    for _ in range(24):
         mid = 0.5 * (lo + hi)
         if world.segment_clearance(start, start + mid * d) >= clearance:
             lo = mid

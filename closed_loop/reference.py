@@ -6,16 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_lift_common.analytic_reference import AnalyticReference, Arc, Line, straight_toward
+from cable_lift_common.analytic_reference import AnalyticReference, Line, straight_toward
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference
 from ground_station.errors import UserError
 
-#: longest straight leg of the default reference, m
-DEFAULT_LEG_MAX_M = 20.0
-#: radius and sweep of the default reference's turn
-DEFAULT_TURN_RADIUS_M = 4.0
-DEFAULT_TURN_SWEEP_RAD = np.pi / 2
+#: longest and shortest straight leg of the default reference, m, and the most legs
+DEFAULT_LEG_MAX_M = 15.0
+DEFAULT_LEG_MIN_M = 2.0
+DEFAULT_LEGS = 4
 
 
 def load_reference(path: str | Path, mission: Mission) -> PayloadReference:
@@ -25,24 +24,44 @@ def load_reference(path: str | Path, mission: Mission) -> PayloadReference:
                     "analytic default reference")
 
 
-def default_reference(mission: Mission) -> AnalyticReference:
-    """The documented analytic reference: a collision-free straight leg toward the goal, then a left turn.
+def free_tour(mission: Mission, legs: int = DEFAULT_LEGS) -> list[Line]:
+    """Horizontal collision-free straight legs from the tracking start: a stand-in route, not a planner.
 
-    The straight leg starts at the tracking start and is the longest collision-free part
-    (segment clearance >= r_min) of the line to the goal, at most DEFAULT_LEG_MAX_M. The turn
-    (a horizontal 90 deg arc of radius DEFAULT_TURN_RADIUS_M, turning left) is appended only when
-    its samples keep clearance r_min; each leg is rest-to-rest within v_max and a_max.
+    Each leg takes, among 16 headings (every 22.5 deg, first toward the goal) that turn at
+    least 45 deg and at most 135 deg from the previous leg, the longest part of the ray with
+    segment clearance >= r_min (at most DEFAULT_LEG_MAX_M); legs shorter than
+    DEFAULT_LEG_MIN_M end the tour.
     """
-    line = straight_toward(mission.tracking_start, mission.goal, mission.world, mission.r_min, DEFAULT_LEG_MAX_M)
-    legs: list[Line | Arc] = [line]
-    d = line.end - line.start
-    heading = np.arctan2(d[1], d[0]) if np.linalg.norm(d[:2]) > 1e-9 else 0.0
-    # turning left: the centre lies to the left of the heading
-    center = line.end + DEFAULT_TURN_RADIUS_M * np.array([-np.sin(heading), np.cos(heading), 0.0])
-    arc = Arc(center, DEFAULT_TURN_RADIUS_M, heading - np.pi / 2, DEFAULT_TURN_SWEEP_RAD)
-    samples = np.array([arc.derivs(s)[0] for s in np.linspace(0.0, 1.0, 50)])
-    if np.min(mission.world.clearance(samples)) >= mission.r_min:
-        legs.append(arc)
+    p = mission.tracking_start.astype(float)
+    to_goal = mission.goal - p
+    base = float(np.arctan2(to_goal[1], to_goal[0]))
+    route: list[Line] = []
+    previous: float | None = None
+    for _ in range(legs):
+        best: Line | None = None
+        for k in range(16):
+            heading = base + k * np.pi / 8
+            if previous is not None:
+                turn = abs((heading - previous + np.pi) % (2 * np.pi) - np.pi)
+                if not np.pi / 4 - 1e-9 <= turn <= 3 * np.pi / 4 + 1e-9:
+                    continue
+            target = p + DEFAULT_LEG_MAX_M * np.array([np.cos(heading), np.sin(heading), 0.0])
+            leg = straight_toward(p, target, mission.world, mission.r_min, DEFAULT_LEG_MAX_M)
+            if best is None or leg.length > best.length + 1e-6:
+                best, best_heading = leg, heading
+        if best is None or best.length < DEFAULT_LEG_MIN_M:
+            break
+        route.append(best)
+        p, previous = best.end, best_heading
+    return route
+
+
+def default_reference(mission: Mission) -> AnalyticReference:
+    """The documented analytic reference: free_tour's legs, each rest-to-rest within v_max and a_max."""
+    legs = free_tour(mission)
+    if not legs:
+        raise UserError(f"no collision-free straight leg of at least {DEFAULT_LEG_MIN_M} m leaves the tracking "
+                        f"start {mission.tracking_start.tolist()} (clearance r_min = {mission.r_min:.3f} m)")
     return AnalyticReference(legs, mission.system, mission.limits.v_max, mission.limits.a_max)
 
 

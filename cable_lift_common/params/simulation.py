@@ -17,10 +17,10 @@ class SimulationParams:
                               check=in_range(1e-5, 0.01), hint="e.g. 0.001")
     attitude_rate_hz: float = param(500.0, doc="vehicle attitude-loop rate, Hz (>= 500)", check=at_least(500.0),
                                     hint="e.g. 500")
-    attitude_k_r: float = param(400.0, doc="attitude gain k_R of every UAV autopilot, 1/s^2 (scaled by J_i)",
-                                check=positive, hint="e.g. 400")
-    attitude_k_omega: float = param(36.0, doc="body-rate gain k_Omega of every UAV autopilot, 1/s (scaled by J_i)",
-                                    check=positive, hint="e.g. 36")
+    attitude_k_r: float = param(900.0, doc="attitude gain k_R of every UAV autopilot, 1/s^2 (scaled by J_i)",
+                                check=positive, hint="e.g. 900")
+    attitude_k_omega: float = param(54.0, doc="body-rate gain k_Omega of every UAV autopilot, 1/s (scaled by J_i)",
+                                    check=positive, hint="e.g. 54")
     settle_time_s: float = param(3.0, doc="time flown after the reference ends, s", check=non_negative,
                                  hint="e.g. 3")
     initial_position_error: Vec3 = param((0.0, 0.0, 0.0), doc="payload position offset from the reference "
