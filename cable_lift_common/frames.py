@@ -56,3 +56,18 @@ def quat_enu_flu_to_ned_frd(q_wxyz: ArrayLike) -> Array:
 def quat_ned_frd_to_enu_flu(q_wxyz: ArrayLike) -> Array:
     """Quaternion (w, x, y, z) from MAVLink's NED/FRD attitude to the project's ENU/FLU."""
     return rot_to_quat_wxyz(rot_ned_frd_to_enu_flu(quat_wxyz_to_rot(q_wxyz)))
+
+
+def attitude_target_to_mavlink(r_enu_flu: ArrayLike, thrust_n: float, max_thrust_n: float) -> tuple[Array, float]:
+    """SET_ATTITUDE_TARGET payload from a controller command: NED/FRD quaternion (w, x, y, z), thrust in [0, 1].
+
+    The collective thrust is normalized linearly by the vehicle's maximum thrust and clipped to [0, 1].
+    """
+    q = rot_to_quat_wxyz(rot_enu_flu_to_ned_frd(r_enu_flu))
+    return q, float(np.clip(thrust_n / max_thrust_n, 0.0, 1.0))
+
+
+def attitude_target_from_mavlink(q_ned_frd_wxyz: ArrayLike, thrust_normalized: float,
+                                 max_thrust_n: float) -> tuple[Array, float]:
+    """Inverse of attitude_target_to_mavlink: (R FLU -> ENU, collective thrust in N)."""
+    return rot_ned_frd_to_enu_flu(quat_wxyz_to_rot(q_ned_frd_wxyz)), float(thrust_normalized) * max_thrust_n

@@ -11,6 +11,7 @@ from cable_lift_common.system_model import GRAVITY, SystemParams
 
 from .disturbance import Wind, Wrenches
 from .integrator import advance
+from .model import derivative
 from .layout import SystemState
 
 
@@ -55,6 +56,16 @@ class CascadedDynamics:
     def wrenches(self, t: float) -> Wrenches:
         """Disturbance wrenches at time t (zero when calm)."""
         return self._calm if self._is_calm else self.wind.at(t, self.system.n)
+
+    def tensions(self, thrusts: Array, moments: Array) -> Array:
+        """(n,) cable tensions T_i at the current state under these inputs (saturated thrust), N."""
+        clipped = np.minimum(np.maximum(np.asarray(thrusts, dtype=float), 0.0), self.max_thrust)
+        w = self.wrenches(self.t)
+        out, dy = np.empty(self.system.n), np.empty_like(self.state.y)
+        derivative(self.state.y, dy, out, self._m0, self._j0, self._rho, self._m, self._l, self._j, self._jinv,
+                   self.gravity, clipped, np.ascontiguousarray(moments, dtype=float), w.payload_force,
+                   w.payload_moment, w.uav_forces, w.uav_moments)
+        return out
 
     def step(self, thrusts: Array, moments: Array, steps: int = 1, wrenches: Wrenches | None = None) -> StepReport:
         """Advance `steps` physics steps holding thrust f_i (saturated) and moments M_i (n, 3) constant."""

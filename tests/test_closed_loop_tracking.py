@@ -1,0 +1,88 @@
+"""Closed loop in one process: fidelity bounds on a short reference, convergence from an initial error, CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cable_lift_common.analytic_reference import AnalyticReference, Arc, straight_toward
+from closed_loop.metrics import cable_config_errors, fidelity_violations, tracking_metrics, uav_config_errors
+from closed_loop.runner import run_closed_loop
+
+from conftest import MISSIONS, REPO
+
+
+def _with_simulation(mission, **changes):
+    sim = dataclasses.replace(mission.spec.simulation, **changes)
+    return dataclasses.replace(mission, spec=dataclasses.replace(mission.spec, simulation=sim))
+
+
+@pytest.fixture(scope="module")
+def short_reference(paper_mission):
+    """The collision-free first metres of the line from the paper's tracking start toward its goal."""
+    m = paper_mission
+    leg = straight_toward(m.tracking_start, m.goal, m.world, m.r_min, 4.0)
+    assert leg.length > 2.5
+    return AnalyticReference([leg], m.system, m.limits.v_max, m.limits.a_max)
+
+
+def test_short_reference_meets_fidelity_bounds(paper_mission, short_reference):
+    mission = _with_simulation(paper_mission, settle_time_s=1.0)
+    log = run_closed_loop(mission, short_reference)
+    metrics = tracking_metrics(mission, log)
+    assert fidelity_violations(mission, metrics) == []
+    assert metrics["sim_time_s"] == pytest.approx(short_reference.duration + 1.0, abs=0.011)
+    # the reference was flown, not skipped
+    assert np.linalg.norm(log.position[-1] - log.position[0]) > 2.5
+
+
+def test_arc_reference_tracks_with_centripetal_load(paper_mission):
+    p0 = paper_mission.tracking_start
+    arc = Arc(p0 - np.array([2.0, 0.0, 0.0]), 2.0, 0.0, np.pi / 2)
+    ref = AnalyticReference([arc], paper_mission.system, paper_mission.limits.v_max, paper_mission.limits.a_max)
+    log = run_closed_loop(_with_simulation(paper_mission, settle_time_s=0.5), ref)
+    e = np.linalg.norm(log.position - log.ref_position, axis=1)
+    assert np.sqrt(np.mean(e**2)) < 0.05 and e.max() < 0.15
+    assert log.slack_events == 0
+
+
+def test_converges_from_initial_error(paper_mission, short_reference):
+    """0.5 m payload offset and 15 deg per cable: configuration errors below 1e-3 within 3 s."""
+    mission = _with_simulation(paper_mission, initial_position_error=(0.5, 0.0, 0.0), initial_cable_error_deg=15.0)
+    log = run_closed_loop(mission, short_reference, duration=4.0)
+    cable, uav = cable_config_errors(log), uav_config_errors(log)
+    assert cable[0].max() > 0.02  # it did start with a large error (15 deg is 0.034)
+    after = log.t >= 3.0
+    assert cable[after].max() < 1e-3
+    assert uav[after].max() < 1e-3
+    assert log.slack_events == 0
+
+
+def test_cli_writes_the_issue_json_keys(tmp_path):
+    out, js = tmp_path / "plots", tmp_path / "m.json"
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(MISSIONS / "quick_small.toml"),
+                           "--json", str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(js.read_text())
+    assert set(data) == {"tracking", "sim_time_s", "wall_time_s", "real_time_factor"}
+    assert set(data["tracking"]) == {"pos_rms_m", "pos_max_m", "att_rms_deg", "att_max_deg", "min_tension_n",
+                                     "max_tension_n", "max_swing_deg", "slack_events", "collision_free",
+                                     "final_pos_err_m"}
+    assert data["tracking"]["collision_free"] is True
+    assert sorted(p.name for p in out.glob("*.png")) == ["cable_config_errors.png", "payload_attitude.png",
+                                                         "payload_position.png", "swing_tension.png",
+                                                         "uav_config_errors.png"]
+
+
+def test_reference_file_is_refused_clearly(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "closed_loop", str(MISSIONS / "quick_small.toml"), "--reference",
+                           str(tmp_path / "t.json")], cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Stage II trajectory files are not supported yet" in proc.stderr
+    assert "Traceback" not in proc.stderr
