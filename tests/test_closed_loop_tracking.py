@@ -86,3 +86,19 @@ def test_reference_file_is_refused_clearly(tmp_path):
     assert proc.returncode == 2
     assert "Stage II trajectory files are not supported yet" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_integral_action_rejects_steady_wind(paper_mission):
+    """Hover in a steady 3 N wind: the integral removes the PD's static offset (about 0.2 m)."""
+    p0 = paper_mission.tracking_start
+    ref = AnalyticReference([straight_toward(p0, p0 + np.array([0.0, 0.0, 0.01]), paper_mission.world, 0.0, 1.0)],
+                            paper_mission.system, 2.0, 1.0)
+    windy = _with_simulation(paper_mission, wind_force=(3.0, 0.0, 0.0))
+    finals = {}
+    for k_i in (0.0, paper_mission.spec.controller.k_i):
+        ctl = dataclasses.replace(windy.spec.controller, k_i=k_i)
+        m = dataclasses.replace(windy, spec=dataclasses.replace(windy.spec, controller=ctl))
+        log = run_closed_loop(m, ref, duration=15.0)
+        finals[k_i] = float(np.linalg.norm(log.position[-1] - log.ref_position[-1]))
+    assert finals[0.0] > 0.1
+    assert finals[paper_mission.spec.controller.k_i] < 0.02

@@ -72,5 +72,7 @@ def test_position_error_pushes_back(quick_mission):
     out = CentralizedController(system, quick_mission.spec.controller).step(
         estimate(s, quick_mission), PayloadSetpoint.hover(np.array([4.0, 5.0, 6.0]), h.tensions))
     k = quick_mission.spec.controller
-    np.testing.assert_allclose(out.force[0], -system.payload_mass * k.k_x * 0.5, atol=1e-9)
+    # PD plus one controller tick of the integral
+    np.testing.assert_allclose(out.force[0], -system.payload_mass * (k.k_x * 0.5 + k.k_i * 0.5 / k.rate_hz),
+                               atol=1e-9)
     assert np.all(out.cable_directions_desired[:, 0] < 0.0)

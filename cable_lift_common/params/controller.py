@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..schema import param, positive
+from ..schema import non_negative, param, positive
 
 
 @dataclass(frozen=True)
@@ -14,10 +14,16 @@ class ControllerParams:
     rate_hz: float = param(100.0, doc="centralized controller rate, Hz", check=positive, hint="e.g. 100")
     k_x: float = param(4.0, doc="payload position gain, 1/s^2 (times m0)", check=positive, hint="e.g. 4")
     k_v: float = param(4.0, doc="payload velocity gain, 1/s (times m0)", check=positive, hint="e.g. 4")
+    k_i: float = param(1.0, doc="payload position integral gain, 1/s^3 (times m0); 0 turns it off",
+                       check=non_negative, hint="e.g. 1 (keep k_i < k_x k_v)")
+    integral_limit: float = param(2.0, doc="clamp of each axis of the position-error integral, m s",
+                                  check=non_negative, hint="e.g. 2")
     k_r: float = param(16.0, doc="payload attitude gain, 1/s^2 (times J0)", check=positive, hint="e.g. 16")
     k_omega: float = param(7.0, doc="payload angular-velocity gain, 1/s (times J0)", check=positive,
                            hint="e.g. 7")
     k_q: float = param(100.0, doc="cable direction gain, 1/s^2", check=positive, hint="e.g. 100")
     k_w: float = param(16.0, doc="cable angular-velocity gain, 1/s", check=positive, hint="e.g. 16")
+    cable_feedforward: bool = param(True, doc="feed the desired cable rate and acceleration forward from the "
+                                    "reference's jerk and snap", hint="true or false")
     use_planned_forces: bool = param(True, doc="take the null-space (internal) part of the allocation from the "
                                      "planned cable forces", hint="true or false")

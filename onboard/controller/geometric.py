@@ -2,14 +2,19 @@
 
 Structure (field notes section 5, after T. Lee, arXiv 1403.3684, rederived in ENU with
 q_i from payload to UAV; docs/design.md "Dynamics and control"), computed in law.py:
-1. payload PD + feed-forward: a_c = a_d - k_x e_x - k_v e_v, F_d = m_0 (a_c + g e3) (world);
+1. payload PID + feed-forward: a_c = a_d - k_x e_x - k_v e_v - k_i int(e_x), F_d = m_0 (a_c + g e3) (world),
+   the integral clamped per axis to integral_limit (anti-windup; it rejects steady wind);
    e_R = vee(R_d^T R_0 - R_0^T R_d) / 2, dOmega_c = -k_R e_R - k_Omega e_Omega - hat(Omega_0) Omega_d
    + dOmega_d, M_d = J_0 dOmega_c + Omega_0 x J_0 Omega_0 (body);
 2. allocation: P f = [R_0^T F_d; M_d], minimum norm plus the planned forces' null-space part; mu_i = R_0 f_i;
-3. desired cable directions q_id = mu_i / |mu_i| (the cable pulls the payload along +q_i);
+3. desired cable directions q_id = mu_i / |mu_i| (the cable pulls the payload along +q_i), with
+   omega_id = q_id x dq_id and domega_id = q_id x ddq_id from dmu_i, ddmu_i = the allocation's force
+   columns applied to m_0 j_ref and m_0 s_ref (reference jerk and snap: feed-forward only, the feedback
+   part of mu_i is not differentiated);
 4. cable S^2 loop: u_i = (q_i . mu_i - m_i l_i |omega_i|^2) q_i + m_i (g e3 + a_i) - m_i l_i q_i x alpha_i,
-   a_i the commanded attach-point acceleration, alpha_i = -k_q (q_id x q_i) - k_w omega_i; this makes
-   T_i = q_i . mu_i (parallel part) and domega_i = alpha_i (perpendicular part) when a_i is met;
+   a_i the commanded attach-point acceleration, alpha_i = -k_q e_q - k_w e_w - (q_i . omega_id) dq_id
+   - hat(q_i)^2 domega_id with e_q = q_id x q_i, e_w = omega_i + hat(q_i)^2 omega_id (Lee's S^2 law); this
+   makes T_i = q_i . mu_i (parallel part) and domega_i = alpha_i (perpendicular part) when a_i is met;
 5. each UAV's desired attitude from its thrust vector (b3 = u_i / |u_i|, heading e1), thrust |u_i|.
 """
 
@@ -65,18 +70,25 @@ class CentralizedController:
         self._m = np.ascontiguousarray(system.uav_masses, dtype=float)
         self._l = np.ascontiguousarray(system.cable_lengths, dtype=float)
         self._j0 = np.ascontiguousarray(system.payload_inertia, dtype=float)
-        self._gains = np.array([params.k_x, params.k_v, params.k_r, params.k_omega, params.k_q, params.k_w])
+        self._gains = np.array([params.k_x, params.k_v, params.k_r, params.k_omega, params.k_q, params.k_w,
+                                1.0 if params.cable_feedforward else 0.0, params.k_i])
+        self.position_error_integral = np.zeros(3)
 
     def step(self, est: SystemEstimate, sp: PayloadSetpoint) -> ControlOutput:
-        """Desired attitude and thrust per UAV for this estimate and setpoint."""
+        """Desired attitude and thrust per UAV for this estimate and setpoint (advances the integral by 1 / rate)."""
         n = self.system.n
+        lim = self.params.integral_limit
+        e_int = np.clip(self.position_error_integral + (est.payload_position - sp.position) / self.params.rate_hz,
+                        -lim, lim)
+        self.position_error_integral = e_int
         rot, thrust = np.empty((n, 3, 3)), np.empty(n)
         q_d, mu, q = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
         f_d, m_d = np.empty(3), np.empty(3)
         c = np.ascontiguousarray
         control_kernel(c(est.payload_position, float), c(est.payload_velocity, float), c(est.payload_rotation, float),
-                       c(est.payload_omega, float), c(est.uav_positions, float), c(est.uav_velocities, float),
-                       c(sp.position, float), c(sp.velocity, float), c(sp.acceleration, float), c(sp.rotation, float),
+                       c(est.payload_omega, float), c(est.uav_positions, float), c(est.uav_velocities, float), e_int,
+                       c(sp.position, float), c(sp.velocity, float), c(sp.acceleration, float), c(sp.jerk, float),
+                       c(sp.snap, float), c(sp.rotation, float),
                        c(sp.angular_velocity, float), c(sp.angular_acceleration, float), c(sp.cable_forces, float),
                        float(self.system.payload_mass), self._j0, self._rho, self._m, self._l, self.gravity,
                        self._gains, bool(self.params.use_planned_forces), self.allocation.p_pinv,

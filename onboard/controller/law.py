@@ -43,17 +43,30 @@ def cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q, omega):
 
 
 @njit(cache=True)
-def control_kernel(x0, v0, r0, w0, uav_x, uav_v, sp_p, sp_v, sp_a, sp_r, sp_w, sp_dw, sp_forces,
+def cable_feedforward(mu, dmu, ddmu):
+    """(q_d, dq_d, omega_d, domega_d) of q_d = mu / |mu| from mu and its first two time derivatives."""
+    norm = np.sqrt(mu @ mu)
+    qd = mu / norm
+    dqd = (dmu - (qd @ dmu) * qd) / norm
+    # d/dt of (I - q q^T) dmu / |mu|, with d|mu|/dt = q . dmu
+    ddqd = ((ddmu - (qd @ ddmu) * qd) - (dqd @ dmu) * qd - (qd @ dmu) * dqd) / norm - (qd @ dmu) * dqd / norm
+    wd = _cross(qd, dqd)
+    dwd = _cross(qd, ddqd)
+    return qd, dqd, wd, dwd
+
+
+@njit(cache=True)
+def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, sp_s, sp_r, sp_w, sp_dw, sp_forces,
                    m0, j0, rho, m, l, g, gains, use_planned, p_pinv, null_proj, heading,
                    rot_out, thrust_out, qd_out, mu_out, q_out, fd_out, md_out):
     """One controller tick: see geometric.py for the equations (steps 1 to 5)."""
-    kx, kv, kr, kw0, kq, kw = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    kx, kv, kr, kw0, kq, kw, ff = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6]
     n = rho.shape[0]
     omega = np.empty((n, 3))
     cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q_out, omega)
     e3 = np.array([0.0, 0.0, 1.0])
     # 1. payload loop
-    a_cmd = sp_a - kx * (x0 - sp_p) - kv * (v0 - sp_v)
+    a_cmd = sp_a - kx * (x0 - sp_p) - kv * (v0 - sp_v) - gains[7] * e_int
     f_d = m0 * (a_cmd + g * e3)
     rel = r0.T @ sp_r
     d = rel.T - rel  # R_d^T R_0 - R_0^T R_d
@@ -74,14 +87,18 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, sp_p, sp_v, sp_a, sp_r, sp_w, s
     for i in range(n):
         mu = r0 @ fb[3 * i:3 * i + 3]
         mu_out[i] = mu
-        # 3. desired cable direction
-        qd = mu / np.sqrt(mu @ mu)
+        # 3. desired cable direction, with its rate and acceleration from the reference's jerk and snap
+        # (feed-forward only: the force columns of the allocation applied to m_0 j_ref and m_0 s_ref)
+        alloc = r0 @ p_pinv[3 * i:3 * i + 3, 0:3] @ r0.T
+        qd, dqd, wd, dwd = cable_feedforward(mu, ff * m0 * (alloc @ sp_j), ff * m0 * (alloc @ sp_s))
         qd_out[i] = qd
-        # 4. cable loop
+        # 4. cable loop (Lee's S^2 tracking law: e_q = q_d x q, e_w = omega - (omega_d - (q . omega_d) q))
         qi = q_out[i]
         wi = omega[i]
         a_att = a_cmd + r0 @ (_cross(dw_cmd, rho[i]) + _cross(w0, _cross(w0, rho[i])))
-        alpha = -kq * _cross(qd, qi) - kw * wi
+        e_w = wi - (wd - (qi @ wd) * qi)
+        alpha = -kq * _cross(qd, qi) - kw * e_w - (qi @ wd) * dqd - (dwd - (qi @ dwd) * qi)
+        alpha = alpha - (qi @ alpha) * qi  # keep it tangent at q_i
         ml = m[i] * l[i]
         u = ((qi @ mu) - ml * (wi @ wi)) * qi + m[i] * (g * e3 + a_att) - ml * _cross(qi, alpha)
         # 5. desired attitude from the thrust vector
