@@ -19,21 +19,35 @@ from cable_lift_common.so3 import Array
 
 
 @njit(cache=True)
+def _mat_vec(a, v):
+    """a @ v for 3x3 a (scalar code: numba would call BLAS, slow at this size)."""
+    return np.array([a[0, 0] * v[0] + a[0, 1] * v[1] + a[0, 2] * v[2],
+                     a[1, 0] * v[0] + a[1, 1] * v[1] + a[1, 2] * v[2],
+                     a[2, 0] * v[0] + a[2, 1] * v[1] + a[2, 2] * v[2]])
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
 def attitude_moments(r, omega, r_d, omega_d, j, k_r, k_w, out):
     """Write M_i (n, 3) for attitudes r (n, 3, 3), rates omega (n, 3), targets r_d and omega_d."""
+    e = np.empty((3, 3))
     for i in range(r.shape[0]):
-        e = r_d[i].T @ r[i]
-        er0 = 0.5 * (e[2, 1] - e[1, 2])
-        er1 = 0.5 * (e[0, 2] - e[2, 0])
-        er2 = 0.5 * (e[1, 0] - e[0, 1])
-        wd = r[i].T @ (r_d[i] @ omega_d[i])
+        ri, rdi = r[i], r_d[i]
+        for a in range(3):
+            for b in range(3):
+                e[a, b] = rdi[0, a] * ri[0, b] + rdi[1, a] * ri[1, b] + rdi[2, a] * ri[2, b]  # R_d^T R
+        er = 0.5 * np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
+        wd_world = _mat_vec(rdi, omega_d[i])
+        wd = np.array([ri[0, 0] * wd_world[0] + ri[1, 0] * wd_world[1] + ri[2, 0] * wd_world[2],
+                       ri[0, 1] * wd_world[0] + ri[1, 1] * wd_world[1] + ri[2, 1] * wd_world[2],
+                       ri[0, 2] * wd_world[0] + ri[1, 2] * wd_world[1] + ri[2, 2] * wd_world[2]])  # R^T R_d Omega_d
         w = omega[i]
-        ew = w - wd
-        a = np.array([-k_r * er0 - k_w * ew[0], -k_r * er1 - k_w * ew[1], -k_r * er2 - k_w * ew[2]])
-        jw = j[i] @ w
-        gyro = np.array([w[1] * jw[2] - w[2] * jw[1], w[2] * jw[0] - w[0] * jw[2], w[0] * jw[1] - w[1] * jw[0]])
-        wxwd = np.array([w[1] * wd[2] - w[2] * wd[1], w[2] * wd[0] - w[0] * wd[2], w[0] * wd[1] - w[1] * wd[0]])
-        out[i] = j[i] @ (a - wxwd) + gyro
+        acc = -k_r * er - k_w * (w - wd) - _cross(w, wd)
+        out[i] = _mat_vec(j[i], acc) + _cross(w, _mat_vec(j[i], w))
 
 
 class AttitudeAutopilot:

@@ -69,20 +69,14 @@ class CascadedDynamics:
 
     def step(self, thrusts: Array, moments: Array, steps: int = 1, wrenches: Wrenches | None = None) -> StepReport:
         """Advance `steps` physics steps holding thrust f_i (saturated) and moments M_i (n, 3) constant."""
-        f = np.asarray(thrusts, dtype=float)
-        clipped = np.minimum(np.maximum(f, 0.0), self.max_thrust)
-        saturated = clipped != f
         w = wrenches if wrenches is not None else self.wrenches(self.t)
         n = self.system.n
-        t_min = np.full(n, np.inf)
-        t_max = np.full(n, -np.inf)
-        t_last = np.empty(n)
-        advance(self.state.y, self.dt, int(steps), self._m0, self._j0, self._rho, self._m, self._l, self._j,
-                self._jinv, self.gravity, clipped, np.ascontiguousarray(moments, dtype=float),
-                w.payload_force, w.payload_moment, w.uav_forces, w.uav_moments, t_min, t_max, t_last)
+        t_min, t_max, t_last = np.empty(n), np.empty(n), np.empty(n)
+        saturated, slack = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+        new = advance(self.state.y, self.dt, int(steps), self._m0, self._j0, self._rho, self._m, self._l, self._j,
+                      self._jinv, self.gravity, np.asarray(thrusts, dtype=float), self.max_thrust,
+                      np.ascontiguousarray(moments, dtype=float), w.payload_force, w.payload_moment, w.uav_forces,
+                      w.uav_moments, self.slack_threshold, self._was_slack, t_min, t_max, t_last, saturated, slack)
         self.t += steps * self.dt
-        slack = t_min <= self.slack_threshold
-        new = int(np.count_nonzero(slack & ~self._was_slack))
-        self._was_slack = slack
         self.slack_events += new
         return StepReport(t_last, t_min, t_max, slack, new, saturated)
