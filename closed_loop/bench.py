@@ -50,7 +50,7 @@ def _inputs(k: int, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def integrator_table(mission: Mission, seconds: float = 2.0) -> list[tuple[float, float, float]]:
-    """(dt, max state error vs DOP853, microseconds per step) for several physics steps."""
+    """(dt, max state error vs DOP853, wall microseconds per 2 ms input tick) for several physics steps."""
     system, base = mission.system, hover_equilibrium(mission.system).thrusts
     ticks = int(round(seconds / HOLD))
     s = _manoeuvre_start(system.n)
@@ -75,7 +75,7 @@ def integrator_table(mission: Mission, seconds: float = 2.0) -> list[tuple[float
         for k in range(ticks):
             dyn.step(*_inputs(k, base), steps=sub)
         wall = time.perf_counter() - t0
-        rows.append((dt, float(np.max(np.abs(s.y - y))), 1e6 * wall / (ticks * sub)))
+        rows.append((dt, float(np.max(np.abs(s.y - y))), 1e6 * wall / ticks))
     return rows
 
 
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     mission = load_mission(args[0] if args else "missions/paper_dense_cubes.toml")
     console = Console(width=170)
     t = Table(title="integrator vs DOP853 (forced 2 s manoeuvre)")
-    for c in ("physics dt (s)", "max state error", "us / step"):
+    for c in ("physics dt (s)", "max state error", "wall us per 2 ms tick"):
         t.add_column(c)
     for dt, err, us in integrator_table(mission):
         t.add_row(f"{dt:g}", f"{err:.2e}", f"{us:.1f}")

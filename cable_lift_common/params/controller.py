@@ -23,6 +23,10 @@ class ControllerParams:
                            hint="e.g. 7")
     k_q: float = param(100.0, doc="cable direction gain, 1/s^2", check=positive, hint="e.g. 100")
     k_w: float = param(16.0, doc="cable angular-velocity gain, 1/s", check=positive, hint="e.g. 16")
+    feedback_accel_max: float = param(2.0, doc="saturation of the payload's feedback acceleration |PID part|, m/s^2",
+                                      check=positive, hint="e.g. 2")
+    cable_accel_max: float = param(30.0, doc="saturation of each cable's commanded angular acceleration, rad/s^2",
+                                   check=positive, hint="e.g. 30")
     cable_feedforward: bool = param(True, doc="feed the desired cable rate and acceleration forward from the "
                                     "reference's jerk and snap", hint="true or false")
     use_planned_forces: bool = param(True, doc="take the null-space (internal) part of the allocation from the "

@@ -3,7 +3,8 @@
 Structure (field notes section 5, after T. Lee, arXiv 1403.3684, rederived in ENU with
 q_i from payload to UAV; docs/design.md "Dynamics and control"), computed in law.py:
 1. payload PID + feed-forward: a_c = a_d - k_x e_x - k_v e_v - k_i int(e_x), F_d = m_0 (a_c + g e3) (world),
-   the integral clamped per axis to integral_limit (anti-windup; it rejects steady wind);
+   the integral clamped per axis to integral_limit (anti-windup; it rejects steady wind), the feedback
+   part's norm saturated at feedback_accel_max;
    e_R = vee(R_d^T R_0 - R_0^T R_d) / 2, dOmega_c = -k_R e_R - k_Omega e_Omega - hat(Omega_0) Omega_d
    + dOmega_d, M_d = J_0 dOmega_c + Omega_0 x J_0 Omega_0 (body);
 2. allocation: P f = [R_0^T F_d; M_d], minimum norm plus the planned forces' null-space part; mu_i = R_0 f_i;
@@ -15,6 +16,7 @@ q_i from payload to UAV; docs/design.md "Dynamics and control"), computed in law
    a_i the commanded attach-point acceleration, alpha_i = -k_q e_q - k_w e_w - (q_i . omega_id) dq_id
    - hat(q_i)^2 domega_id with e_q = q_id x q_i, e_w = omega_i + hat(q_i)^2 omega_id (Lee's S^2 law); this
    makes T_i = q_i . mu_i (parallel part) and domega_i = alpha_i (perpendicular part) when a_i is met;
+   |alpha_i| is saturated at cable_accel_max;
 5. each UAV's desired attitude from its thrust vector (b3 = u_i / |u_i|, heading e1), thrust |u_i|.
 """
 
@@ -71,7 +73,8 @@ class CentralizedController:
         self._l = np.ascontiguousarray(system.cable_lengths, dtype=float)
         self._j0 = np.ascontiguousarray(system.payload_inertia, dtype=float)
         self._gains = np.array([params.k_x, params.k_v, params.k_r, params.k_omega, params.k_q, params.k_w,
-                                1.0 if params.cable_feedforward else 0.0, params.k_i])
+                                1.0 if params.cable_feedforward else 0.0, params.k_i, params.feedback_accel_max,
+                                params.cable_accel_max])
         self.position_error_integral = np.zeros(3)
 
     def step(self, est: SystemEstimate, sp: PayloadSetpoint) -> ControlOutput:

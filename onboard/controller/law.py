@@ -66,7 +66,11 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
     cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q_out, omega)
     e3 = np.array([0.0, 0.0, 1.0])
     # 1. payload loop
-    a_cmd = sp_a - kx * (x0 - sp_p) - kv * (v0 - sp_v) - gains[7] * e_int
+    fb = -kx * (x0 - sp_p) - kv * (v0 - sp_v) - gains[7] * e_int
+    fb_norm = np.sqrt(fb @ fb)
+    if fb_norm > gains[8]:  # saturate the feedback acceleration (large initial errors)
+        fb = fb * (gains[8] / fb_norm)
+    a_cmd = sp_a + fb
     f_d = m0 * (a_cmd + g * e3)
     rel = r0.T @ sp_r
     d = rel.T - rel  # R_d^T R_0 - R_0^T R_d
@@ -99,6 +103,9 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
         e_w = wi - (wd - (qi @ wd) * qi)
         alpha = -kq * _cross(qd, qi) - kw * e_w - (qi @ wd) * dqd - (dwd - (qi @ dwd) * qi)
         alpha = alpha - (qi @ alpha) * qi  # keep it tangent at q_i
+        alpha_norm = np.sqrt(alpha @ alpha)
+        if alpha_norm > gains[9]:  # saturate the cable's commanded angular acceleration
+            alpha = alpha * (gains[9] / alpha_norm)
         ml = m[i] * l[i]
         u = ((qi @ mu) - ml * (wi @ wi)) * qi + m[i] * (g * e3 + a_att) - ml * _cross(qi, alpha)
         # 5. desired attitude from the thrust vector
