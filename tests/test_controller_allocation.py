@@ -68,11 +68,17 @@ def test_position_error_pushes_back(quick_mission):
     """Payload displaced east: F_d points west and every desired cable leans west."""
     system = quick_mission.system
     h = hover_equilibrium(system)
-    s = hover_state(system, np.array([4.5, 5.0, 6.0]))
+    s = hover_state(system, np.array([4.25, 5.0, 6.0]))
     out = CentralizedController(system, quick_mission.spec.controller).step(
         estimate(s, quick_mission), PayloadSetpoint.hover(np.array([4.0, 5.0, 6.0]), h.tensions))
     k = quick_mission.spec.controller
-    # PD plus one controller tick of the integral
-    np.testing.assert_allclose(out.force[0], -system.payload_mass * (k.k_x * 0.5 + k.k_i * 0.5 / k.rate_hz),
+    # PD plus one controller tick of the integral (below the feedback saturation)
+    assert k.k_x * 0.25 < k.feedback_accel_max
+    np.testing.assert_allclose(out.force[0], -system.payload_mass * (k.k_x * 0.25 + k.k_i * 0.25 / k.rate_hz),
                                atol=1e-9)
     assert np.all(out.cable_directions_desired[:, 0] < 0.0)
+    # a large error is saturated at feedback_accel_max
+    far = hover_state(system, np.array([9.0, 5.0, 6.0]))
+    out = CentralizedController(system, k).step(estimate(far, quick_mission),
+                                                PayloadSetpoint.hover(np.array([4.0, 5.0, 6.0]), h.tensions))
+    np.testing.assert_allclose(out.force[0], -system.payload_mass * k.feedback_accel_max, atol=1e-9)
