@@ -5,7 +5,8 @@
 2. fidelity on the mission's default analytic reference at the default rates, with the
    real-time factor of the in-process loop;
 3. convergence from 0.5 m payload offset and 15 deg per cable;
-4. a steady 3 N wind plus a 2 N gust on the same reference.
+4. a steady 3 N wind plus a 2 N gust on the same reference;
+5. gain margins: controller and autopilot gain variants, nominal and from the initial error.
 """
 
 from __future__ import annotations
@@ -84,6 +85,47 @@ def _variant(mission: Mission, **sim_changes) -> Mission:
     return dataclasses.replace(mission, spec=dataclasses.replace(mission.spec, simulation=sim))
 
 
+def _gains(mission: Mission, controller: dict, simulation: dict) -> Mission:
+    ctl = dataclasses.replace(mission.spec.controller, **controller)
+    sim = dataclasses.replace(mission.spec.simulation, **simulation)
+    return dataclasses.replace(mission, spec=dataclasses.replace(mission.spec, controller=ctl, simulation=sim))
+
+
+GAIN_VARIANTS: list[tuple[str, dict, dict]] = [
+    ("default", {}, {}),
+    ("k_q 50, k_w 12", {"k_q": 50.0, "k_w": 12.0}, {}),
+    ("k_q 150, k_w 20", {"k_q": 150.0, "k_w": 20.0}, {}),
+    ("k_q 200, k_w 24", {"k_q": 200.0, "k_w": 24.0}, {}),
+    ("k_x 8, k_v 5.6", {"k_x": 8.0, "k_v": 5.6}, {}),
+    ("no saturations, k_q 150", {"k_q": 150.0, "k_w": 20.0, "feedback_accel_max": 1e9, "cable_accel_max": 1e9}, {}),
+    ("no saturations, k_x 8", {"k_x": 8.0, "k_v": 5.6, "feedback_accel_max": 1e9, "cable_accel_max": 1e9}, {}),
+    ("no cable feed-forward", {"cable_feedforward": False}, {}),
+    ("autopilot 400 / 36", {}, {"attitude_k_r": 400.0, "attitude_k_omega": 36.0}),
+    ("autopilot 600 / 44", {}, {"attitude_k_r": 600.0, "attitude_k_omega": 44.0}),
+]
+
+
+def gain_table(mission: Mission, ref) -> Table:
+    """Nominal tracking and convergence from 0.5 m / 15 deg for each gain variant."""
+    t = Table(title="gain margins (nominal run; and from 0.5 m / 15 deg: last time an error >= 1e-3)")
+    for c in ("variant", "pos RMS (cm)", "att RMS (deg)", "nominal bounds", "cable conv. (s)", "UAV conv. (s)",
+              "max tension from error (N)"):
+        t.add_column(c)
+    for name, ctl, sim in GAIN_VARIANTS:
+        m = _gains(mission, ctl, sim)
+        r = tracking_metrics(m, run_closed_loop(m, ref))
+        bad = fidelity_violations(m, r)
+        mi = _variant(m, initial_position_error=(0.5, 0.0, 0.0), initial_cable_error_deg=15.0)
+        log = run_closed_loop(mi, ref, duration=6.0)
+        conv = []
+        for e in (cable_config_errors(log).max(axis=1), uav_config_errors(log).max(axis=1)):
+            late = np.nonzero(e >= 1e-3)[0]
+            conv.append("0" if len(late) == 0 else "not in 6 s" if late[-1] == len(e) - 1 else f"{log.t[late[-1]]:.2f}")
+        t.add_row(name, f"{100 * r['tracking']['pos_rms_m']:.2f}", f"{r['tracking']['att_rms_deg']:.2f}",
+                  "met" if not bad else f"{len(bad)} broken", *conv, f"{log.max_tensions.max():.1f}")
+    return t
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print every table."""
     args = sys.argv[1:] if argv is None else argv
@@ -130,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     console.print(t)
     console.print(f"slack events {log.slack_events}, tensions {log.min_tensions.min():.2f}.."
                   f"{log.max_tensions.max():.2f} N, saturated autopilot ticks {log.saturated_ticks}")
+    console.print(gain_table(mission, ref))
     return 0
 
 
