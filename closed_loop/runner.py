@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.mission import Mission
-from cable_lift_common.reference import PayloadReference
+from cable_lift_common.reference import PayloadReference, PayloadSetpoint
 from cable_lift_common.so3 import Array, exp_so3, normalize
 from cable_lift_common.system_model import E3, GRAVITY
 from onboard.controller import CentralizedController, SystemEstimate, attitude_from_thrust
@@ -84,6 +84,16 @@ def estimate(s: SystemState, mission: Mission) -> SystemEstimate:
                           s.uav_omegas.copy())
 
 
+def _load_kernels(mission: Mission, s: SystemState, ap: AttitudeAutopilot) -> None:
+    """Call every compiled kernel once on throwaway copies, so numba's one-off loading is not timed."""
+    sysp = mission.system
+    CascadedDynamics(sysp, s.copy(), mission.spec.simulation.physics_dt).step(np.zeros(sysp.n), np.zeros((sysp.n, 3)),
+                                                                              0)
+    ap.update(s.uav_rotations, s.uav_omegas)
+    sp = PayloadSetpoint.hover(s.payload_position.copy(), np.full(sysp.n, 1.0))
+    CentralizedController(sysp, mission.spec.controller).step(estimate(s, mission), sp)
+
+
 def run_closed_loop(mission: Mission, reference: PayloadReference, duration: float | None = None,
                     state: SystemState | None = None) -> FlightLog:
     """Fly the reference (plus settle_time_s) from `state` (default: initial_state) and log it."""
@@ -104,6 +114,7 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     t_min, t_max = np.full(n, np.inf), np.full(n, -np.inf)
     tensions = np.zeros(n)
     saturated = 0
+    _load_kernels(mission, s, ap)
     wall0 = time.perf_counter()
     for k in range(ticks + 1):
         t = dyn.t
