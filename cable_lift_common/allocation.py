@@ -11,8 +11,3 @@ def allocation_matrix(attach_points: Array) -> Array:
     """P (6 x 3n) = [I ... I; hat(rho_1) ... hat(rho_n)]: body-frame cable forces -> [force; moment]."""
     return np.vstack([np.hstack([np.eye(3)] * len(attach_points)), np.hstack([hat(r) for r in attach_points])])
 
-
-def min_norm_forces(attach_points: Array, wrench_body: Array) -> Array:
-    """(n, 3) body-frame cable forces of least norm with P f = wrench_body (P of full rank 6)."""
-    p = allocation_matrix(attach_points)
-    return (p.T @ np.linalg.solve(p @ p.T, wrench_body)).reshape(len(attach_points), 3)

@@ -32,8 +32,44 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
+def _box_outline(center: Array, half: Array, rot: Array, axes: tuple[int, int]) -> Array:
+    """(4, 2) outline of a box projected on two world axes (exact for boxes rotated about the third)."""
+    signs = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1], [-1, -1, 1], [1, -1, 1], [1, 1, 1],
+                      [-1, 1, 1]], dtype=float)
+    pts = (center + (signs * half) @ rot.T)[:, list(axes)]
+    hull = pts[np.argsort(np.arctan2(*(pts - pts.mean(axis=0)).T[::-1]))]
+    return hull
+
+
+def _views(mission: Mission, log: FlightLog, path: Path) -> Path:
+    """Top and side views of reference, payload and UAV paths among the obstacles (cf. paper Fig. 5)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5))
+    pts = np.concatenate([log.position, log.uav_positions.reshape(-1, 3)])
+    lo, hi = pts.min(axis=0) - 4.0, pts.max(axis=0) + 4.0
+    w = mission.world
+    near = np.all((w.centers + w.half_sizes.max(axis=1)[:, None] >= lo) & (w.centers - w.half_sizes.max(axis=1)[:, None]
+                                                                            <= hi), axis=1)
+    for ax, (a, b), title in ((axes[0], (0, 1), "top view"), (axes[1], (0, 2), "side view")):
+        for k in np.nonzero(near)[0]:
+            outline = _box_outline(w.centers[k], w.half_sizes[k], w.rotations[k], (a, b))
+            ax.fill(outline[:, 0], outline[:, 1], color="0.75", ec="0.5", lw=0.5)
+        ax.plot(log.ref_position[:, a], log.ref_position[:, b], "k--", lw=1, label="reference")
+        ax.plot(log.position[:, a], log.position[:, b], "C0", lw=1.5, label="payload")
+        for i in range(log.uav_positions.shape[1]):
+            ax.plot(log.uav_positions[:, i, a], log.uav_positions[:, i, b], f"C{i + 1}", lw=0.8, label=f"UAV {i + 1}")
+        ax.set_xlim(lo[a], hi[a])
+        ax.set_ylim(lo[b], hi[b])
+        ax.set_aspect("equal")
+        ax.set_xlabel("xyz"[a] + " (m)")
+        ax.set_ylabel("xyz"[b] + " (m)")
+        ax.set_title(title)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Spatial trajectories (cf. paper Fig. 5)")
+    return _save(fig, path)
+
+
 def write_plots(mission: Mission, log: FlightLog, out_dir: str | Path) -> list[Path]:
-    """Write the five figures into out_dir; return their paths."""
+    """Write the six figures into out_dir; return their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t, n, paths = log.t, log.cable_directions.shape[1], []
@@ -71,7 +107,7 @@ def write_plots(mission: Mission, log: FlightLog, out_dir: str | Path) -> list[P
     lim = mission.limits
     for i in range(n):
         a1.plot(t, swing[:, i], f"C{i}", label=f"cable {i + 1}")
-        a2.plot(t[1:], log.tensions[1:, i], f"C{i}", label=f"cable {i + 1}")
+        a2.plot(t, log.tensions[:, i], f"C{i}", label=f"cable {i + 1}")
     a1.axhline(lim.tilt_max_deg, color="r", ls=":", label="alpha_u")
     a2.axhline(lim.tension_min, color="r", ls=":", label="T_l, T_u")
     a2.axhline(lim.tension_max, color="r", ls=":")
@@ -82,4 +118,5 @@ def write_plots(mission: Mission, log: FlightLog, out_dir: str | Path) -> list[P
     a2.legend(fontsize=8)
     fig.suptitle("Cable swing angles and tensions (cf. paper Fig. 8)")
     paths.append(_save(fig, out / "swing_tension.png"))
+    paths.append(_views(mission, log, out / "trajectory_views.png"))
     return paths

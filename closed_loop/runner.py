@@ -36,7 +36,8 @@ class FlightLog:
     cable_directions_desired: Array  # (K, n, 3)
     uav_rotations: Array  # (K, n, 3, 3)
     uav_rotations_desired: Array  # (K, n, 3, 3)
-    tensions: Array  # (K, n) at the sample instants
+    uav_positions: Array  # (K, n, 3)
+    tensions: Array  # (K, n) at the sample instants, under the thrust commanded there
     min_tensions: Array  # (n,) over every physics step
     max_tensions: Array  # (n,)
     slack_events: int
@@ -110,9 +111,8 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     total = reference.duration + sim.settle_time_s if duration is None else duration
     ticks = int(round(total * ctl.rate_hz))
     n = sysp.n
-    log = {k: [] for k in ("t", "p", "r", "rp", "rr", "q", "qd", "ur", "urd", "ten")}
+    log = {k: [] for k in ("t", "p", "r", "rp", "rr", "q", "qd", "ur", "urd", "ux", "ten")}
     t_min, t_max = np.full(n, np.inf), np.full(n, -np.inf)
-    tensions = np.zeros(n)
     saturated = 0
     _load_kernels(mission, s, ap)
     wall0 = time.perf_counter()
@@ -129,7 +129,8 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
         log["qd"].append(out.cable_directions_desired)
         log["ur"].append(s.uav_rotations.copy())
         log["urd"].append(out.rotations)
-        log["ten"].append(tensions.copy())
+        log["ux"].append(s.uav_positions(sysp.attach_points, sysp.cable_lengths))
+        log["ten"].append(dyn.tensions(out.thrusts, np.zeros((n, 3))))
         if k == ticks:
             break
         ap.set_target(out.rotations, out.thrusts, out.body_rates)
@@ -139,9 +140,7 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
             np.minimum(t_min, rep.min_tensions, out=t_min)
             np.maximum(t_max, rep.max_tensions, out=t_max)
             saturated += bool(rep.saturated.any())
-        tensions = rep.tensions
     wall = time.perf_counter() - wall0
-    log["ten"][0] = log["ten"][1] if len(log["ten"]) > 1 else log["ten"][0]
     a = {k: np.array(v) for k, v in log.items()}
-    return FlightLog(a["t"], a["p"], a["r"], a["rp"], a["rr"], a["q"], a["qd"], a["ur"], a["urd"], a["ten"],
+    return FlightLog(a["t"], a["p"], a["r"], a["rp"], a["rr"], a["q"], a["qd"], a["ur"], a["urd"], a["ux"], a["ten"],
                      t_min, t_max, dyn.slack_events, saturated, wall, reference.duration)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from cable_lift_common.analytic_reference import AnalyticReference, Arc, straight_toward
+from cable_lift_common.reference import PayloadSetpoint
 from closed_loop.metrics import cable_config_errors, fidelity_violations, tracking_metrics, uav_config_errors
 from closed_loop.runner import run_closed_loop
 
@@ -77,7 +78,7 @@ def test_cli_writes_the_issue_json_keys(tmp_path):
     assert data["tracking"]["collision_free"] is True
     assert sorted(p.name for p in out.glob("*.png")) == ["cable_config_errors.png", "payload_attitude.png",
                                                          "payload_position.png", "swing_tension.png",
-                                                         "uav_config_errors.png"]
+                                                         "trajectory_views.png", "uav_config_errors.png"]
 
 
 def test_reference_file_is_refused_clearly(tmp_path):
@@ -102,3 +103,37 @@ def test_integral_action_rejects_steady_wind(paper_mission):
         finals[k_i] = float(np.linalg.norm(log.position[-1] - log.ref_position[-1]))
     assert finals[0.0] > 0.1
     assert finals[paper_mission.spec.controller.k_i] < 0.02
+
+
+class _SqueezedHover:
+    """Hover with planned cable forces leaning 15 deg outward (same net wrench, internal squeeze)."""
+
+    duration = 0.0
+
+    def __init__(self, mission, tilt_deg: float = 15.0) -> None:
+        rho = mission.system.attach_points
+        radial = rho[:, :2] / np.linalg.norm(rho[:, :2], axis=1)[:, None]
+        tilt = np.deg2rad(tilt_deg)
+        dirs = np.column_stack([np.sin(tilt) * radial, np.full(len(rho), np.cos(tilt))])
+        weight = mission.system.payload_mass * 9.81
+        self.forces = dirs * (weight / len(rho) / np.cos(tilt))
+        self.position = mission.tracking_start
+
+    def sample(self, t: float) -> PayloadSetpoint:
+        sp = PayloadSetpoint.hover(self.position, np.zeros(len(self.forces)))
+        return dataclasses.replace(sp, t=t, cable_forces=self.forces)
+
+
+@pytest.mark.parametrize("use_planned", [True, False])
+def test_planned_forces_set_the_internal_squeeze(paper_mission, use_planned):
+    ref = _SqueezedHover(paper_mission)
+    ctl = dataclasses.replace(paper_mission.spec.controller, use_planned_forces=use_planned)
+    m = dataclasses.replace(paper_mission, spec=dataclasses.replace(paper_mission.spec, controller=ctl))
+    log = run_closed_loop(m, ref, duration=8.0)  # starts on the planned (squeezed) cables either way
+    planned = ref.forces / np.linalg.norm(ref.forces, axis=1)[:, None]
+    final = log.cable_directions[-1]
+    assert np.linalg.norm(log.position[-1] - ref.position) < 1e-3
+    if use_planned:
+        np.testing.assert_allclose(final, planned, atol=1e-3)
+    else:  # minimum norm: vertical cables
+        np.testing.assert_allclose(final, np.tile([0.0, 0.0, 1.0], (3, 1)), atol=1e-3)
