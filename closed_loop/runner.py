@@ -43,7 +43,6 @@ class FlightLog:
     slack_events: int
     saturated_ticks: int  # autopilot ticks in which some thrust was clipped
     wall_time_s: float
-    reference_duration: float
 
 
 def _ratio(a: float, b: float, what: str) -> int:
@@ -143,4 +142,4 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     wall = time.perf_counter() - wall0
     a = {k: np.array(v) for k, v in log.items()}
     return FlightLog(a["t"], a["p"], a["r"], a["rp"], a["rr"], a["q"], a["qd"], a["ur"], a["urd"], a["ux"], a["ten"],
-                     t_min, t_max, dyn.slack_events, saturated, wall, reference.duration)
+                     t_min, t_max, dyn.slack_events, saturated, wall)

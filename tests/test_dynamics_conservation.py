@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
-from sim_bridge.dynamics import CascadedDynamics, SystemState, Wind
+from sim_bridge.dynamics import CascadedDynamics, Wind
 from sim_bridge.dynamics.invariants import angular_momentum, kinetic_energy, linear_momentum, potential_energy
 
 from dynamics_helpers import hover_state, tumbling_state
