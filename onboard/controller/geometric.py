@@ -76,6 +76,8 @@ class CentralizedController:
                                 1.0 if params.cable_feedforward else 0.0, params.k_i, params.feedback_accel_max,
                                 params.cable_accel_max])
         self.position_error_integral = np.zeros(3)
+        # (n, 3, 3): how the payload force F_d (body) enters each cable force, for the cable feed-forward
+        self._force_blocks = np.ascontiguousarray(self.allocation.p_pinv[:, :3].reshape(system.n, 3, 3))
 
     def step(self, est: SystemEstimate, sp: PayloadSetpoint) -> ControlOutput:
         """Desired attitude and thrust per UAV for this estimate and setpoint (advances the integral by 1 / rate)."""
@@ -94,6 +96,6 @@ class CentralizedController:
                        c(sp.snap, float), c(sp.rotation, float),
                        c(sp.angular_velocity, float), c(sp.angular_acceleration, float), c(sp.cable_forces, float),
                        float(self.system.payload_mass), self._j0, self._rho, self._m, self._l, self.gravity,
-                       self._gains, bool(self.params.use_planned_forces), self.allocation.p_pinv,
+                       self._gains, bool(self.params.use_planned_forces), self.allocation.p_pinv, self._force_blocks,
                        self.allocation.null_projector, HEADING, rot, thrust, q_d, mu, q, f_d, m_d)
         return ControlOutput(rot, thrust, np.zeros((n, 3)), q_d, mu, q, f_d, m_d)

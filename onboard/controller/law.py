@@ -57,7 +57,7 @@ def cable_feedforward(mu, dmu, ddmu):
 
 @njit(cache=True)
 def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, sp_s, sp_r, sp_w, sp_dw, sp_forces,
-                   m0, j0, rho, m, l, g, gains, use_planned, p_pinv, null_proj, heading,
+                   m0, j0, rho, m, l, g, gains, use_planned, p_pinv, force_blocks, null_proj, heading,
                    rot_out, thrust_out, qd_out, mu_out, q_out, fd_out, md_out):
     """One controller tick: see geometric.py for the equations (steps 1 to 5)."""
     kx, kv, kr, kw0, kq, kw, ff = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6]
@@ -93,7 +93,7 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
         mu_out[i] = mu
         # 3. desired cable direction, with its rate and acceleration from the reference's jerk and snap
         # (feed-forward only: the force columns of the allocation applied to m_0 j_ref and m_0 s_ref)
-        alloc = r0 @ p_pinv[3 * i:3 * i + 3, 0:3] @ r0.T
+        alloc = r0 @ force_blocks[i] @ r0.T
         qd, dqd, wd, dwd = cable_feedforward(mu, ff * m0 * (alloc @ sp_j), ff * m0 * (alloc @ sp_s))
         qd_out[i] = qd
         # 4. cable loop (Lee's S^2 tracking law: e_q = q_d x q, e_w = omega - (omega_d - (q . omega_d) q))
