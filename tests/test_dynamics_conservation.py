@@ -68,12 +68,17 @@ def test_newton_holds_for_every_body(system):
     moments = np.zeros((system.n, 3))
     dt = 1e-5
     dyn = CascadedDynamics(system, s, dt)
-    v0_before = s.payload_velocity.copy()
+    v0_before, w0_before = s.payload_velocity.copy(), s.payload_omega.copy()
     v_before = s.uav_velocities(system.attach_points, system.cable_lengths)
     dyn.step(f, moments, steps=1)
     q, r, tension = s.cable_directions.copy(), s.uav_rotations.copy(), dyn.tensions(f, moments)
+    r0, w0 = s.payload_rotation.copy(), s.payload_omega.copy()
     dyn.step(f, moments, steps=1)
     a0 = (s.payload_velocity - v0_before) / (2 * dt)
+    dw0 = (s.payload_omega - w0_before) / (2 * dt)
+    j0 = system.payload_inertia
+    cable_moment = np.cross(system.attach_points, (tension[:, None] * q) @ r0).sum(axis=0)  # rho_i x R_0^T T_i q_i
+    np.testing.assert_allclose(j0 @ dw0 + np.cross(w0, j0 @ w0), cable_moment, atol=1e-5)
     a = (s.uav_velocities(system.attach_points, system.cable_lengths) - v_before) / (2 * dt)
     e3 = np.array([0.0, 0.0, 1.0])
     weight0 = system.payload_mass * GRAVITY * e3
