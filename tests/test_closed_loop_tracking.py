@@ -81,11 +81,13 @@ def test_cli_writes_the_issue_json_keys(tmp_path):
                                                          "trajectory_views.png", "uav_config_errors.png"]
 
 
-def test_reference_file_is_refused_clearly(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "closed_loop", str(MISSIONS / "quick_small.toml"), "--reference",
-                           str(tmp_path / "t.json")], cwd=REPO, capture_output=True, text=True, timeout=120)
+@pytest.mark.parametrize("command", [["closed_loop"], ["ground_station.cli", "simulate"]])
+def test_reference_file_is_refused_clearly(tmp_path, command):
+    proc = subprocess.run([sys.executable, "-m", *command, str(MISSIONS / "quick_small.toml"), "--reference",
+                           str(tmp_path / "t.json"), "--out", str(tmp_path / "out")], cwd=REPO, capture_output=True,
+                          text=True, timeout=120)
     assert proc.returncode == 2
-    assert "Stage II trajectory files are not supported yet" in proc.stderr
+    assert proc.stderr.count("Stage II trajectory files are not supported yet") == 1
     assert "Traceback" not in proc.stderr
 
 
