@@ -2,6 +2,7 @@
 
 1. integrator: RK4 + projection against DOP853 (rtol = atol = 1e-12) on a forced 2 s manoeuvre,
    per physics step, with the cost of one step (the default step is chosen from this table);
+   and the closed loop's sensitivity to the step;
 2. fidelity on the mission's default analytic reference at the default rates, with the
    real-time factor of the in-process loop;
 3. convergence from 0.5 m payload offset and 15 deg per cable;
@@ -80,6 +81,21 @@ def integrator_table(mission: Mission, seconds: float = 2.0) -> list[tuple[float
     return rows
 
 
+def closed_loop_step_table(mission: Mission, ref) -> Table:
+    """Closed-loop payload position and cable-direction difference from a 0.5 ms run, 10 s from the initial error."""
+    logs = {}
+    for dt in (0.0005, 0.001, 0.002):
+        m = _variant(mission, physics_dt=dt, initial_position_error=(0.5, 0.0, 0.0), initial_cable_error_deg=15.0)
+        logs[dt] = run_closed_loop(m, ref, duration=10.0)
+    t = Table(title="closed loop vs a 0.5 ms physics step (10 s from 0.5 m / 15 deg)")
+    for c in ("physics dt (s)", "max payload position difference (m)", "max cable direction difference"):
+        t.add_column(c)
+    for dt in (0.001, 0.002):
+        t.add_row(f"{dt:g}", f"{np.abs(logs[dt].position - logs[0.0005].position).max():.2e}",
+                  f"{np.abs(logs[dt].cable_directions - logs[0.0005].cable_directions).max():.2e}")
+    return t
+
+
 def _variant(mission: Mission, **sim_changes) -> Mission:
     sim = dataclasses.replace(mission.spec.simulation, **sim_changes)
     return dataclasses.replace(mission, spec=dataclasses.replace(mission.spec, simulation=sim))
@@ -138,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         t.add_row(f"{dt:g}", f"{err:.2e}", f"{us:.1f}")
     console.print(t)
     ref = default_reference(mission)
+    console.print(closed_loop_step_table(mission, ref))
     console.print(f"default reference: {len(ref.legs)} legs, {sum(leg.length for leg in ref.legs):.1f} m, "
                   f"{ref.duration:.1f} s")
     t = Table(title=f"closed loop on {mission.name}")
