@@ -139,3 +139,18 @@ def test_planned_forces_set_the_internal_squeeze(paper_mission, use_planned):
         np.testing.assert_allclose(final, planned, atol=1e-3)
     else:  # minimum norm: vertical cables
         np.testing.assert_allclose(final, np.tile([0.0, 0.0, 1.0], (3, 1)), atol=1e-3)
+
+
+@pytest.mark.slow
+def test_paper_mission_default_reference_meets_every_goal(paper_mission):
+    """The benchmark case: the analytic stand-in reference on the paper mission, fidelity and convergence."""
+    from closed_loop.reference import default_reference
+
+    ref = default_reference(paper_mission)
+    assert ref.duration > 30.0
+    log = run_closed_loop(paper_mission, ref)
+    assert fidelity_violations(paper_mission, tracking_metrics(paper_mission, log)) == []
+    mission = _with_simulation(paper_mission, initial_position_error=(0.5, 0.0, 0.0), initial_cable_error_deg=15.0)
+    log = run_closed_loop(mission, ref, duration=4.0)
+    after = log.t >= 3.0
+    assert cable_config_errors(log)[after].max() < 1e-3 and uav_config_errors(log)[after].max() < 1e-3
