@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .allocation import allocation_matrix
+from .allocation import allocation_pinv
 from .reference import PayloadSetpoint
 from .so3 import Array
 from .system_model import E3, GRAVITY, SystemParams
@@ -107,8 +107,7 @@ class AnalyticReference:
         self.durations = np.array([self._duration(leg, v_max, a_max) for leg in self.legs])
         self.starts = np.concatenate([[0.0], np.cumsum(self.durations)])
         self._starts = [float(x) for x in self.starts]
-        p = allocation_matrix(system.attach_points)
-        self._p_pinv_force = (p.T @ np.linalg.inv(p @ p.T))[:, :3]  # zero moment: only the force columns
+        self._p_pinv_force = allocation_pinv(system.attach_points)[:, :3]  # zero moment: only the force columns
 
     @property
     def duration(self) -> float:

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from cable_lift_common.mission import Mission
-from cable_lift_common.so3 import Array
+from cable_lift_common.so3 import Array, config_error_s2, config_error_so3, rotation_error_angle
 from cable_lift_common.system_volume import SystemVolume
 
 from .runner import FlightLog
@@ -18,8 +18,7 @@ COLLISION_CHECK_PERIOD = 0.05
 
 def attitude_errors_rad(r: Array, r_ref: Array) -> Array:
     """(K,) geodesic angle between R_0 and R_ref at each sample."""
-    rel = np.einsum("kji,kjl->kil", r_ref, r)
-    return np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0))
+    return np.array([rotation_error_angle(a, b) for a, b in zip(r_ref, r)])
 
 
 def swing_angles_rad(cable_directions: Array) -> Array:
@@ -29,12 +28,14 @@ def swing_angles_rad(cable_directions: Array) -> Array:
 
 def cable_config_errors(log: FlightLog) -> Array:
     """(K, n) Psi_q = 1 - q_d . q per cable."""
-    return 1.0 - np.sum(log.cable_directions * log.cable_directions_desired, axis=-1)
+    return np.array([[config_error_s2(q, qd) for q, qd in zip(qs, qds)]
+                     for qs, qds in zip(log.cable_directions, log.cable_directions_desired)])
 
 
 def uav_config_errors(log: FlightLog) -> Array:
     """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV."""
-    return 0.5 * (3.0 - np.einsum("knji,knji->kn", log.uav_rotations_desired, log.uav_rotations))
+    return np.array([[config_error_so3(r, rd) for r, rd in zip(rs, rds)]
+                     for rs, rds in zip(log.uav_rotations, log.uav_rotations_desired)])
 
 
 def collision_check(mission: Mission, log: FlightLog) -> tuple[bool, float]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cable_lift_common.allocation import allocation_matrix
+from cable_lift_common.allocation import allocation_matrix, allocation_pinv
 from cable_lift_common.so3 import Array
 
 
@@ -14,7 +14,7 @@ class Allocation:
     def __init__(self, attach_points: Array) -> None:
         self.p = allocation_matrix(attach_points)
         self.n = len(attach_points)
-        self.p_pinv = self.p.T @ np.linalg.inv(self.p @ self.p.T)
+        self.p_pinv = allocation_pinv(attach_points)
         self.null_projector = np.eye(3 * self.n) - self.p_pinv @ self.p
 
     def body_forces(self, wrench_body: Array, internal_body: Array | None = None) -> Array:
