@@ -16,19 +16,7 @@ import numpy as np
 from numba import njit
 
 from cable_lift_common.so3 import Array
-
-
-@njit(cache=True)
-def _mat_vec(a, v):
-    """a @ v for 3x3 a (scalar code: numba would call BLAS, slow at this size)."""
-    return np.array([a[0, 0] * v[0] + a[0, 1] * v[1] + a[0, 2] * v[2],
-                     a[1, 0] * v[0] + a[1, 1] * v[1] + a[1, 2] * v[2],
-                     a[2, 0] * v[0] + a[2, 1] * v[1] + a[2, 2] * v[2]])
-
-
-@njit(cache=True)
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+from cable_lift_common.vec_kernels import cross3, mat_vec3
 
 
 @njit(cache=True)
@@ -41,13 +29,13 @@ def attitude_moments(r, omega, r_d, omega_d, j, k_r, k_w, out):
             for b in range(3):
                 e[a, b] = rdi[0, a] * ri[0, b] + rdi[1, a] * ri[1, b] + rdi[2, a] * ri[2, b]  # R_d^T R
         er = 0.5 * np.array([e[2, 1] - e[1, 2], e[0, 2] - e[2, 0], e[1, 0] - e[0, 1]])
-        wd_world = _mat_vec(rdi, omega_d[i])
+        wd_world = mat_vec3(rdi, omega_d[i])
         wd = np.array([ri[0, 0] * wd_world[0] + ri[1, 0] * wd_world[1] + ri[2, 0] * wd_world[2],
                        ri[0, 1] * wd_world[0] + ri[1, 1] * wd_world[1] + ri[2, 1] * wd_world[2],
                        ri[0, 2] * wd_world[0] + ri[1, 2] * wd_world[1] + ri[2, 2] * wd_world[2]])  # R^T R_d Omega_d
         w = omega[i]
-        acc = -k_r * er - k_w * (w - wd) - _cross(w, wd)
-        out[i] = _mat_vec(j[i], acc) + _cross(w, _mat_vec(j[i], w))
+        acc = -k_r * er - k_w * (w - wd) - cross3(w, wd)
+        out[i] = mat_vec3(j[i], acc) + cross3(w, mat_vec3(j[i], w))
 
 
 class AttitudeAutopilot:

@@ -8,10 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True)
-def _cross(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+from cable_lift_common.vec_kernels import cross3
 
 
 @njit(cache=True)
@@ -19,9 +16,9 @@ def attitude_from_thrust_kernel(u, heading, rot_out):
     """Write the attitude with body z along u and body x toward heading into rot_out; return |u|."""
     f = np.sqrt(u @ u)
     b3 = u / f
-    b2 = _cross(b3, heading)
+    b2 = cross3(b3, heading)
     b2 = b2 / np.sqrt(b2 @ b2)
-    b1 = _cross(b2, b3)
+    b1 = cross3(b2, b3)
     for r in range(3):
         rot_out[r, 0] = b1[r]
         rot_out[r, 1] = b2[r]
@@ -36,10 +33,10 @@ def cable_states_kernel(x0, v0, r0, w0, uav_x, uav_v, rho, q, omega):
         rel = uav_x[i] - x0 - r0 @ rho[i]
         length = np.sqrt(rel @ rel)
         qi = rel / length
-        dv = uav_v[i] - v0 - r0 @ _cross(w0, rho[i])
+        dv = uav_v[i] - v0 - r0 @ cross3(w0, rho[i])
         dv = dv - (dv @ qi) * qi
         q[i] = qi
-        omega[i] = _cross(qi, dv / length)
+        omega[i] = cross3(qi, dv / length)
 
 
 @njit(cache=True)
@@ -50,8 +47,8 @@ def cable_feedforward(mu, dmu, ddmu):
     dqd = (dmu - (qd @ dmu) * qd) / norm
     # d/dt of (I - q q^T) dmu / |mu|, with d|mu|/dt = q . dmu
     ddqd = ((ddmu - (qd @ ddmu) * qd) - (dqd @ dmu) * qd - (qd @ dmu) * dqd) / norm - (qd @ dmu) * dqd / norm
-    wd = _cross(qd, dqd)
-    dwd = _cross(qd, ddqd)
+    wd = cross3(qd, dqd)
+    dwd = cross3(qd, ddqd)
     return qd, dqd, wd, dwd
 
 
@@ -76,8 +73,8 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
     d = rel.T - rel  # R_d^T R_0 - R_0^T R_d
     e_r = 0.5 * np.array([d[2, 1], d[0, 2], d[1, 0]])
     w_d = rel @ sp_w
-    dw_cmd = -kr * e_r - kw0 * (w0 - w_d) - _cross(w0, w_d) + rel @ sp_dw
-    m_d = j0 @ dw_cmd + _cross(w0, j0 @ w0)
+    dw_cmd = -kr * e_r - kw0 * (w0 - w_d) - cross3(w0, w_d) + rel @ sp_dw
+    m_d = j0 @ dw_cmd + cross3(w0, j0 @ w0)
     # 2. allocation: minimum norm + null-space part of the planned forces (reference body frame)
     wrench = np.empty(6)
     wrench[:3] = r0.T @ f_d
@@ -99,15 +96,15 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
         # 4. cable loop (Lee's S^2 tracking law: e_q = q_d x q, e_w = omega - (omega_d - (q . omega_d) q))
         qi = q_out[i]
         wi = omega[i]
-        a_att = a_cmd + r0 @ (_cross(dw_cmd, rho[i]) + _cross(w0, _cross(w0, rho[i])))
+        a_att = a_cmd + r0 @ (cross3(dw_cmd, rho[i]) + cross3(w0, cross3(w0, rho[i])))
         e_w = wi - (wd - (qi @ wd) * qi)
-        alpha = -kq * _cross(qd, qi) - kw * e_w - (qi @ wd) * dqd - (dwd - (qi @ dwd) * qi)
+        alpha = -kq * cross3(qd, qi) - kw * e_w - (qi @ wd) * dqd - (dwd - (qi @ dwd) * qi)
         alpha = alpha - (qi @ alpha) * qi  # keep it tangent at q_i
         alpha_norm = np.sqrt(alpha @ alpha)
         if alpha_norm > gains[9]:  # saturate the cable's commanded angular acceleration
             alpha = alpha * (gains[9] / alpha_norm)
         ml = m[i] * l[i]
-        u = ((qi @ mu) - ml * (wi @ wi)) * qi + m[i] * (g * e3 + a_att) - ml * _cross(qi, alpha)
+        u = ((qi @ mu) - ml * (wi @ wi)) * qi + m[i] * (g * e3 + a_att) - ml * cross3(qi, alpha)
         # 5. desired attitude from the thrust vector
         thrust_out[i] = attitude_from_thrust_kernel(u, heading, rot_out[i])
     fd_out[:] = f_d
