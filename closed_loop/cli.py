@@ -12,8 +12,8 @@ from rich.table import Table
 
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.schema import MissionError
-from ground_station.errors import EXIT_BAD_INPUT, UserError
-from ground_station.output import write_json
+from cable_lift_common.errors import EXIT_BAD_INPUT, UserError
+from cable_lift_common.run_output import write_json
 
 from .metrics import fidelity_violations, tracking_metrics
 from .plots import write_plots

@@ -1,0 +1,69 @@
+"""Writing run outputs safely (any process): atomic JSON writes, checked paths, run directories."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from .errors import UserError
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    """Write JSON atomically (temp file + rename), so a crash never leaves half a file."""
+    path = check_writable(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=2, sort_keys=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def check_writable(path: str | Path) -> Path:
+    """Refuse, before any work is done, an output file path that cannot be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"output path {path} is a directory; give a file name, e.g. {path / 'out.json'}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create the folder for {path} ({exc.strerror}); choose another path") from None
+    if not os.access(path.parent, os.W_OK):
+        raise UserError(f"cannot write into {path.parent}; choose another path")
+    return path
+
+
+def run_dir(path: str | Path) -> Path:
+    """Create (if needed) and return a run directory given by the user (--out DIR)."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserError(f"--out {path} is a file, not a directory; give a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create the run directory {path} ({exc.strerror}); choose another --out") from None
+    return path
+
+
+def default_run_dir(mission_name: str, root: str | Path = "logs") -> Path:
+    """logs/<YYYYmmdd-HHMMSS>-<mission>/ (created), unique even within one second.
+
+    The mission name is reduced to [A-Za-z0-9_.-] so it can never leave `root`.
+    """
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", mission_name).strip("._") or "mission"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{stamp}-{safe}"
+    path, k = base, 1
+    while path.exists():
+        k += 1
+        path = base.with_name(f"{base.name}-{k}")
+    return run_dir(path)
