@@ -1,0 +1,148 @@
+"""The Stage II trajectory file: piecewise polynomials plus a sampled reference, and its reader.
+
+Format (version 1), one `.npz` archive (numpy, no pickles) holding:
+
+- `header`: a 0-d string array with a JSON object: `format` ("cable-lift-trajectory"), `version`
+  (1), `frame` ("ENU world, FLU payload body"), `units` ("SI: m, s, N, rad"), `basis`
+  ("normalized-monomial"), `degree` n, `derivative_order` r, `segments` S, `rate_hz`, `duration_s`,
+  `cables` n_C, and free-form producer metadata (mission, status, verified ...).
+- `durations` (S,): segment durations T_s, s.
+- `coefficients` (S, n+1, 3): segment s is xi_s(t) = sum_j coefficients[s, j] tau^j with
+  tau = (t - t_{s-1}) / T_s in [0, 1] (the paper's eq:ps_poly_cn with c_{s,j} =
+  coefficients[s, j] / T_s^j); the k-th time derivative is T_s^-k d^k/dtau^k.
+- the sampled reference at `rate_hz` (N samples, t = 0 .. duration, last sample at the end):
+  `t` (N,), `position`, `velocity`, `acceleration`, `jerk`, `snap` (N, 3), `rotation` (N, 3, 3)
+  R_ref body -> world, `angular_velocity`, `angular_acceleration` (N, 3) Omega_ref, dOmega_ref in
+  the body frame, `cable_forces` (N, n_C, 3) planned tension vectors on the payload, world frame.
+
+`Trajectory.sample(t)` (`Trajectory.load(path)` reads a file) evaluates the polynomials exactly for position .. snap and interpolates
+the sampled attitude (geodesic), body rates and forces (linear). Only numpy and this package are
+imported, so the onboard controller can read the file.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from math import factorial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .reference import PayloadSetpoint
+from .so3 import Array, exp_so3, log_so3
+
+FORMAT = "cable-lift-trajectory"
+VERSION = 1
+SAMPLED_KEYS = ("t", "position", "velocity", "acceleration", "jerk", "snap", "rotation", "angular_velocity",
+                "angular_acceleration", "cable_forces")
+
+
+def derivative_rows(tau: ArrayLike, degree: int, order: int) -> Array:
+    """(M, degree+1) rows with d^order/dtau^order of tau^j: j!/(j-order)! tau^(j-order), 0 for j < order."""
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    j = np.arange(degree + 1)
+    coef = np.array([factorial(k) / factorial(k - order) if k >= order else 0.0 for k in j])
+    powers = np.clip(j - order, 0, None)
+    return coef[None, :] * tau[:, None] ** powers[None, :]
+
+
+@dataclass(frozen=True)
+class PiecewisePolynomial:
+    """S polynomial segments in normalized time (eq:ps_poly_cn): coefficients (S, n+1, 3), durations (S,)."""
+
+    coefficients: Array
+    durations: Array
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree n."""
+        return int(self.coefficients.shape[1] - 1)
+
+    @property
+    def knots(self) -> Array:
+        """(S+1,) segment boundary times t_0 = 0 .. t_S, s."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    @property
+    def duration(self) -> float:
+        """Total duration t_S, s."""
+        return float(np.sum(self.durations))
+
+    def locate(self, t: ArrayLike) -> tuple[Array, Array]:
+        """Segment index and normalized time tau for each t (clamped to [0, duration])."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
+        knots = self.knots
+        seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(self.durations) - 1)
+        tau = np.clip((t - knots[seg]) / self.durations[seg], 0.0, 1.0)
+        return seg, tau
+
+    def evaluate(self, t: ArrayLike, order: int = 0) -> Array:
+        """(M, 3) order-th time derivative at times t."""
+        seg, tau = self.locate(t)
+        rows = derivative_rows(tau, self.degree, order)
+        return np.einsum("mj,mjd->md", rows, self.coefficients[seg]) / self.durations[seg, None] ** order
+
+
+def _header(poly: PiecewisePolynomial, cables: int, extra: dict[str, Any]) -> dict[str, Any]:
+    """The JSON header fields every file carries, plus the producer's metadata."""
+    return {"format": FORMAT, "version": VERSION, "frame": "ENU world, FLU payload body",
+            "units": "SI: m, s, N, rad", "basis": "normalized-monomial", "degree": poly.degree,
+            "segments": int(len(poly.durations)), "duration_s": poly.duration, "cables": cables, **extra}
+
+
+class Trajectory:
+    """Polynomials plus the sampled reference (attitude, rates, forces); a `PayloadReference`."""
+
+    def __init__(self, poly: PiecewisePolynomial, samples: dict[str, Array], header: dict[str, Any]) -> None:
+        missing = [k for k in SAMPLED_KEYS if k not in samples]
+        if missing:
+            raise ValueError(f"sampled reference lacks {missing}")
+        self.poly = poly
+        self.samples = {k: np.asarray(samples[k], dtype=float) for k in SAMPLED_KEYS}
+        self.header = _header(poly, int(self.samples["cable_forces"].shape[1]), header)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Trajectory":
+        """Read a file written by `save` (refuses other formats and versions)."""
+        with np.load(Path(path), allow_pickle=False) as data:
+            header = json.loads(str(data["header"]))
+            if header.get("format") != FORMAT or header.get("version") != VERSION:
+                raise ValueError(f"{path}: not a {FORMAT} version {VERSION} file")
+            poly = PiecewisePolynomial(np.array(data["coefficients"]), np.array(data["durations"]))
+            return cls(poly, {k: np.array(data[k]) for k in SAMPLED_KEYS}, header)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the archive (temp file, then atomic rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.tmp.npz")
+        np.savez_compressed(tmp, header=np.array(json.dumps(self.header)), durations=self.poly.durations,
+                            coefficients=self.poly.coefficients, **self.samples)
+        tmp.replace(path)
+        return path
+
+    @property
+    def duration(self) -> float:
+        """Length of the reference, s."""
+        return self.poly.duration
+
+    def sample(self, t: float) -> PayloadSetpoint:
+        """Setpoint at t (clamped): exact polynomial derivatives, interpolated attitude, rates and forces."""
+        t = float(np.clip(t, 0.0, self.duration))
+        ts = self.samples["t"]
+        k = int(np.clip(np.searchsorted(ts, t, side="right") - 1, 0, max(len(ts) - 2, 0)))
+        k1 = min(k + 1, len(ts) - 1)
+        h = float(np.clip((t - ts[k]) / (ts[k1] - ts[k]), 0.0, 1.0)) if k1 > k else 0.0
+
+        def lerp(key: str) -> Array:
+            return (1.0 - h) * self.samples[key][k] + h * self.samples[key][k1]
+
+        r_a, r_b = self.samples["rotation"][k], self.samples["rotation"][k1]
+        rotation = r_a @ exp_so3(h * log_so3(r_a.T @ r_b))
+        d = [self.poly.evaluate(t, order)[0] for order in range(5)]
+        return PayloadSetpoint(t=t, position=d[0], velocity=d[1], acceleration=d[2], jerk=d[3], snap=d[4],
+                               rotation=rotation, angular_velocity=lerp("angular_velocity"),
+                               angular_acceleration=lerp("angular_acceleration"), cable_forces=lerp("cable_forces"))
