@@ -15,8 +15,8 @@ class SmootherParams:
                                   check=at_least(5), hint="use 5 or more")
     poly_degree: int = param(9, doc="n, polynomial degree per segment (>= 2r - 1)", check=at_least(9),
                              hint="use 2r - 1 or more, e.g. 9")
-    samples_per_segment: int = param(12, doc="force/limit samples per segment (N_s = S x this + 1)",
-                                     check=at_least(2), hint="e.g. 12")
+    samples_per_segment: int = param(4, doc="fewest force/limit samples per segment (more on long segments, "
+                                     "see sample_spacing); N_s = their sum + 1", check=at_least(2), hint="e.g. 4")
     dense_factor: int = param(10, doc="dense check samples per optimization sample", check=at_least(10),
                               hint="at least 10")
     output_rate_hz: float = param(100.0, doc="rate of the sampled reference written for the controller",
@@ -46,6 +46,6 @@ class SmootherParams:
                                 check=at_least(1.01), hint="e.g. 1.25")
     max_attempts: int = param(6, doc="solve + dense-check attempts before giving up", check=at_least(1),
                               hint="e.g. 6")
-    fcl_max_checks: int = param(400, doc="fcl configurations per dense check beyond those the sphere bound "
+    fcl_max_checks: int = param(100, doc="fcl configurations per dense check beyond those the sphere bound "
                                 "cannot certify (0: check every dense sample with fcl)", check=at_least(0),
-                                hint="e.g. 400, or 0 for all")
+                                hint="e.g. 100, or 0 for all")

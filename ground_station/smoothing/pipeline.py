@@ -27,7 +27,7 @@ from .closed_form import min_derivative_trajectory
 from .corridor import assign_balls, build_corridor
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
-from .timing import SampleLimits, cone_contains, feasible_time_scale, trapezoid_durations
+from .timing import SampleLimits, cone_contains, feasible_time_scale, project_to_tilt_cone, trapezoid_durations
 from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96
@@ -168,7 +168,8 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     for attempt in range(params.max_attempts):
         seg, tau, times = segment_samples(durations, per_seg)
         init = min_derivative_trajectory(knots, durations, n, r)  # r_k^(0) of eq:F0_guess_cn
-        f0 = np.repeat((m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc)[:, None, :], nc, axis=1)
+        share = m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc
+        f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
         initial_feasible = bool(np.all(cone_contains(f0, slim)))
         p0 = init.evaluate(times)
         centres, rho = assign_balls(corridor, p0, mission.world.clearance(p0) - r_min, seg,
@@ -177,7 +178,8 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
         inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
                          corridor_centres=centres, corridor_radii=rho - params.corridor_margin,
                          moment_blocks=moment_map(att, system.attach_points),
-                         moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc)
+                         moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
+                         initial_forces=f0)
         sol = solve_socp(inp, params)
         if sol.note:
             console.print(f"[yellow]{sol.note}[/yellow]")

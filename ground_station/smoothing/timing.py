@@ -84,3 +84,19 @@ def feasible_time_scale(shape: PiecewisePolynomial, lim: SampleLimits, payload_m
             lo, hi = (lo, mid) if ok(mid) else (mid, hi)
         alpha = hi
     return float(alpha)
+
+
+def project_to_tilt_cone(forces: Array, tilt_max_rad: float) -> Array:
+    """Euclidean projection of force vectors (..., 3) onto the cone about e3 of half-angle tilt_max (eq:F0_guess_cn)."""
+    horiz = np.linalg.norm(forces[..., :2], axis=-1)
+    fz = forces[..., 2]
+    tan_a = np.tan(tilt_max_rad)
+    inside = horiz <= fz * tan_a
+    polar = horiz * tan_a <= -fz
+    safe = np.where(horiz > 0.0, horiz, 1.0)
+    axis = np.concatenate([np.sin(tilt_max_rad) * forces[..., :2] / safe[..., None],
+                           np.full(fz.shape + (1,), np.cos(tilt_max_rad))], axis=-1)
+    along = np.clip(np.sum(forces * axis, axis=-1), 0.0, None)
+    out = along[..., None] * axis
+    out = np.where(inside[..., None], forces, out)
+    return np.where(polar[..., None], 0.0, out)
