@@ -24,7 +24,7 @@ from ..errors import NoSolutionError, UserError
 from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
-from .corridor import assign_balls, build_corridor
+from .corridor import Corridor, assign_balls, build_corridor
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
 from .timing import SampleLimits, cone_contains, feasible_time_scale, project_to_tilt_cone, trapezoid_durations
@@ -58,6 +58,8 @@ class Stage2Result:
     check: DenseCheck
     reference: Trajectory
     attempts: list[Attempt]
+    waypoints: Array
+    radii: Array
     knots: Array
     knot_indices: Array
     closed_form_time_s: float
@@ -166,20 +168,7 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     attempts: list[Attempt] = []
     initial_feasible = False
     for attempt in range(params.max_attempts):
-        seg, tau, times = segment_samples(durations, per_seg)
-        init = min_derivative_trajectory(knots, durations, n, r)  # r_k^(0) of eq:F0_guess_cn
-        share = m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc
-        f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
-        initial_feasible = bool(np.all(cone_contains(f0, slim)))
-        p0 = init.evaluate(times)
-        centres, rho = assign_balls(corridor, p0, mission.world.clearance(p0) - r_min, seg,
-                                    params.corridor_margin + _MIN_BALL_ROOM)
-        att = level_reference(times, yaw)
-        inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
-                         corridor_centres=centres, corridor_radii=rho - params.corridor_margin,
-                         moment_blocks=moment_map(att, system.attach_points),
-                         moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
-                         initial_forces=f0)
+        inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim)
         sol = solve_socp(inp, params)
         if sol.note:
             console.print(f"[yellow]{sol.note}[/yellow]")
@@ -196,8 +185,12 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                           dense_times, params.fcl_max_checks)
         attempts.append(Attempt(float(durations.sum()), len(times), margin, sol, chk, time.perf_counter() - t1))
         if chk.ok:
-            return _finish(mission, sol, times, chk, attempts, knots, knot_idx, closed_form_time, initial_feasible,
-                           yaw, out_dir, console)
+            result = Stage2Result(status=sol.status, verified=True, poly=sol.poly, sample_times=times,
+                                  forces=sol.forces, check=chk, reference=_reference(mission, sol, times, yaw),
+                                  attempts=attempts, waypoints=waypoints, radii=radii, knots=knots,
+                                  knot_indices=knot_idx, closed_form_time_s=closed_form_time,
+                                  initial_feasible=initial_feasible)
+            return _write(mission, result, out_dir, console)
         console.print(f"attempt {attempt + 1}: dense check failed ({'; '.join(chk.violations)}); tightening")
         per_seg = np.minimum(2 * per_seg, _MAX_SAMPLES_PER_SEGMENT)
         margin = min(2 * margin if margin > 0 else 0.02, 0.3)
@@ -210,6 +203,30 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                           f"{last.socp.status}, duration {last.duration_s:.1f} s"
                           + (f"; {'; '.join(last.check.violations)}" if last.check is not None else "")
                           + f"). To relax: {_relax_hint(kinds, last.socp.status)}")
+
+
+def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations: Array, per_seg: Array,
+                   slim: SampleLimits) -> tuple[SocpInputs, Array, bool]:
+    """SOCP inputs for these durations: samples, F^(0) (eq:F0_guess_cn), corridor balls, fixed references.
+
+    Returns the inputs, the sample times and whether F^(0) already meets the force bounds.
+    """
+    params, system = mission.spec.smoother, mission.system
+    n, r, nc, m0 = params.poly_degree, params.derivative_order, system.n, system.payload_mass
+    seg, tau, times = segment_samples(durations, per_seg)
+    init = min_derivative_trajectory(knots, durations, n, r)  # r_k^(0) of eq:F0_guess_cn
+    share = m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc
+    f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
+    p0 = init.evaluate(times)
+    centres, rho = assign_balls(corridor, p0, mission.world.clearance(p0) - mission.r_min, seg,
+                                params.corridor_margin + _MIN_BALL_ROOM)
+    att = level_reference(times, np.deg2rad(params.reference_yaw_deg))
+    inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
+                     corridor_centres=centres, corridor_radii=rho - params.corridor_margin,
+                     moment_blocks=moment_map(att, system.attach_points),
+                     moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
+                     initial_forces=f0)
+    return inp, times, bool(np.all(cone_contains(f0, slim)))
 
 
 def _balance_forces(sol: SocpResult, times: Array, m0: float) -> SocpResult:
@@ -232,24 +249,24 @@ def sampled_reference(poly: PiecewisePolynomial, sample_times: Array, forces: Ar
             "cable_forces": interpolate_forces(sample_times, forces, t, d[2], m0)}
 
 
-def _finish(mission: Mission, sol: SocpResult, times: Array, chk: DenseCheck, attempts: list[Attempt],
-            knots: Array, knot_idx: Array, closed_form_time: float, initial_feasible: bool, yaw: float,
-            out_dir: str | Path | None, console: Console) -> Stage2Result:
-    """Build the reference, write the trajectory file and plots when asked, and report."""
+def _reference(mission: Mission, sol: SocpResult, times: Array, yaw: float) -> Trajectory:
+    """The verified trajectory as a PayloadReference sampled at the output rate."""
     params = mission.spec.smoother
     samples = sampled_reference(sol.poly, times, sol.forces, mission.system.payload_mass, yaw, params.output_rate_hz)
     header = {"mission": mission.name, "derivative_order": params.derivative_order, "rate_hz": params.output_rate_hz,
               "status": sol.status, "verified": True, "solver": sol.solver}
-    reference = Trajectory(sol.poly, samples, header)
-    result = Stage2Result(status=sol.status, verified=True, poly=sol.poly, sample_times=times, forces=sol.forces,
-                          check=chk, reference=reference, attempts=attempts, knots=knots, knot_indices=knot_idx,
-                          closed_form_time_s=closed_form_time, initial_feasible=initial_feasible)
+    return Trajectory(sol.poly, samples, header)
+
+
+def _write(mission: Mission, result: Stage2Result, out_dir: str | Path | None, console: Console) -> Stage2Result:
+    """Write the trajectory file and plots when out_dir is given, and say what was found."""
     if out_dir is not None:
         from .plots import write_plots  # matplotlib only when plotting
 
         out = Path(out_dir)
-        result.files["trajectory"] = str(reference.save(out / "trajectory.npz"))
+        result.files["trajectory"] = str(result.reference.save(out / "trajectory.npz"))
         result.files.update(write_plots(mission, result, out))
-    console.print(f"Stage II: {sol.status} ({sol.solver}), verified, duration {sol.poly.duration:.1f} s, "
-                  f"{len(sol.poly.durations)} segments, {len(attempts)} attempt(s)")
+    last = result.attempts[-1].socp
+    console.print(f"Stage II: {last.status} ({last.solver}), verified, duration {result.poly.duration:.1f} s, "
+                  f"{len(result.poly.durations)} segments, {len(result.attempts)} attempt(s)")
     return result

@@ -1,0 +1,73 @@
+"""`ground-station smooth MISSION --path PATH.json [--out DIR] [--json PATH]`: Stage II on a Stage I path."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from rich.console import Console
+from rich.table import Table
+
+from cable_lift_common.mission import load_mission
+
+from ..errors import UserError
+from ..output import default_run_dir, write_json
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the `smooth` subcommand."""
+    p = sub.add_parser("smooth", help="Stage II: optimize a verified trajectory through a Stage I path",
+                       description="Read a Stage I path.json (waypoints and tube radii), solve the tension-aware "
+                                   "SOCP, check it densely and write trajectory.npz plus plots. Exit 3 when no "
+                                   "trajectory exists within the limits.")
+    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
+    p.add_argument("--path", required=True, metavar="PATH.json", help="Stage I output: waypoints and radii")
+    p.add_argument("--out", metavar="DIR", help="output directory (default logs/<time>-<mission>/)")
+    p.add_argument("--json", metavar="PATH", help="also write {\"stage2\": {...}} as JSON")
+    p.set_defaults(run=run)
+
+
+def read_path(path: str | Path) -> dict[str, Any]:
+    """Load and shape-check a Stage I path.json (exit 2 on bad input)."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"path file {path} not found; run Stage I first (ground-station plan)") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"path file {path} cannot be read as JSON ({exc})") from None
+    if not isinstance(data, dict) or "waypoints" not in data or "radii" not in data:
+        raise UserError(f"path file {path} needs the keys \"waypoints\" and \"radii\"")
+    return data
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load mission and path, run Stage II, print the summary, write outputs."""
+    from ..smoothing import smooth_path  # cvxpy import only for this command
+
+    console = Console()
+    mission = load_mission(args.mission)
+    data = read_path(args.path)
+    if data.get("mission") not in (None, mission.name):
+        console.print(f"[yellow]warning:[/yellow] the path was planned for mission {data['mission']!r}, "
+                      f"not {mission.name!r}")
+    out = Path(args.out) if args.out else default_run_dir(mission.name)
+    result = smooth_path(mission, data["waypoints"], data["radii"], out_dir=out, console=console)
+    s = result.summary()
+    t = Table(title=f"Stage II on {mission.name}: {s['status']}, verified", show_header=False)
+    t.add_column("what", style="bold")
+    t.add_column("value")
+    t.add_row("duration", f"{s['duration_s']:.2f} s over {s['segments']} segments ({s['tube_waypoints']} tube waypoints)")
+    t.add_row("solver", f"{s['solver']} {s['solver_status']}, {s['iterations']} iterations, compile "
+              f"{s['compile_time_s'] * 1e3:.0f} ms, solve {s['solve_time_s'] * 1e3:.0f} ms, {s['attempts']} attempt(s)")
+    t.add_row("speed / accel", f"max {s['max_speed_mps']:.3f} m/s, {s['max_accel_mps2']:.3f} m/s^2")
+    t.add_row("tension", f"{s['min_tension_n']:.2f} .. {s['max_tension_n']:.2f} N; tilt max {s['max_tilt_deg']:.2f} deg")
+    t.add_row("clearance", f"system >= {s['min_clearance_m']:.3f} m (fcl, {s['fcl_checks']} checks of "
+              f"{s['dense_samples']} dense samples)")
+    for k, v in s["files"].items():
+        t.add_row(k, v)
+    console.print(t)
+    if args.json:
+        write_json(args.json, {"stage2": s})
+    return 0

@@ -1,0 +1,71 @@
+"""The shared trajectory file: round trip, exact evaluation, interpolation, refusal, and no ground_station import."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cable_lift_common.reference import PayloadReference
+from cable_lift_common.so3 import exp_so3, rotation_error_angle
+from cable_lift_common.trajectory_file import PiecewisePolynomial, Trajectory
+
+from conftest import REPO
+
+
+def _trajectory() -> Trajectory:
+    rng = np.random.default_rng(3)
+    poly = PiecewisePolynomial(rng.normal(size=(3, 10, 3)), np.array([1.5, 2.0, 0.5]))
+    t = np.linspace(0.0, poly.duration, 41)
+    rot = exp_so3(np.outer(t, [0.0, 0.0, 0.2]))  # yaw rate 0.2 rad/s
+    forces = rng.normal(size=(len(t), 3, 3)) + np.array([0.0, 0.0, 16.0])
+    samples = {"t": t, "position": poly.evaluate(t), "velocity": poly.evaluate(t, 1),
+               "acceleration": poly.evaluate(t, 2), "jerk": poly.evaluate(t, 3), "snap": poly.evaluate(t, 4),
+               "rotation": rot, "angular_velocity": np.tile([0.0, 0.0, 0.2], (len(t), 1)),
+               "angular_acceleration": np.zeros((len(t), 3)), "cable_forces": forces}
+    return Trajectory(poly, samples, {"mission": "unit", "rate_hz": 10.0})
+
+
+def test_round_trip_and_protocol(tmp_path) -> None:
+    traj = _trajectory()
+    path = traj.save(tmp_path / "trajectory.npz")
+    back = Trajectory.load(path)
+    ref: PayloadReference = back  # the protocol's two members exist and behave
+    assert ref.sample(0.0).t == 0.0
+    assert back.duration == pytest.approx(traj.duration)
+    assert back.header["format"] == "cable-lift-trajectory" and back.header["mission"] == "unit"
+    np.testing.assert_array_equal(back.poly.coefficients, traj.poly.coefficients)
+    for key, value in traj.samples.items():
+        np.testing.assert_array_equal(back.samples[key], value)
+
+
+def test_sample_is_exact_polynomial_and_interpolates() -> None:
+    traj = _trajectory()
+    t = 1.7345  # between stored samples
+    sp_ = traj.sample(t)
+    for order, got in enumerate([sp_.position, sp_.velocity, sp_.acceleration, sp_.jerk, sp_.snap]):
+        np.testing.assert_allclose(got, traj.poly.evaluate(t, order)[0], rtol=1e-12)
+    assert rotation_error_angle(sp_.rotation, exp_so3([0.0, 0.0, 0.2 * t])) < 1e-9  # geodesic interpolation
+    k = 10
+    np.testing.assert_allclose(traj.sample(traj.samples["t"][k]).cable_forces, traj.samples["cable_forces"][k])
+    end = traj.sample(traj.duration + 5.0)
+    assert end.t == pytest.approx(traj.duration)
+    np.testing.assert_allclose(end.position, traj.poly.evaluate(traj.duration)[0])
+
+
+def test_refuses_other_files(tmp_path) -> None:
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, header=np.array(json.dumps({"format": "something-else", "version": 1})))
+    with pytest.raises(ValueError, match="not a cable-lift-trajectory"):
+        Trajectory.load(bad)
+    with pytest.raises(ValueError, match="lacks"):
+        Trajectory(_trajectory().poly, {"t": np.zeros(2)}, {})
+
+
+def test_reader_does_not_import_ground_station() -> None:
+    code = ("import sys, cable_lift_common.trajectory_file; "
+            "sys.exit(1 if any(m.startswith('ground_station') for m in sys.modules) else 0)")
+    assert subprocess.run([sys.executable, "-c", code], cwd=REPO).returncode == 0
