@@ -178,7 +178,6 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                           f"by {params.time_stretch}")
             durations = durations * params.time_stretch
             continue
-        sol = _balance_forces(sol, times, m0)
         t1 = time.perf_counter()
         dense_seg, dense_tau, dense_times = segment_samples(durations, per_seg * params.dense_factor)
         chk = dense_check(mission, volume, sol.poly, times, sol.forces, lambda t: level_reference(t, yaw),
@@ -227,13 +226,6 @@ def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations
                      moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
                      initial_forces=f0)
     return inp, times, bool(np.all(cone_contains(f0, slim)))
-
-
-def _balance_forces(sol: SocpResult, times: Array, m0: float) -> SocpResult:
-    """Remove the solver's equality residual from the forces (shared equally, about 1e-7 N)."""
-    acc = sol.poly.evaluate(times, 2)
-    forces = interpolate_forces(times, sol.forces, times, acc, m0)
-    return replace(sol, forces=forces)
 
 
 def sampled_reference(poly: PiecewisePolynomial, sample_times: Array, forces: Array, m0: float, yaw: float,
