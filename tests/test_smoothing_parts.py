@@ -1,0 +1,108 @@
+"""Stage II parts: time allocation, cone projection, corridor soundness, and the smooth command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cable_lift_common.mission import load_mission
+from cable_lift_common.trajectory_file import Trajectory
+from ground_station.cli import main
+from ground_station.smoothing.corridor import assign_balls, build_corridor
+from ground_station.smoothing.timing import (SampleLimits, cone_contains, feasible_time_scale,
+                                             project_to_tilt_cone, trapezoid_durations)
+from ground_station.smoothing.closed_form import min_derivative_trajectory
+
+from conftest import MISSIONS, REPO
+
+DATA = REPO / "tests" / "data"
+
+
+def test_trapezoid_total_time() -> None:
+    knots = np.array([[0.0, 0, 0], [3.0, 0, 0], [10.0, 0, 0], [20.0, 0, 0]])
+    d = trapezoid_durations(knots, v_max=2.0, a_max=1.0)
+    assert d.sum() == pytest.approx(20.0 / 2.0 + 2.0 / 1.0)  # L / v + v / a
+    assert d[0] == pytest.approx(np.sqrt(2 * 2.0) + 1.0 / 2.0)  # 2 m ramp then 1 m cruise
+    short = trapezoid_durations(knots[:2], v_max=2.0, a_max=1.0)  # triangular: 3 m < v^2 / a
+    assert short.sum() == pytest.approx(2.0 * np.sqrt(3.0 / 1.0))
+
+
+def test_cone_projection() -> None:
+    rng = np.random.default_rng(5)
+    f = rng.normal(size=(2000, 3)) * [10.0, 10.0, 20.0]
+    alpha = np.deg2rad(20.0)
+    p = project_to_tilt_cone(f, alpha)
+    loose = SampleLimits(1.0, 1.0, -np.inf, np.inf, alpha + 1e-9)
+    assert np.all(cone_contains(p + [0.0, 0.0, 1e-9], loose))
+    inside = cone_contains(f, loose)
+    np.testing.assert_allclose(p[inside], f[inside])
+    np.testing.assert_allclose(project_to_tilt_cone(p, alpha), p, atol=1e-9)  # idempotent
+    # nearest point: no sampled cone point is closer
+    g = rng.normal(size=(20000, 3))
+    g[:, 2] = np.abs(g[:, 2]) * 3.0
+    cone_pts = project_to_tilt_cone(g, alpha) * rng.uniform(0, 40, size=(20000, 1))
+    for k in np.flatnonzero(~inside)[:50]:
+        assert np.linalg.norm(f[k] - p[k]) <= np.linalg.norm(cone_pts - f[k], axis=1).min() + 1e-9
+
+
+def test_feasible_time_scale_meets_limits() -> None:
+    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5]])
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(5.0))
+    rel = trapezoid_durations(knots, 2.0, 1.0)
+    shape = min_derivative_trajectory(knots, rel, 9, 5)
+    alpha = feasible_time_scale(shape, lim, 5.0, 3, 200)
+    poly = min_derivative_trajectory(knots, rel * alpha, 9, 5)
+    t = np.linspace(0, poly.duration, 2000)
+    acc = poly.evaluate(t, 2)
+    assert np.linalg.norm(poly.evaluate(t, 1), axis=1).max() <= 2.0 * 1.001
+    share = 5.0 * (acc + [0.0, 0.0, 9.81]) / 3
+    loose = SampleLimits(2.0, 1.0, 1.0 * 0.99, 17.0 * 1.01, lim.tilt_max_rad * 1.01)
+    assert np.all(cone_contains(share, loose))  # holds at its samples, to 1 % on another grid
+    tighter = min_derivative_trajectory(knots, rel * alpha * 0.9, 9, 5).evaluate(t, 2)
+    assert not np.all(cone_contains(5.0 * (tighter + [0.0, 0.0, 9.81]) / 3, lim))  # alpha is the smallest
+
+
+def test_corridor_balls_are_safe(paper_mission) -> None:
+    d = json.loads((DATA / "paper_dense_cubes_path.json").read_text())
+    w = np.array(d["waypoints"])
+    m = paper_mission
+    cor = build_corridor(m.world, w, m.r_min, 0.3)
+    assert cor.knot_indices[0] == 0 and cor.knot_indices[-1] == len(w) - 1
+    assert np.all(np.diff(cor.knot_indices) > 0) and len(cor.knot_indices) < len(w)
+    for c, r in zip(cor.centres, cor.radii):
+        np.testing.assert_allclose(m.world.clearance(c) - m.r_min, r)
+    # any point inside an assigned ball keeps clearance >= r_min
+    rng = np.random.default_rng(2)
+    pts = w[cor.knot_indices[:-1]] + rng.normal(scale=0.3, size=(len(cor.knot_indices) - 1, 3))
+    seg = np.arange(len(pts))
+    centre, radius = assign_balls(cor, pts, m.world.clearance(pts) - m.r_min, seg, 0.1)
+    assert np.all(radius >= 0.1)
+    dirs = rng.normal(size=(len(pts), 3))
+    inside = centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999
+    assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
+
+
+def test_smooth_command(tmp_path, capsys) -> None:
+    out, js = tmp_path / "run", tmp_path / "s.json"
+    rc = main(["smooth", str(MISSIONS / "quick_small.toml"), "--path", str(DATA / "quick_small_path.json"),
+               "--out", str(out), "--json", str(js)])
+    assert rc == 0
+    s = json.loads(js.read_text())["stage2"]
+    assert s["verified"] is True and s["status"] == "optimal"
+    traj = Trajectory.load(out / "trajectory.npz")
+    assert traj.duration == pytest.approx(s["duration_s"])
+    assert traj.header["mission"] == "quick_small"
+    assert main(["smooth", str(MISSIONS / "quick_small.toml"), "--path", str(tmp_path / "missing.json")]) == 2
+
+
+def test_smooth_command_refuses_foreign_tube(tmp_path, capsys) -> None:
+    """A path planned in another world (radii above this world's clearance) is bad input, exit 2."""
+    bad = tmp_path / "p.json"
+    bad.write_text((DATA / "paper_dense_cubes_path.json").read_text())
+    m = load_mission(MISSIONS / "quick_small.toml")
+    assert m.name == "quick_small"
+    rc = main(["smooth", str(MISSIONS / "quick_small.toml"), "--path", str(bad), "--out", str(tmp_path / "o")])
+    assert rc == 2
+    assert "error:" in capsys.readouterr().err
