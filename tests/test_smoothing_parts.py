@@ -11,8 +11,8 @@ from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
 from ground_station.smoothing.corridor import assign_balls, build_corridor
-from ground_station.smoothing.timing import (SampleLimits, cone_contains, feasible_time_scale,
-                                             project_to_tilt_cone, trapezoid_durations)
+from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone,
+                                             segment_time_scales, trapezoid_durations)
 from ground_station.smoothing.closed_form import min_derivative_trajectory
 
 from conftest import MISSIONS, REPO
@@ -47,21 +47,22 @@ def test_cone_projection() -> None:
         assert np.linalg.norm(f[k] - p[k]) <= np.linalg.norm(cone_pts - f[k], axis=1).min() + 1e-9
 
 
-def test_feasible_time_scale_meets_limits() -> None:
-    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5]])
+def test_time_allocation_meets_limits_and_is_tight() -> None:
+    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5], [30.0, 4, 5]])
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(5.0))
-    rel = trapezoid_durations(knots, 2.0, 1.0)
-    shape = min_derivative_trajectory(knots, rel, 9, 5)
-    alpha = feasible_time_scale(shape, lim, 5.0, 3, 200)
-    poly = min_derivative_trajectory(knots, rel * alpha, 9, 5)
-    t = np.linspace(0, poly.duration, 2000)
-    acc = poly.evaluate(t, 2)
+    uniform = allocate_durations(knots, lim, 5.0, 3, 200, 9, 5, iterations=0)
+    durations = allocate_durations(knots, lim, 5.0, 3, 200, 9, 5, iterations=4)
+    assert durations.sum() < uniform.sum()  # per-segment rescaling shortens the trajectory
+    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 200)
+    assert scales.max() == pytest.approx(1.0, abs=1e-6)  # feasible, and tight on some segment
+    poly = min_derivative_trajectory(knots, durations, 9, 5)
+    t = np.linspace(0, poly.duration, 3001)
     assert np.linalg.norm(poly.evaluate(t, 1), axis=1).max() <= 2.0 * 1.001
-    share = 5.0 * (acc + [0.0, 0.0, 9.81]) / 3
+    share = 5.0 * (poly.evaluate(t, 2) + [0.0, 0.0, 9.81]) / 3
     loose = SampleLimits(2.0, 1.0, 1.0 * 0.99, 17.0 * 1.01, lim.tilt_max_rad * 1.01)
     assert np.all(cone_contains(share, loose))  # holds at its samples, to 1 % on another grid
-    tighter = min_derivative_trajectory(knots, rel * alpha * 0.9, 9, 5).evaluate(t, 2)
-    assert not np.all(cone_contains(5.0 * (tighter + [0.0, 0.0, 9.81]) / 3, lim))  # alpha is the smallest
+    faster = min_derivative_trajectory(knots, durations * 0.9, 9, 5)
+    assert segment_time_scales(faster, lim, 5.0, 3, 200).max() > 1.0
 
 
 def test_corridor_balls_are_safe(paper_mission) -> None:

@@ -40,6 +40,8 @@ class SmootherParams:
                               hint="e.g. 0.3")
     sample_spacing: float = param(0.75, doc="at most this much chord length per sample (more samples on long "
                                   "segments), m", check=positive, hint="e.g. 0.75")
+    time_iterations: int = param(4, doc="damped per-segment time rescalings before the global scale (0: uniform "
+                                 "stretch of the trapezoid only)", check=at_least(0), hint="e.g. 4")
     time_scale: float = param(1.0, doc="extra factor on the durations found by time allocation (>= 1 is slower)",
                               check=positive, hint="e.g. 1.0")
     time_stretch: float = param(1.25, doc="duration factor applied when the program is infeasible",

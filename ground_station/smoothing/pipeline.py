@@ -27,7 +27,7 @@ from .closed_form import min_derivative_trajectory
 from .corridor import Corridor, assign_balls, build_corridor
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
-from .timing import SampleLimits, cone_contains, feasible_time_scale, project_to_tilt_cone, trapezoid_durations
+from .timing import SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone, trapezoid_durations
 from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96
@@ -155,16 +155,15 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     margin = params.limit_margin
     per_seg = np.maximum(params.samples_per_segment, np.ceil(lengths / params.sample_spacing)).astype(int)
     slim = _sample_limits(mission, margin, params.tilt_margin_deg)
-    rel = trapezoid_durations(knots, lim.v_max, lim.a_max)
     t0 = time.perf_counter()
-    shape = min_derivative_trajectory(knots, rel, n, r)
-    closed_form_time = time.perf_counter() - t0
+    min_derivative_trajectory(knots, trapezoid_durations(knots, lim.v_max, lim.a_max), n, r)
+    closed_form_time = time.perf_counter() - t0  # the floor: one unconstrained solve
     try:
-        alpha = feasible_time_scale(shape, slim, m0, nc, per_seg * params.dense_factor)
+        durations = params.time_scale * allocate_durations(knots, slim, m0, nc, per_seg * params.dense_factor, n, r,
+                                                           params.time_iterations)
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
-    durations = rel * alpha * params.time_scale
     attempts: list[Attempt] = []
     initial_feasible = False
     for attempt in range(params.max_attempts):

@@ -4,9 +4,10 @@ The profile accelerates at a_max to v_max (or to the triangular peak), cruises, 
 rest to rest, along the polyline through the knots; segment s gets the time the profile needs for
 its arc length. Stretching every duration by alpha scales velocity by 1/alpha and acceleration by
 1/alpha^2 but keeps the unconstrained minimum-derivative shape (field notes, section 4: ETH's
-stretch by max(v_ratio, sqrt(a_ratio))). `feasible_time_scale` picks the smallest alpha at which
+stretch by max(v_ratio, sqrt(a_ratio))). `allocate_durations` picks the smallest alpha at which
 that shape meets speed, acceleration and the cable-force cone with r_k / n_C per cable
-(eq:F0_guess_cn), so the initialization is feasible.
+(eq:F0_guess_cn), so the initialization is feasible; a few damped per-segment rescalings before
+it shorten the segments that stay far below the limits.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from cable_lift_common.system_model import E3, GRAVITY
 from cable_lift_common.trajectory_file import PiecewisePolynomial
 
 from .basis import segment_samples
+from .closed_form import min_derivative_trajectory
 
 
 @dataclass(frozen=True)
@@ -62,28 +64,57 @@ def cone_contains(forces: Array, lim: SampleLimits) -> Array:
     return (norm <= lim.tension_max) & (fz >= lim.tension_min) & (fz >= np.cos(lim.tilt_max_rad) * norm)
 
 
-def feasible_time_scale(shape: PiecewisePolynomial, lim: SampleLimits, payload_mass: float, cables: int,
-                        per_segment: int) -> float:
-    """Smallest alpha with speed, acceleration and r_k / n_C inside the cone for the stretched shape."""
-    seg, tau, t = segment_samples(shape.durations, per_segment)
-    v = np.linalg.norm(shape.evaluate(t, 1), axis=1).max()
+def segment_time_scales(shape: PiecewisePolynomial, lim: SampleLimits, payload_mass: float, cables: int,
+                        per_segment: int | Array) -> Array:
+    """(S,) smallest alpha_s with speed, acceleration and r_k / n_C in the cone on segment s of the stretched shape.
+
+    Stretching by alpha divides velocity by alpha and acceleration by alpha^2; the force part is a
+    bisection per segment, valid because the cone is convex and holds the hover force inside.
+    """
+    seg, _, t = segment_samples(shape.durations, per_segment)
+    s_count = len(shape.durations)
+    v = np.linalg.norm(shape.evaluate(t, 1), axis=1)
     acc = shape.evaluate(t, 2)
-    alpha = max(v / lim.v_max, np.sqrt(np.linalg.norm(acc, axis=1).max() / lim.a_max), 1e-3)
+    v_peak, a_peak = np.zeros(s_count), np.zeros(s_count)
+    np.maximum.at(v_peak, seg, v)
+    np.maximum.at(a_peak, seg, np.linalg.norm(acc, axis=1))
+    lo = np.maximum(np.maximum(v_peak / lim.v_max, np.sqrt(a_peak / lim.a_max)), 1e-3)
 
-    def ok(a: float) -> bool:
-        return bool(np.all(cone_contains(payload_mass * (acc / a**2 + GRAVITY * E3) / cables, lim)))
+    def bad(alpha: Array) -> Array:
+        share = payload_mass * (acc / alpha[seg, None] ** 2 + GRAVITY * E3) / cables
+        return np.bincount(seg, weights=~cone_contains(share, lim), minlength=s_count) > 0
 
-    if not ok(alpha):
-        lo, hi = alpha, 2.0 * alpha
-        while not ok(hi):
-            lo, hi = hi, 2.0 * hi
-            if hi > 1e6:
-                raise ValueError("no time scale makes the cable forces feasible")
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-        alpha = hi
-    return float(alpha)
+    hi = lo.copy()
+    failing = bad(hi)
+    while np.any(failing):
+        hi[failing] *= 2.0
+        if hi.max() > 1e6:
+            raise ValueError("no time scale makes the cable forces feasible")
+        failing = bad(hi)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        b = bad(mid)
+        lo, hi = np.where(b, mid, lo), np.where(b, hi, mid)
+    return hi
+
+
+def allocate_durations(knots: Array, lim: SampleLimits, payload_mass: float, cables: int, per_segment: int | Array,
+                       degree: int, r: int, iterations: int) -> Array:
+    """Trapezoid, then `iterations` damped per-segment rescalings, then one global scale making all feasible.
+
+    Each pass computes the closed-form shape and every segment's own feasible scale alpha_s and
+    multiplies T_s by sqrt(alpha_s / max alpha), so segments far below the limits get shorter. The
+    last step stretches all durations by max alpha_s, which keeps the shape and makes every
+    segment feasible.
+    """
+    durations = trapezoid_durations(knots, lim.v_max, lim.a_max)
+    for i in range(iterations + 1):
+        scales = segment_time_scales(min_derivative_trajectory(knots, durations, degree, r), lim, payload_mass,
+                                     cables, per_segment)
+        durations = durations * scales.max()
+        if i < iterations:
+            durations = durations * np.sqrt(scales / scales.max())
+    return durations
 
 
 def project_to_tilt_cone(forces: Array, tilt_max_rad: float) -> Array:
