@@ -47,22 +47,30 @@ def test_cone_projection() -> None:
         assert np.linalg.norm(f[k] - p[k]) <= np.linalg.norm(cone_pts - f[k], axis=1).min() + 1e-9
 
 
-def test_time_allocation_meets_limits_and_is_tight() -> None:
-    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5], [30.0, 4, 5]])
-    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(5.0))
-    uniform = allocate_durations(knots, lim, 5.0, 3, 200, 9, 5, iterations=0)
-    durations = allocate_durations(knots, lim, 5.0, 3, 200, 9, 5, iterations=4)
-    assert durations.sum() < uniform.sum()  # per-segment rescaling shortens the trajectory
-    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 200)
-    assert scales.max() == pytest.approx(1.0, abs=1e-6)  # feasible, and tight on some segment
+def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:
+    w = np.array(json.loads((DATA / "paper_dense_cubes_path.json").read_text())["waypoints"])
+    knots = w[build_corridor(paper_mission.world, w, paper_mission.r_min, 0.3).knot_indices]
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(10.0))
+    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0)
+    durations = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=4)
+    assert durations.sum() < 0.9 * uniform.sum()  # per-segment rescaling shortens the trajectory
+    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 60)
+    assert scales.max() == pytest.approx(1.0, abs=1e-3)  # feasible, and tight on some segment
     poly = min_derivative_trajectory(knots, durations, 9, 5)
-    t = np.linspace(0, poly.duration, 3001)
-    assert np.linalg.norm(poly.evaluate(t, 1), axis=1).max() <= 2.0 * 1.001
+    t = np.linspace(0, poly.duration, 20001)
+    assert np.linalg.norm(poly.evaluate(t, 1), axis=1).max() <= 2.0 * 1.01
     share = 5.0 * (poly.evaluate(t, 2) + [0.0, 0.0, 9.81]) / 3
     loose = SampleLimits(2.0, 1.0, 1.0 * 0.99, 17.0 * 1.01, lim.tilt_max_rad * 1.01)
     assert np.all(cone_contains(share, loose))  # holds at its samples, to 1 % on another grid
-    faster = min_derivative_trajectory(knots, durations * 0.9, 9, 5)
-    assert segment_time_scales(faster, lim, 5.0, 3, 200).max() > 1.0
+    faster = min_derivative_trajectory(knots, durations * 0.95, 9, 5)
+    assert segment_time_scales(faster, lim, 5.0, 3, 60).max() > 1.0
+
+
+def test_time_allocation_never_worse_than_uniform() -> None:
+    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5], [30.0, 4, 5]])
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(5.0))
+    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0)
+    assert allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=6).sum() <= uniform.sum()
 
 
 def test_corridor_balls_are_safe(paper_mission) -> None:

@@ -19,6 +19,8 @@ class SmootherParams:
                                      "see sample_spacing); N_s = their sum + 1", check=at_least(2), hint="e.g. 4")
     dense_factor: int = param(10, doc="dense check samples per optimization sample", check=at_least(10),
                               hint="at least 10")
+    sample_interval_s: float = param(1.0, doc="at most this much time between samples (more on slow segments), s",
+                                     check=positive, hint="e.g. 1.0")
     output_rate_hz: float = param(100.0, doc="rate of the sampled reference written for the controller",
                                   check=positive, hint="e.g. 100")
     lambda_f: float = param(10.0, doc="weight on force-rate variation (Table III)", check=positive, hint="e.g. 10")

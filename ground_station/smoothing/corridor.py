@@ -5,8 +5,8 @@ holds only payload positions with clearance >= r_min, i.e. where the whole syste
 sphere of radius r_min about the payload centre) stays clear. A Stage I tube sphere B(w_k, r_k)
 with r_k <= clearance(w_k) is the special case c = w_k. A union of balls is not convex, so each
 sample gets one ball, fixed before solving: among candidate centres (points on its segment's
-chord, the tube waypoints the segment spans, and the initial trajectory's own sample), the one
-where the initial trajectory has the most room. Knots: consecutive tube waypoints are merged into
+chord, the tube waypoints the segment spans, and, where safe, the initial trajectory's own
+sample), the one where the initial trajectory has the most room. Knots: consecutive tube waypoints are merged into
 one polynomial segment while the chord between the kept ends has clearance >= r_min + slack,
 checked at points `spacing` apart with the Lipschitz allowance spacing / 2, so no query misses a
 gap between samples.
@@ -85,18 +85,22 @@ def assign_balls(corridor: Corridor, positions: Array, position_radii: Array, se
                  min_radius: float) -> tuple[Array, Array]:
     """(N, 3) centres and (N,) radii: per sample the candidate ball with the most room for `positions`.
 
-    `position_radii` is clearance(positions) - r_min, making each sample's own position a candidate;
-    balls smaller than `min_radius` are never chosen (a ball of radius 0 leaves no interior).
+    Candidates are the segment's chord and tube balls, plus, on segments where the initial
+    trajectory is safe at every sample (`position_radii` = clearance - r_min >= min_radius), each
+    sample's own ball. Mixing own balls with distant chord balls inside one segment would pin
+    neighbouring samples far apart (measured: infeasible programs with dense samples), so a segment
+    uses own balls only when none of its samples needs a chord ball. Balls smaller than
+    `min_radius` are never chosen (a ball of radius 0 has no interior).
     """
-    centre = positions.copy()
-    radius = position_radii.copy()
-    own_ok = position_radii >= min_radius
+    centre = np.empty_like(positions)
+    radius = np.empty(len(positions))
     for s, (c, r) in enumerate(zip(corridor.centres, corridor.radii)):
         sel = np.flatnonzero(segments == s)
         room = r[None, :] - np.linalg.norm(positions[sel, None, :] - c[None, :, :], axis=2)
         room[:, r < min_radius] = -np.inf
         best = np.argmax(room, axis=1)
-        better = ~own_ok[sel] | (room[np.arange(len(sel)), best] > position_radii[sel])
-        centre[sel[better]] = c[best[better]]
-        radius[sel[better]] = r[best[better]]
+        centre[sel], radius[sel] = c[best], r[best]
+        if np.all(position_radii[sel] >= min_radius):
+            own = position_radii[sel] > room[np.arange(len(sel)), best]
+            centre[sel[own]], radius[sel[own]] = positions[sel[own]], position_radii[sel[own]]
     return centre, radius

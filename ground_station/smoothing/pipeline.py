@@ -164,6 +164,7 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
+    per_seg = np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)).astype(int)
     attempts: list[Attempt] = []
     initial_feasible = False
     for attempt in range(params.max_attempts):

@@ -103,18 +103,21 @@ def allocate_durations(knots: Array, lim: SampleLimits, payload_mass: float, cab
     """Trapezoid, then `iterations` damped per-segment rescalings, then one global scale making all feasible.
 
     Each pass computes the closed-form shape and every segment's own feasible scale alpha_s and
-    multiplies T_s by sqrt(alpha_s / max alpha), so segments far below the limits get shorter. The
-    last step stretches all durations by max alpha_s, which keeps the shape and makes every
-    segment feasible.
+    multiplies T_s by sqrt(alpha_s / max alpha), so segments far below the limits get shorter.
+    Stretching all durations by max alpha_s keeps the shape and makes every segment feasible; the
+    shortest such feasible allocation seen is returned (the rescaling can diverge when a long
+    segment sits between short ones, so it is never trusted blindly).
     """
     durations = trapezoid_durations(knots, lim.v_max, lim.a_max)
-    for i in range(iterations + 1):
+    best: Array | None = None
+    for _ in range(iterations + 1):
         scales = segment_time_scales(min_derivative_trajectory(knots, durations, degree, r), lim, payload_mass,
                                      cables, per_segment)
-        durations = durations * scales.max()
-        if i < iterations:
-            durations = durations * np.sqrt(scales / scales.max())
-    return durations
+        feasible = durations * scales.max()
+        if best is None or feasible.sum() < best.sum():
+            best = feasible
+        durations = feasible * np.sqrt(scales / scales.max())
+    return best
 
 
 def project_to_tilt_cone(forces: Array, tilt_max_rad: float) -> Array:
