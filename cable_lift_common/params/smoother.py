@@ -50,6 +50,7 @@ class SmootherParams:
                                 check=at_least(1.01), hint="e.g. 1.25")
     max_attempts: int = param(6, doc="solve + dense-check attempts before giving up", check=at_least(1),
                               hint="e.g. 6")
-    fcl_max_checks: int = param(0, doc="fcl configurations per dense check beyond those the sphere bound "
-                                "cannot certify; 0: no budget, search until the minimum clearance is exact",
-                                check=at_least(0), hint="0, or e.g. 100 for a faster lower bound")
+    fcl_max_checks: int = param(100, doc="fcl configurations per dense check beyond those the sphere bound "
+                                "cannot certify (the reported minimum clearance is then a certified lower bound "
+                                "unless the search finished); 0: no budget, search until it is exact",
+                                check=at_least(0), hint="e.g. 100, or 0 for the exact minimum")

@@ -13,6 +13,7 @@ import json
 import platform
 import statistics
 import tempfile
+from dataclasses import replace
 import time
 from pathlib import Path
 from typing import Any
@@ -81,6 +82,8 @@ def run(reps: int) -> dict[str, Any]:
     smooth_path(mission, w, r)  # warm-up: imports, cvxpy caches
     paper = _stage2_times(mission, w, r, reps)
     paper["tube_waypoints"] = len(w)
+    exact = _with_smoother(mission, fcl_max_checks=0)
+    paper_exact = _stage2_times(exact, w, r, reps)
     scaling = []
     with tempfile.TemporaryDirectory() as tmp:
         for s_count in (5, 10, 20, 40):
@@ -90,7 +93,13 @@ def run(reps: int) -> dict[str, Any]:
             row["ratio"] = row["stage2_s"] / row["closed_form_s"]
             scaling.append(row)
     return {"machine": f"{platform.processor() or platform.machine()}, Python {platform.python_version()}",
-            "reps": reps, "paper": paper, "scaling": scaling}
+            "reps": reps, "paper": paper, "paper_exact_clearance": paper_exact, "scaling": scaling}
+
+
+def _with_smoother(mission: Mission, **changes: Any) -> Mission:
+    """The mission with some [smoother] fields changed."""
+    spec = replace(mission.spec, smoother=replace(mission.spec.smoother, **changes))
+    return replace(mission, spec=spec)
 
 
 def main() -> None:
@@ -101,15 +110,15 @@ def main() -> None:
     args = ap.parse_args()
     out = run(args.reps)
     con = Console(width=150)
-    p = out["paper"]
-    t = Table(title=f"Stage II, paper mission (fixture path, {p['tube_waypoints']} tube waypoints), "
+    t = Table(title=f"Stage II, paper mission (fixture path, {out['paper']['tube_waypoints']} tube waypoints), "
                     f"median of {args.reps}")
-    for c in ("segments", "samples", "iterations", "attempts", "compile ms", "solve ms", "dense check ms",
-              "Stage II ms", "smooth_path ms"):
+    for c in ("fcl search", "segments", "samples", "iterations", "attempts", "compile ms", "solve ms",
+              "dense check ms", "Stage II ms", "smooth_path ms"):
         t.add_column(c, justify="right")
-    t.add_row(str(p["segments"]), str(p["samples"]), str(p["iterations"]), str(p["attempts"]),
-              f"{p['compile_s'] * 1e3:.0f}", f"{p['solve_s'] * 1e3:.0f}", f"{p['dense_check_s'] * 1e3:.0f}",
-              f"{p['stage2_s'] * 1e3:.0f}", f"{p['wall_s'] * 1e3:.0f}")
+    for label, p in (("budget 100 (default)", out["paper"]), ("exact minimum", out["paper_exact_clearance"])):
+        t.add_row(label, str(p["segments"]), str(p["samples"]), str(p["iterations"]), str(p["attempts"]),
+                  f"{p['compile_s'] * 1e3:.0f}", f"{p['solve_s'] * 1e3:.0f}", f"{p['dense_check_s'] * 1e3:.0f}",
+                  f"{p['stage2_s'] * 1e3:.0f}", f"{p['wall_s'] * 1e3:.0f}")
     con.print(t)
     t = Table(title="Growth with S (obstacle-free zigzag, 4 m legs)")
     for c in ("S", "samples", "iterations", "compile ms", "solve ms", "dense check ms", "Stage II ms",

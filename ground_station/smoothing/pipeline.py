@@ -7,7 +7,7 @@ public entry (also used by `ground-station smooth` and `plan`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -179,7 +179,7 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
             durations = durations * params.time_stretch
             continue
         t1 = time.perf_counter()
-        dense_seg, dense_tau, dense_times = segment_samples(durations, per_seg * params.dense_factor)
+        _, _, dense_times = segment_samples(durations, per_seg * params.dense_factor)
         chk = dense_check(mission, volume, sol.poly, times, sol.forces, lambda t: level_reference(t, yaw),
                           dense_times, params.fcl_max_checks)
         attempts.append(Attempt(float(durations.sum()), len(times), margin, sol, chk, time.perf_counter() - t1))
