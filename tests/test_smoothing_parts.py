@@ -115,3 +115,14 @@ def test_smooth_command_refuses_foreign_tube(tmp_path, capsys) -> None:
     rc = main(["smooth", str(MISSIONS / "quick_small.toml"), "--path", str(bad), "--out", str(tmp_path / "o")])
     assert rc == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_smooth_command_no_solution_exit_3(tmp_path, capsys) -> None:
+    """An infeasible program reaches the user as one paragraph naming what to relax, exit code 3."""
+    mission = tmp_path / "narrow.toml"
+    mission.write_text((MISSIONS / "quick_small.toml").read_text() + "\n[smoother]\ncorridor_margin = 0.4\n"
+                       "max_attempts = 2\n")
+    rc = main(["smooth", str(mission), "--path", str(DATA / "quick_small_path.json"), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 3
+    assert "To relax" in err and "corridor_margin" in err and "Traceback" not in err

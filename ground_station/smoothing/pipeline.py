@@ -32,6 +32,7 @@ from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96
 _MIN_BALL_ROOM = 0.05  # m: smallest corridor ball radius used, after the margin
+_RADIUS_TOLERANCE = 0.01  # m: rounding allowed in a path file's radii
 
 
 @dataclass
@@ -48,7 +49,7 @@ class Attempt:
 
 @dataclass
 class Stage2Result:
-    """The verified (or best) trajectory, its reference, and the figures of the `stage2` JSON object."""
+    """The verified trajectory, its reference, and the figures of the `stage2` JSON object."""
 
     status: str
     verified: bool
@@ -90,18 +91,22 @@ class Stage2Result:
 
 
 def _validate_tube(mission: Mission, waypoints: Array, radii: Array) -> None:
-    """Refuse a malformed tube (exit 2): shapes, radii below r_min or above the true clearance."""
+    """Refuse a malformed tube (exit 2): shapes, waypoints closer than r_min to obstacles, radii above the clearance.
+
+    The corridor uses exact clearances, so radii only have to be consistent with this world (a
+    radius above the clearance by more than rounding means another world).
+    """
     if waypoints.ndim != 2 or waypoints.shape[1] != 3 or len(waypoints) < 2 or radii.shape != (len(waypoints),):
         raise UserError("the path needs at least two [x, y, z] waypoints and one radius per waypoint")
     if np.any(np.linalg.norm(np.diff(waypoints, axis=0), axis=1) < 1e-6):
         raise UserError("the path repeats a waypoint; remove consecutive duplicates")
     r_min = mission.r_min
-    if np.any(radii < r_min):
-        k = int(np.argmin(radii))
-        raise UserError(f"tube radius {radii[k]:.3f} m at waypoint {k} is below r_min = {r_min:.3f} m; "
-                        "re-plan the path with the same mission")
     clear = mission.world.clearance(waypoints)
-    if np.any(radii > clear + 1e-6):
+    if np.any(clear < r_min - 1e-6):
+        k = int(np.argmin(clear))
+        raise UserError(f"waypoint {k} {waypoints[k].round(3).tolist()} has clearance {clear[k]:.3f} m, below the "
+                        f"system radius r_min = {r_min:.3f} m; re-plan the path with the same mission")
+    if np.any(radii > clear + _RADIUS_TOLERANCE):
         k = int(np.argmax(radii - clear))
         raise UserError(f"tube radius {radii[k]:.3f} m at waypoint {k} exceeds its clearance {clear[k]:.3f} m: "
                         "the path was not planned in this mission's world")
