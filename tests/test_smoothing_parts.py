@@ -10,7 +10,7 @@ import pytest
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
-from ground_station.smoothing.corridor import assign_balls, build_corridor
+from ground_station.smoothing.corridor import assign_balls, build_corridor, chord_progress
 from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone,
                                              segment_time_scales, trapezoid_durations)
 from ground_station.smoothing.closed_form import min_derivative_trajectory
@@ -51,8 +51,8 @@ def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:
     w = np.array(json.loads((DATA / "paper_dense_cubes_path.json").read_text())["waypoints"])
     knots = w[build_corridor(paper_mission.world, w, paper_mission.r_min, 0.3).knot_indices]
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(10.0))
-    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0)
-    durations = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=4)
+    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0, ratio=10.0)
+    durations = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=4, ratio=10.0)
     assert durations.sum() < 0.9 * uniform.sum()  # per-segment rescaling shortens the trajectory
     scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 60)
     assert scales.max() == pytest.approx(1.0, abs=1e-3)  # feasible, and tight on some segment
@@ -69,8 +69,8 @@ def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:
 def test_time_allocation_never_worse_than_uniform() -> None:
     knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5], [30.0, 4, 5]])
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(5.0))
-    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0)
-    assert allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=6).sum() <= uniform.sum()
+    uniform = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=0, ratio=10.0)
+    assert allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=6, ratio=10.0).sum() <= uniform.sum()
 
 
 def test_corridor_balls_are_safe(paper_mission) -> None:
@@ -82,15 +82,23 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
     assert np.all(np.diff(cor.knot_indices) > 0) and len(cor.knot_indices) < len(w)
     for c, r in zip(cor.centres, cor.radii):
         np.testing.assert_allclose(m.world.clearance(c) - m.r_min, r)
-    # any point inside an assigned ball keeps clearance >= r_min
+    # any point inside an assigned ball keeps clearance >= r_min, under both assignment rules
     rng = np.random.default_rng(2)
-    pts = w[cor.knot_indices[:-1]] + rng.normal(scale=0.3, size=(len(cor.knot_indices) - 1, 3))
-    seg = np.arange(len(pts))
-    centre, radius = assign_balls(cor, pts, m.world.clearance(pts) - m.r_min, seg, 0.1)
-    assert np.all(radius >= 0.1)
-    dirs = rng.normal(size=(len(pts), 3))
-    inside = centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999
-    assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
+    knots = w[cor.knot_indices]
+    seg = np.repeat(np.arange(len(knots) - 1), 5)
+    tau = np.tile(np.arange(5) / 5.0, len(knots) - 1)
+    reference = chord_progress(knots, seg, tau, 9, 5)
+    pts = reference + rng.normal(scale=0.3, size=reference.shape)
+    for conservative in (False, True):
+        centre, radius = assign_balls(cor, reference, pts, m.world.clearance(pts) - m.r_min, seg, tau, 0.1,
+                                      conservative)
+        assert np.all(radius >= 0.1)
+        if conservative:  # the stop-at-knots reference lies in its ball wherever one with room exists
+            assert np.mean(np.linalg.norm(reference - centre, axis=1) <= radius) > 0.95
+        np.testing.assert_array_equal(centre[tau == 0], knots[seg[tau == 0]])  # pinned knots
+        dirs = rng.normal(size=pts.shape)
+        inside = (centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999)[tau > 0]
+        assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
 
 
 def test_smooth_command(tmp_path, capsys) -> None:

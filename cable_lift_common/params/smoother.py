@@ -44,6 +44,8 @@ class SmootherParams:
                                   "segments), m", check=positive, hint="e.g. 0.75")
     time_iterations: int = param(4, doc="damped per-segment time rescalings before the global scale (0: uniform "
                                  "stretch of the trapezoid only)", check=at_least(0), hint="e.g. 4")
+    max_duration_ratio: float = param(10.0, doc="largest ratio between neighbouring segment durations (short "
+                                      "ones are lengthened)", check=at_least(1.0), hint="e.g. 10")
     time_scale: float = param(1.0, doc="extra factor on the durations found by time allocation (>= 1 is slower)",
                               check=positive, hint="e.g. 1.0")
     time_stretch: float = param(1.25, doc="duration factor applied when the program is infeasible",

@@ -4,12 +4,12 @@ Soundness: world clearance is 1-Lipschitz, so for any centre c the ball B(c, cle
 holds only payload positions with clearance >= r_min, i.e. where the whole system (inside its
 sphere of radius r_min about the payload centre) stays clear. A Stage I tube sphere B(w_k, r_k)
 with r_k <= clearance(w_k) is the special case c = w_k. A union of balls is not convex, so each
-sample gets one ball, fixed before solving: among candidate centres (points on its segment's
-chord, the tube waypoints the segment spans, and, where safe, the initial trajectory's own
-sample), the one where the initial trajectory has the most room. Knots: consecutive tube waypoints are merged into
-one polynomial segment while the chord between the kept ends has clearance >= r_min + slack,
-checked at points `spacing` apart with the Lipschitz allowance spacing / 2, so no query misses a
-gap between samples.
+sample gets one ball, fixed before solving, among candidate centres on its segment's chord and
+the tube waypoints the segment spans (assign_balls says which). Knots: consecutive tube waypoints are merged into
+one polynomial segment while the chord between the kept ends has clearance >= r_min + room,
+room = min(slack, half the smaller end waypoint's clearance above r_min) (a tight tube asks for
+less), checked at points `spacing` apart with the Lipschitz allowance spacing / 2, so no query
+misses a gap between samples.
 """
 
 from __future__ import annotations
@@ -19,7 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.so3 import Array
+from cable_lift_common.trajectory_file import derivative_rows
 from cable_lift_common.world import World
+
+from .hermite import hermite_columns
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,6 @@ def build_corridor(world: World, waypoints: Array, r_min: float, slack: float, m
     """Greedy knot selection (doubling then bisection over the next knot) and the candidate balls."""
     count = len(waypoints)
     way_clear = world.clearance(waypoints)
-    need = r_min + slack + spacing / 2.0
     cache: dict[tuple[int, int], tuple[Array, Array]] = {}
 
     def chord(i: int, j: int) -> tuple[Array, Array]:
@@ -52,7 +54,8 @@ def build_corridor(world: World, waypoints: Array, r_min: float, slack: float, m
         return cache[(i, j)]
 
     def ok(i: int, j: int) -> bool:
-        return bool(chord(i, j)[1].min() >= need)
+        room = min(slack, 0.5 * (min(way_clear[i], way_clear[j]) - r_min))  # tight tubes ask for less
+        return bool(chord(i, j)[1].min() >= r_min + room + spacing / 2.0)
 
     knots = [0]
     i = 0
@@ -81,26 +84,50 @@ def build_corridor(world: World, waypoints: Array, r_min: float, slack: float, m
     return Corridor(np.array(knots), tuple(centres), tuple(radii))
 
 
-def assign_balls(corridor: Corridor, positions: Array, position_radii: Array, segments: Array,
-                 min_radius: float) -> tuple[Array, Array]:
-    """(N, 3) centres and (N,) radii: per sample the candidate ball with the most room for `positions`.
+def chord_progress(knots: Array, segments: Array, tau: Array, degree: int, r: int) -> Array:
+    """(N, 3) positions of the stop-at-every-knot reference: along each chord with the Hermite smoothstep.
 
-    Candidates are the segment's chord and tube balls, plus, on segments where the initial
-    trajectory is safe at every sample (`position_radii` = clearance - r_min >= min_radius), each
-    sample's own ball. Mixing own balls with distant chord balls inside one segment would pin
-    neighbouring samples far apart (measured: infeasible programs with dense samples), so a segment
-    uses own balls only when none of its samples needs a chord ball. Balls smaller than
-    `min_radius` are never chosen (a ball of radius 0 has no interior).
+    g(tau) has value 0 and 1 and zero derivatives 1..r-1 at the ends, so this reference is inside
+    the knot parameterization (all interior knot derivatives zero) and, stretched in time, meets
+    any speed, acceleration and force bound: balls containing it keep the program feasible.
+    """
+    h1 = hermite_columns(degree, r)[1][:, 0]
+    g = derivative_rows(tau, degree, 0) @ h1
+    return knots[segments] + g[:, None] * (knots[segments + 1] - knots[segments])
+
+
+def assign_balls(corridor: Corridor, reference: Array, positions: Array, position_radii: Array, segments: Array,
+                 tau: Array, min_room: float, conservative: bool) -> tuple[Array, Array]:
+    """(N, 3) centres and (N,) radii: per sample one candidate ball of its segment.
+
+    Default rule: the candidate (chord and tube balls; on segments where the initial trajectory
+    `positions` is safe at every sample, also each sample's own ball, radius `position_radii`)
+    where the initial trajectory has the most room. Mixing own balls with distant chord balls in
+    one segment would pin neighbouring samples far apart, hence own balls only on safe segments.
+    Conservative rule (after an infeasible attempt): among the chord and tube balls containing the
+    stop-at-knots `reference` with room >= min_room, the one with the most room for the initial
+    trajectory, so that stretching time always restores feasibility. Samples at knots (tau = 0)
+    are pinned to their waypoint by the parameterization (validated to have clearance >= r_min),
+    so their ball is just centred there.
     """
     centre = np.empty_like(positions)
     radius = np.empty(len(positions))
     for s, (c, r) in enumerate(zip(corridor.centres, corridor.radii)):
         sel = np.flatnonzero(segments == s)
-        room = r[None, :] - np.linalg.norm(positions[sel, None, :] - c[None, :, :], axis=2)
-        room[:, r < min_radius] = -np.inf
-        best = np.argmax(room, axis=1)
+        room_init = r[None, :] - np.linalg.norm(positions[sel, None, :] - c[None, :, :], axis=2)
+        room_init[:, r < min_room] = -np.inf
+        if conservative:
+            room_ref = r[None, :] - np.linalg.norm(reference[sel, None, :] - c[None, :, :], axis=2)
+            ok = room_ref >= min_room
+            best = np.where(ok.any(axis=1), np.argmax(np.where(ok, room_init, -np.inf), axis=1),
+                            np.argmax(room_ref, axis=1))
+        else:
+            best = np.argmax(room_init, axis=1)
         centre[sel], radius[sel] = c[best], r[best]
-        if np.all(position_radii[sel] >= min_radius):
-            own = position_radii[sel] > room[np.arange(len(sel)), best]
+        if not conservative and np.all(position_radii[sel] >= min_room):
+            own = position_radii[sel] > room_init[np.arange(len(sel)), best]
             centre[sel[own]], radius[sel[own]] = positions[sel[own]], position_radii[sel[own]]
+    at_knot = tau == 0.0  # pinned to the (validated) waypoint: the constraint there is vacuous
+    centre[at_knot] = reference[at_knot]
+    radius[at_knot] = min_room
     return centre, radius

@@ -24,10 +24,11 @@ from ..errors import NoSolutionError, UserError
 from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
-from .corridor import Corridor, assign_balls, build_corridor
+from .corridor import Corridor, assign_balls, build_corridor, chord_progress
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
-from .timing import SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone, trapezoid_durations
+from .timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone, stop_and_go_allocation,
+                     trapezoid_durations)
 from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96
@@ -165,15 +166,18 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     closed_form_time = time.perf_counter() - t0  # the floor: one unconstrained solve
     try:
         durations = params.time_scale * allocate_durations(knots, slim, m0, nc, per_seg * params.dense_factor, n, r,
-                                                           params.time_iterations)
+                                                           params.time_iterations, params.max_duration_ratio)
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
-    per_seg = np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)).astype(int)
+    stop_and_go = (1.0 + 1e-6) * stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
+    per_seg = np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
+                      _MAX_SAMPLES_PER_SEGMENT).astype(int)
     attempts: list[Attempt] = []
-    initial_feasible = False
+    initial_feasible = infeasible_before = False
     for attempt in range(params.max_attempts):
-        inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim)
+        inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim,
+                                                      conservative=infeasible_before)
         sol = solve_socp(inp, params)
         if sol.note:
             console.print(f"[yellow]{sol.note}[/yellow]")
@@ -181,7 +185,10 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
             attempts.append(Attempt(float(durations.sum()), len(times), margin, sol, None, 0.0))
             console.print(f"attempt {attempt + 1}: {sol.solver} status {sol.status}; stretching durations "
                           f"by {params.time_stretch}")
-            durations = durations * params.time_stretch
+            # from now on: balls that contain the stop-at-knots reference, and at least its durations,
+            # at which that reference is feasible, so the program is feasible again
+            durations = np.maximum(durations * params.time_stretch, stop_and_go)
+            infeasible_before = True
             continue
         t1 = time.perf_counter()
         _, _, dense_times = segment_samples(durations, per_seg * params.dense_factor)
@@ -210,7 +217,7 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
 
 
 def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations: Array, per_seg: Array,
-                   slim: SampleLimits) -> tuple[SocpInputs, Array, bool]:
+                   slim: SampleLimits, conservative: bool = False) -> tuple[SocpInputs, Array, bool]:
     """SOCP inputs for these durations: samples, F^(0) (eq:F0_guess_cn), corridor balls, fixed references.
 
     Returns the inputs, the sample times and whether F^(0) already meets the force bounds.
@@ -221,9 +228,10 @@ def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations
     init = min_derivative_trajectory(knots, durations, n, r)  # r_k^(0) of eq:F0_guess_cn
     share = m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc
     f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
+    reference = chord_progress(knots, seg, tau, n, r)
     p0 = init.evaluate(times)
-    centres, rho = assign_balls(corridor, p0, mission.world.clearance(p0) - mission.r_min, seg,
-                                params.corridor_margin + _MIN_BALL_ROOM)
+    centres, rho = assign_balls(corridor, reference, p0, mission.world.clearance(p0) - mission.r_min, seg, tau,
+                                params.corridor_margin + _MIN_BALL_ROOM, conservative)
     att = level_reference(times, np.deg2rad(params.reference_yaw_deg))
     inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
                      corridor_centres=centres, corridor_radii=rho - params.corridor_margin,

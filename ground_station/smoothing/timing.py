@@ -18,10 +18,14 @@ import numpy as np
 
 from cable_lift_common.so3 import Array
 from cable_lift_common.system_model import E3, GRAVITY
-from cable_lift_common.trajectory_file import PiecewisePolynomial
+from cable_lift_common.trajectory_file import PiecewisePolynomial, derivative_rows
 
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
+from .hermite import hermite_columns, knot_parameterization
+
+_MAX_SCALE = 1e3  # a segment needing more stretch than this means the rescaling diverged
+_FLOOR_FRACTION = 0.25  # of the rest-to-rest time at a_max: the shortest duration a tiny segment gets
 
 
 @dataclass(frozen=True)
@@ -98,9 +102,49 @@ def segment_time_scales(shape: PiecewisePolynomial, lim: SampleLimits, payload_m
     return hi
 
 
+def stop_and_go_durations(lengths: Array, v_max: float, a_max: float, degree: int, r: int) -> Array:
+    """(S,) time to cover each chord from rest to rest along the Hermite smoothstep under v_max and a_max."""
+    h1 = hermite_columns(degree, r)[1][:, 0]
+    tau = np.linspace(0.0, 1.0, 201)
+    g1 = np.abs(derivative_rows(tau, degree, 1) @ h1).max()
+    g2 = np.abs(derivative_rows(tau, degree, 2) @ h1).max()
+    return np.maximum(g1 * lengths / v_max, np.sqrt(g2 * lengths / a_max))
+
+
+def stop_and_go_allocation(knots: Array, lim: SampleLimits, payload_mass: float, cables: int,
+                           per_segment: int | Array, degree: int, r: int) -> Array:
+    """(S,) shortest durations at which the stop-at-every-knot reference (chord_progress) meets every bound.
+
+    With all interior knot derivatives zero each segment's shape is independent of the others,
+    so each segment's own feasible scale applies exactly.
+    """
+    lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    durations = stop_and_go_durations(lengths, lim.v_max, lim.a_max, degree, r)
+    par = knot_parameterization(knots, durations, degree, r)
+    reference = par.polynomial(np.zeros((par.free_rows, 3)))
+    return durations * segment_time_scales(reference, lim, payload_mass, cables, per_segment)
+
+
+def limit_ratio(durations: Array, ratio: float) -> Array:
+    """Lengthen short segments until neighbours differ by at most `ratio` (forward and backward sweeps).
+
+    Adjacent durations far apart make the minimum-derivative problem ill-conditioned (its cost
+    scales as T^(1-2r)) and its solution swing wildly through the short segments; lengthening only
+    slows the payload, so feasibility is kept.
+    """
+    out = np.array(durations, dtype=float)
+    for s in range(1, len(out)):
+        out[s] = max(out[s], out[s - 1] / ratio)
+    for s in range(len(out) - 2, -1, -1):
+        out[s] = max(out[s], out[s + 1] / ratio)
+    return out
+
+
 def allocate_durations(knots: Array, lim: SampleLimits, payload_mass: float, cables: int, per_segment: int | Array,
-                       degree: int, r: int, iterations: int) -> Array:
+                       degree: int, r: int, iterations: int, ratio: float) -> Array:
     """Trapezoid, then `iterations` damped per-segment rescalings, then one global scale making all feasible.
+
+    Neighbouring durations are kept within `ratio` of each other (limit_ratio) throughout.
 
     Each pass computes the closed-form shape and every segment's own feasible scale alpha_s and
     multiplies T_s by sqrt(alpha_s / max alpha), so segments far below the limits get shorter.
@@ -108,15 +152,19 @@ def allocate_durations(knots: Array, lim: SampleLimits, payload_mass: float, cab
     shortest such feasible allocation seen is returned (the rescaling can diverge when a long
     segment sits between short ones, so it is never trusted blindly).
     """
-    durations = trapezoid_durations(knots, lim.v_max, lim.a_max)
+    lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    floor = _FLOOR_FRACTION * stop_and_go_durations(lengths, np.inf, lim.a_max, degree, r)
+    durations = limit_ratio(np.maximum(trapezoid_durations(knots, lim.v_max, lim.a_max), floor), ratio)
     best: Array | None = None
     for _ in range(iterations + 1):
         scales = segment_time_scales(min_derivative_trajectory(knots, durations, degree, r), lim, payload_mass,
                                      cables, per_segment)
+        if not np.all(np.isfinite(scales)) or scales.max() > _MAX_SCALE:
+            break  # the rescaling diverged: keep the best allocation so far
         feasible = durations * scales.max()
         if best is None or feasible.sum() < best.sum():
             best = feasible
-        durations = feasible * np.sqrt(scales / scales.max())
+        durations = limit_ratio(feasible * np.sqrt(scales / scales.max()), ratio)
     return best
 
 
