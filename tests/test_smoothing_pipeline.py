@@ -153,3 +153,13 @@ def test_clarabel_matches_scs(quick_mission) -> None:
     (v_c, d_c), (v_s, d_s) = values[cp.CLARABEL], values[cp.SCS]
     assert v_s == pytest.approx(v_c, rel=1e-4, abs=1e-4)
     assert np.abs(d_c - d_s).max() < 1e-2
+
+
+def test_infeasible_first_attempt_falls_back_to_a_verified_trajectory(quick_mission) -> None:
+    """Durations far too short: the first program is infeasible; the stop-and-go fallback is verified."""
+    params = dataclasses.replace(quick_mission.spec.smoother, time_scale=0.3)
+    m = dataclasses.replace(quick_mission, spec=dataclasses.replace(quick_mission.spec, smoother=params))
+    res = smooth_path(m, *_path("quick_small"))
+    assert res.attempts[0].socp.status == cp.INFEASIBLE
+    assert res.verified and len(res.attempts) >= 2
+    _recheck_reference(m, res)

@@ -171,11 +171,11 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
     stop_and_go = (1.0 + 1e-6) * stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
-    per_seg = np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
-                      _MAX_SAMPLES_PER_SEGMENT).astype(int)
     attempts: list[Attempt] = []
     initial_feasible = infeasible_before = False
     for attempt in range(params.max_attempts):
+        per_seg = np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
+                          _MAX_SAMPLES_PER_SEGMENT).astype(int)
         inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim,
                                                       conservative=infeasible_before)
         sol = solve_socp(inp, params)
