@@ -15,7 +15,8 @@ Format (version 1), one `.npz` archive (numpy, no pickles) holding:
   R_ref body -> world, `angular_velocity`, `angular_acceleration` (N, 3) Omega_ref, dOmega_ref in
   the body frame, `cable_forces` (N, n_C, 3) planned tension vectors on the payload, world frame.
 
-`Trajectory.sample(t)` (`Trajectory.load(path)` reads a file) evaluates the polynomials exactly for position .. snap and interpolates
+`Trajectory.sample(t)` (`Trajectory.load(path)` reads a file) evaluates the polynomials exactly for
+position .. snap and interpolates
 the sampled attitude (geodesic), body rates and forces (linear). Only numpy and this package are
 imported, so the onboard controller can read the file.
 """

@@ -62,6 +62,8 @@ def test_paper_mission_verified(paper_mission, paper_result) -> None:
     assert res.check.ok and s["min_clearance_m"] >= paper_mission.limits.clearance_margin
     np.testing.assert_allclose(res.poly.evaluate(res.poly.knots), res.knots, atol=1e-8)  # knots hit
     np.testing.assert_allclose(res.knots[[0, -1]], [paper_mission.start, paper_mission.goal], atol=1e-9)
+    assert s["waypoint_continuity_residual"] < 1e-7  # the paper's A_eq c = b_eq holds
+    assert [a["status"] for a in s["attempt_log"]] == [cp.OPTIMAL]
     _recheck_reference(paper_mission, res)
     json.dumps(s)  # JSON-ready
 

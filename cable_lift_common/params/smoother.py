@@ -30,7 +30,8 @@ class SmootherParams:
     reference_yaw_deg: float = param(0.0, doc="constant yaw of the level reference attitude R_ref, deg",
                                      hint="e.g. 0")
     limit_margin: float = param(0.03, doc="fraction by which speed and acceleration bounds shrink, and T_u "
-                                "and T_l move towards the hover tension, at the samples (first attempt)", check=in_range(0.0, 0.5),
+                                "and T_l move towards the hover tension, at the samples (first attempt)",
+                                check=in_range(0.0, 0.5),
                                 hint="e.g. 0.03")
     tilt_margin_deg: float = param(0.5, doc="tilt bound tightening at the samples, first attempt, deg",
                                    check=non_negative, hint="e.g. 0.5")

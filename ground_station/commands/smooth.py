@@ -58,11 +58,13 @@ def run(args: argparse.Namespace) -> int:
     t = Table(title=f"Stage II on {mission.name}: {s['status']}, verified", show_header=False)
     t.add_column("what", style="bold")
     t.add_column("value")
-    t.add_row("duration", f"{s['duration_s']:.2f} s over {s['segments']} segments ({s['tube_waypoints']} tube waypoints)")
+    t.add_row("duration", f"{s['duration_s']:.2f} s over {s['segments']} segments "
+              f"({s['tube_waypoints']} tube waypoints)")
     t.add_row("solver", f"{s['solver']} {s['solver_status']}, {s['iterations']} iterations, compile "
               f"{s['compile_time_s'] * 1e3:.0f} ms, solve {s['solve_time_s'] * 1e3:.0f} ms, {s['attempts']} attempt(s)")
     t.add_row("speed / accel", f"max {s['max_speed_mps']:.3f} m/s, {s['max_accel_mps2']:.3f} m/s^2")
-    t.add_row("tension", f"{s['min_tension_n']:.2f} .. {s['max_tension_n']:.2f} N; tilt max {s['max_tilt_deg']:.2f} deg")
+    t.add_row("tension", f"{s['min_tension_n']:.2f} .. {s['max_tension_n']:.2f} N; "
+              f"tilt max {s['max_tilt_deg']:.2f} deg")
     t.add_row("clearance", f"system >= {s['min_clearance_m']:.3f} m (fcl, {s['fcl_checks']} checks of "
               f"{s['dense_samples']} dense samples)")
     for k, v in s["files"].items():

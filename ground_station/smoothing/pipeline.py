@@ -24,6 +24,7 @@ from ..errors import NoSolutionError, UserError
 from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
+from .constraints import equality_constraints
 from .corridor import Corridor, assign_balls, build_corridor, chord_progress
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
@@ -66,7 +67,12 @@ class Stage2Result:
     knot_indices: Array
     closed_form_time_s: float
     initial_feasible: bool
+    derivative_order: int
     files: dict[str, str] = field(default_factory=dict)
+
+    def equality_residual(self) -> float:
+        """How exactly the knots, continuity and rest conditions hold (eq:waypoint_continuity_cn)."""
+        return _equality_residual(self.poly, self.knots, self.derivative_order)
 
     def summary(self) -> dict[str, Any]:
         """The issue's "stage2" object (first twelve keys) plus details under other keys."""
@@ -87,8 +93,18 @@ class Stage2Result:
             "dense_samples": c.samples, "fcl_checks": c.fcl_checks, "min_clearance_exact": c.min_clearance_exact,
             "min_vertical_force_n": c.min_vertical, "max_payload_tilt_deg": c.max_payload_tilt_deg,
             "tube_waypoints": int(self.knot_indices[-1] + 1), "initial_feasible": self.initial_feasible,
+            "waypoint_continuity_residual": self.equality_residual(),
+            "attempt_log": [{"duration_s": a.duration_s, "samples": a.samples, "status": a.socp.status,
+                             "violations": list(a.check.violations) if a.check is not None else []}
+                            for a in self.attempts],
             "violations": list(c.violations), "files": dict(self.files),
         }
+
+
+def _equality_residual(poly: PiecewisePolynomial, knots: Array, r: int) -> float:
+    """Largest residual of the paper's A_eq c = b_eq (eq:waypoint_continuity_cn, rows normalized)."""
+    a, b = equality_constraints(knots, poly.durations, poly.degree, r)
+    return float(np.abs(a @ poly.coefficients.reshape(-1, 3) - b).max())
 
 
 def _validate_tube(mission: Mission, waypoints: Array, radii: Array) -> None:
@@ -200,7 +216,7 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                                   forces=sol.forces, check=chk, reference=_reference(mission, sol, times, yaw),
                                   attempts=attempts, waypoints=waypoints, radii=radii, knots=knots,
                                   knot_indices=knot_idx, closed_form_time_s=closed_form_time,
-                                  initial_feasible=initial_feasible)
+                                  initial_feasible=initial_feasible, derivative_order=r)
             return _write(mission, result, out_dir, console)
         console.print(f"attempt {attempt + 1}: dense check failed ({'; '.join(chk.violations)}); tightening")
         per_seg = np.minimum(2 * per_seg, _MAX_SAMPLES_PER_SEGMENT)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -138,7 +139,8 @@ def _maps(inp: SocpInputs, params: SmootherParams) -> tuple[KnotParameterization
     return par, _Maps(pos, vel, acc, p, q + 2.0 * (p @ origin), unit, n_u, origin)
 
 
-def build_problem(inp: SocpInputs, params: SmootherParams) -> tuple[cp.Problem, cp.Variable, KnotParameterization, _Maps]:
+def build_problem(inp: SocpInputs,
+                  params: SmootherParams) -> tuple[cp.Problem, cp.Variable, KnotParameterization, _Maps]:
     """The cvxpy problem of eq:final_problem_cn plus corridor and T_l, in delta = z - z0.
 
     z0 is the initialization of eq:F0_guess_cn (closed-form trajectory, forces r_k / n_C projected
@@ -179,20 +181,22 @@ def solve_socp(inp: SocpInputs, params: SmootherParams) -> SocpResult:
     build_time = time.perf_counter() - t0
     note = ""
     solver = cp.CLARABEL
-    try:
-        problem.solve(solver=cp.CLARABEL, verbose=_VERBOSE)
-        failed = problem.status not in OK_STATUSES + INFEASIBLE_STATUSES
-        if failed:
-            note = f"Clarabel returned {problem.status}; retried with SCS"
-    except cp.SolverError as exc:
-        failed, note = True, f"Clarabel failed ({exc}); retried with SCS"
-    if failed:
-        solver = cp.SCS
+    with warnings.catch_warnings():  # an inaccurate solution is reported in the status, not as a warning
+        warnings.simplefilter("ignore", UserWarning)
         try:
-            problem.solve(solver=cp.SCS, eps_abs=1e-7, eps_rel=1e-7, max_iters=50000, verbose=_VERBOSE)
+            problem.solve(solver=cp.CLARABEL, verbose=_VERBOSE)
+            failed = problem.status not in OK_STATUSES + INFEASIBLE_STATUSES
+            if failed:
+                note = f"Clarabel returned {problem.status}; retried with SCS"
         except cp.SolverError as exc:
-            return SocpResult("solver_error", solver, None, None, None, build_time, 0.0, None,
-                              f"{note}; SCS failed too: {exc}")
+            failed, note = True, f"Clarabel failed ({exc}); retried with SCS"
+        if failed:
+            solver = cp.SCS
+            try:
+                problem.solve(solver=cp.SCS, eps_abs=1e-7, eps_rel=1e-7, max_iters=50000, verbose=_VERBOSE)
+            except cp.SolverError as exc:
+                return SocpResult("solver_error", solver, None, None, None, build_time, 0.0, None,
+                                  f"{note}; SCS failed too: {exc}")
     stats = problem.solver_stats
     compile_time = build_time + float(problem.compilation_time or 0.0)
     solve_time = float(stats.solve_time or 0.0)
