@@ -18,8 +18,8 @@ if TYPE_CHECKING:
     from .pipeline import Stage2Result
 
 
-def _bound(ax: plt.Axes, value: float, label: str) -> None:
-    ax.axhline(value, color="red", linestyle="--", linewidth=1.0, label=label)
+def _bound(ax: plt.Axes, value: float, label: str, color: str = "red") -> None:
+    ax.axhline(value, color=color, linestyle="--", linewidth=1.0, label=label)
 
 
 def _kinematics(mission: Mission, res: "Stage2Result", path: Path) -> None:
@@ -51,14 +51,15 @@ def _forces(mission: Mission, res: "Stage2Result", tension_path: Path, tilt_path
     mag = np.linalg.norm(f, axis=2)
     tilt = np.degrees(np.arccos(np.clip(f[..., 2] / mag, -1.0, 1.0)))
     for data, bounds, ylabel, path in (
-            (mag, (("T_u", mission.limits.tension_max), ("T_l", mission.limits.tension_min)), "tension |F_i|, N",
-             tension_path),
-            (tilt, (("alpha_u", mission.limits.tilt_max_deg),), "cable tilt from e3, deg", tilt_path)):
+            (mag, (("T_u", mission.limits.tension_max, "red"),
+                   ("T_l (bounds the vertical part e3'F_i)", mission.limits.tension_min, "darkorange")),
+             "tension |F_i|, N", tension_path),
+            (tilt, (("alpha_u", mission.limits.tilt_max_deg, "red"),), "cable tilt from e3, deg", tilt_path)):
         fig, ax = plt.subplots(figsize=(9, 4))
         for i in range(data.shape[1]):
             ax.plot(t, data[:, i], label=f"cable {i + 1}")
-        for label, value in bounds:
-            _bound(ax, value, label)
+        for label, value, color in bounds:
+            _bound(ax, value, label, color)
         ax.set_xlabel("t, s")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
