@@ -77,11 +77,15 @@ def test_force_balance_at_samples(paper_mission, paper_result) -> None:
     assert res.forces[0].sum(axis=0) == pytest.approx([0.0, 0.0, hover], abs=1e-6)  # at rest: weight, upwards
 
 
-def test_tight_limits_still_solve(paper_mission) -> None:
-    m = _with_limits(paper_mission, tension_max=20.0, tilt_max_deg=15.0)
+@pytest.mark.parametrize("t_u,alpha_u", [(20.0, 15.0), (16.6, 22.0)])
+def test_tight_limits_still_solve(paper_mission, t_u, alpha_u) -> None:
+    """The issue's tight limits, and T_u 0.25 N above hover where the tension bound binds (Remark 3)."""
+    m = _with_limits(paper_mission, tension_max=t_u, tilt_max_deg=alpha_u)
     res = smooth_path(m, *_path("paper_dense_cubes"))
-    assert res.verified and res.check.max_tension <= 20.0 and res.check.max_tilt_deg <= 15.0
+    assert res.verified and res.check.max_tension <= t_u and res.check.max_tilt_deg <= alpha_u
     _recheck_reference(m, res)
+    if t_u < 17.0:
+        assert res.check.max_tension > t_u - 0.1  # the bound is active
 
 
 def test_quick_mission_writes_outputs(quick_mission, tmp_path) -> None:

@@ -118,6 +118,7 @@ def assign_balls(corridor: Corridor, reference: Array, positions: Array, positio
         room_init[:, r < min_room] = -np.inf
         if conservative:
             room_ref = r[None, :] - np.linalg.norm(reference[sel, None, :] - c[None, :, :], axis=2)
+            room_ref[:, r < min_room] = -np.inf
             ok = room_ref >= min_room
             best = np.where(ok.any(axis=1), np.argmax(np.where(ok, room_init, -np.inf), axis=1),
                             np.argmax(room_ref, axis=1))
