@@ -186,7 +186,6 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
-    stop_and_go = (1.0 + 1e-6) * stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
     attempts: list[Attempt] = []
     initial_feasible = infeasible_before = False
     for attempt in range(params.max_attempts):
@@ -199,11 +198,12 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
             console.print(f"[yellow]{sol.note}[/yellow]")
         if sol.poly is None:
             attempts.append(Attempt(float(durations.sum()), len(times), margin, sol, None, 0.0))
-            console.print(f"attempt {attempt + 1}: {sol.solver} status {sol.status}; stretching durations "
-                          f"by {params.time_stretch}")
+            console.print(f"attempt {attempt + 1}: {sol.solver} status {sol.status}; stretching durations and "
+                          "keeping the corridor around the stop-at-knots reference")
             # from now on: balls that contain the stop-at-knots reference, and at least its durations,
             # at which that reference is feasible, so the program is feasible again
-            durations = np.maximum(durations * params.time_stretch, stop_and_go)
+            stop_and_go = stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
+            durations = np.maximum(durations * params.time_stretch, (1.0 + 1e-6) * stop_and_go)
             infeasible_before = True
             continue
         t1 = time.perf_counter()
