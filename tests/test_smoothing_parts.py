@@ -90,11 +90,11 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
     reference = chord_progress(knots, seg, tau, 9, 5)
     pts = reference + rng.normal(scale=0.3, size=reference.shape)
     for conservative in (False, True):
-        centre, radius = assign_balls(cor, reference, pts, m.world.clearance(pts) - m.r_min, seg, tau, 0.1,
-                                      conservative)
-        assert np.all(radius >= 0.1)
-        if conservative:  # the stop-at-knots reference lies in its ball wherever one with room exists
-            assert np.mean(np.linalg.norm(reference - centre, axis=1) <= radius) > 0.95
+        room = (m.world.clearance(reference) - m.r_min, m.world.clearance(pts) - m.r_min)
+        centre, radius = assign_balls(cor, reference, pts, room, seg, tau, 0.1, 0.05, conservative)
+        assert np.all(radius > 0.0)
+        if conservative:  # the stop-at-knots reference lies in its (margin-reduced) ball
+            assert np.all(np.linalg.norm(reference - centre, axis=1) <= radius + 1e-12)
         np.testing.assert_array_equal(centre[tau == 0], knots[seg[tau == 0]])  # pinned knots
         dirs = rng.normal(size=pts.shape)
         inside = (centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999)[tau > 0]
@@ -128,9 +128,9 @@ def test_smooth_command_refuses_foreign_tube(tmp_path, capsys) -> None:
 def test_smooth_command_no_solution_exit_3(tmp_path, capsys) -> None:
     """An infeasible program reaches the user as one paragraph naming what to relax, exit code 3."""
     mission = tmp_path / "narrow.toml"
-    mission.write_text((MISSIONS / "quick_small.toml").read_text() + "\n[smoother]\ncorridor_margin = 0.4\n"
-                       "max_attempts = 2\n")
+    mission.write_text((MISSIONS / "quick_small.toml").read_text() + "\n[smoother]\ntime_scale = 0.3\n"
+                       "max_attempts = 1\n")
     rc = main(["smooth", str(mission), "--path", str(DATA / "quick_small_path.json"), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
     assert rc == 3
-    assert "To relax" in err and "corridor_margin" in err and "Traceback" not in err
+    assert "To relax" in err and "time_scale" in err and "Traceback" not in err

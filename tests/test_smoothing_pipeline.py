@@ -118,11 +118,12 @@ def test_other_physical_prechecks(quick_mission, limits, needle) -> None:
 
 
 def test_infeasible_reports_bound_to_relax(quick_mission) -> None:
-    """No time stretch helps when the corridor is narrower than its margin: exit 3 naming what to relax."""
-    params = dataclasses.replace(quick_mission.spec.smoother, corridor_margin=0.4, max_attempts=2)
+    """Durations far too short and no second attempt: exit 3 naming what to relax."""
+    params = dataclasses.replace(quick_mission.spec.smoother, time_scale=0.3, max_attempts=1)
     m = dataclasses.replace(quick_mission, spec=dataclasses.replace(quick_mission.spec, smoother=params))
-    with pytest.raises(NoSolutionError, match="To relax"):
+    with pytest.raises(NoSolutionError, match="To relax: .*smoother.time_scale") as err:
         smooth_path(m, *_path("quick_small"))
+    assert err.value.exit_code == 3
 
 
 def test_long_segment_solves(tmp_path) -> None:

@@ -96,39 +96,49 @@ def chord_progress(knots: Array, segments: Array, tau: Array, degree: int, r: in
     return knots[segments] + g[:, None] * (knots[segments + 1] - knots[segments])
 
 
-def assign_balls(corridor: Corridor, reference: Array, positions: Array, position_radii: Array, segments: Array,
-                 tau: Array, min_room: float, conservative: bool) -> tuple[Array, Array]:
-    """(N, 3) centres and (N,) radii: per sample one candidate ball of its segment.
+def assign_balls(corridor: Corridor, reference: Array, positions: Array, clearance_above_r_min: tuple[Array, Array],
+                 segments: Array, tau: Array, min_room: float, margin: float,
+                 conservative: bool) -> tuple[Array, Array]:
+    """(N, 3) centres and (N,) radii (margin already taken off): one ball per sample, of its segment.
 
-    Default rule: the candidate (chord and tube balls; on segments where the initial trajectory
-    `positions` is safe at every sample, also each sample's own ball, radius `position_radii`)
-    where the initial trajectory has the most room. Mixing own balls with distant chord balls in
-    one segment would pin neighbouring samples far apart, hence own balls only on safe segments.
-    Conservative rule (after an infeasible attempt): among the chord and tube balls containing the
-    stop-at-knots `reference` with room >= min_room, the one with the most room for the initial
-    trajectory, so that stretching time always restores feasibility. Samples at knots (tau = 0)
-    are pinned to their waypoint by the parameterization (validated to have clearance >= r_min),
-    so their ball is just centred there.
+    `clearance_above_r_min` = (clearance - r_min at `reference`, at `positions`). Candidates are
+    the segment's chord and tube balls plus one "own" ball per sample. Default rule (first attempt):
+    the own ball is centred on the initial trajectory's sample and offered only on segments where
+    the initial trajectory is safe at every sample (mixing own balls with distant chord balls in
+    one segment pins neighbours far apart); the ball where the initial trajectory has the most
+    room wins, balls under `min_room` only if nothing else is left. Conservative rule (after an
+    infeasible attempt): the own ball is centred on the stop-at-knots `reference`; among the balls
+    holding the reference with room >= min(min_room, half its own ball), the one with the most room
+    for the initial trajectory wins, and the margin shrinks to half the reference's room where the
+    tube is tight, so the reference stays feasible and stretching time restores feasibility.
+    Samples at knots (tau = 0) are pinned to their waypoint (validated clearance >= r_min) by the
+    parameterization: their ball is centred there and the constraint is vacuous.
     """
+    ref_room, own_init = clearance_above_r_min
     centre = np.empty_like(positions)
     radius = np.empty(len(positions))
     for s, (c, r) in enumerate(zip(corridor.centres, corridor.radii)):
         sel = np.flatnonzero(segments == s)
-        room_init = r[None, :] - np.linalg.norm(positions[sel, None, :] - c[None, :, :], axis=2)
-        room_init[:, r < min_room] = -np.inf
+        own_c = reference[sel] if conservative else positions[sel]
+        own_r = ref_room[sel] if conservative else own_init[sel]
+        cand_c = np.concatenate([np.broadcast_to(c, (len(sel),) + c.shape), own_c[:, None, :]], axis=1)
+        cand_r = np.concatenate([np.broadcast_to(r, (len(sel), len(r))), own_r[:, None]], axis=1)
+        room_init = cand_r - np.linalg.norm(positions[sel, None, :] - cand_c, axis=2)
         if conservative:
-            room_ref = r[None, :] - np.linalg.norm(reference[sel, None, :] - c[None, :, :], axis=2)
-            room_ref[:, r < min_room] = -np.inf
-            ok = room_ref >= min_room
-            best = np.where(ok.any(axis=1), np.argmax(np.where(ok, room_init, -np.inf), axis=1),
-                            np.argmax(room_ref, axis=1))
+            room_ref = cand_r - np.linalg.norm(reference[sel, None, :] - cand_c, axis=2)
+            need = np.minimum(min_room, 0.5 * np.maximum(own_r, 0.0))[:, None]
+            score = np.where(room_ref >= need, room_init, -np.inf)
         else:
-            best = np.argmax(room_init, axis=1)
-        centre[sel], radius[sel] = c[best], r[best]
-        if not conservative and np.all(position_radii[sel] >= min_room):
-            own = position_radii[sel] > room_init[np.arange(len(sel)), best]
-            centre[sel[own]], radius[sel[own]] = positions[sel[own]], position_radii[sel[own]]
-    at_knot = tau == 0.0  # pinned to the (validated) waypoint: the constraint there is vacuous
+            allowed = cand_r >= min_room
+            allowed[:, -1] &= bool(np.all(own_r >= min_room))
+            score = np.where(allowed, room_init, -np.inf)
+            score = np.where(np.isinf(score).all(axis=1)[:, None], room_init, score)  # nothing big enough
+        best = np.argmax(score, axis=1)
+        rows = np.arange(len(sel))
+        centre[sel], chosen = cand_c[rows, best], cand_r[rows, best]
+        slack = room_ref[rows, best] if conservative else chosen
+        radius[sel] = chosen - np.minimum(margin, 0.5 * np.maximum(slack, 0.0))
+    at_knot = tau == 0.0
     centre[at_knot] = reference[at_knot]
-    radius[at_knot] = min_room
+    radius[at_knot] = np.maximum(radius[at_knot], min_room)
     return centre, radius

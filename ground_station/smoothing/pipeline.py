@@ -33,7 +33,7 @@ from .timing import (SampleLimits, allocate_durations, cone_contains, project_to
 from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96
-_MIN_BALL_ROOM = 0.05  # m: smallest corridor ball radius used, after the margin
+_MIN_BALL_ROOM = 0.1  # m: smallest corridor ball preferred (before the margin)
 _RADIUS_TOLERANCE = 0.01  # m: rounding allowed in a path file's radii
 
 
@@ -146,8 +146,9 @@ def _sample_limits(mission: Mission, margin: float, tilt_margin_deg: float) -> S
 def _relax_hint(kinds: set[str], status: str) -> str:
     """Which bound to relax, from the violations of the last attempt."""
     if status in INFEASIBLE_STATUSES:
-        return ("the program stays infeasible even with longer durations: the tube is too narrow for the "
-                "corridor; lower limits.clearance_margin or smoother.corridor_margin, or re-plan with a wider tube")
+        return ("no trajectory fits these durations and the corridor: raise smoother.max_attempts (each attempt "
+                "lengthens the durations) or smoother.time_scale; if it persists the tube is too narrow: lower "
+                "limits.clearance_margin or smoother.corridor_margin, or re-plan with a wider tube")
     hints = {"speed": "raise limits.v_max", "accel": "raise limits.a_max",
              "tension": "raise limits.tension_max (T_u) or lower limits.tension_min (T_l)",
              "tilt": "raise limits.tilt_max_deg (alpha_u)", "payload_tilt": "raise limits.payload_tilt_max_deg",
@@ -186,13 +187,17 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
+    stop_and_go = stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
+    conservative = bool(stop_and_go.sum() < durations.sum())  # the guaranteed reference is even faster
+    if conservative:
+        durations = (1.0 + 1e-6) * stop_and_go
     attempts: list[Attempt] = []
-    initial_feasible = infeasible_before = False
+    initial_feasible = False
     for attempt in range(params.max_attempts):
         per_seg = np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
                           _MAX_SAMPLES_PER_SEGMENT).astype(int)
         inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim,
-                                                      conservative=infeasible_before)
+                                                      conservative=conservative)
         sol = solve_socp(inp, params)
         if sol.note:
             console.print(f"[yellow]{sol.note}[/yellow]")
@@ -202,9 +207,10 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                           "keeping the corridor around the stop-at-knots reference")
             # from now on: balls that contain the stop-at-knots reference, and at least its durations,
             # at which that reference is feasible, so the program is feasible again
-            stop_and_go = stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
-            durations = np.maximum(durations * params.time_stretch, (1.0 + 1e-6) * stop_and_go)
-            infeasible_before = True
+            stop_and_go = (1.0 + 1e-6) * stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor,
+                                                                 n, r)
+            durations = np.maximum(durations * params.time_stretch, stop_and_go) if conservative else stop_and_go
+            conservative = True
             continue
         t1 = time.perf_counter()
         _, _, dense_times = segment_samples(durations, per_seg * params.dense_factor)
@@ -246,11 +252,12 @@ def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations
     f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
     reference = chord_progress(knots, seg, tau, n, r)
     p0 = init.evaluate(times)
-    centres, rho = assign_balls(corridor, reference, p0, mission.world.clearance(p0) - mission.r_min, seg, tau,
-                                params.corridor_margin + _MIN_BALL_ROOM, conservative)
+    room = (mission.world.clearance(reference) - mission.r_min, mission.world.clearance(p0) - mission.r_min)
+    centres, radii = assign_balls(corridor, reference, p0, room, seg, tau, _MIN_BALL_ROOM,
+                                  params.corridor_margin, conservative)
     att = level_reference(times, np.deg2rad(params.reference_yaw_deg))
     inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
-                     corridor_centres=centres, corridor_radii=rho - params.corridor_margin,
+                     corridor_centres=centres, corridor_radii=radii,
                      moment_blocks=moment_map(att, system.attach_points),
                      moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
                      initial_forces=f0)
