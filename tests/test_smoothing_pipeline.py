@@ -170,3 +170,10 @@ def test_infeasible_first_attempt_falls_back_to_a_verified_trajectory(quick_miss
     assert res.attempts[0].socp.status == cp.INFEASIBLE
     assert res.verified and len(res.attempts) >= 2
     _recheck_reference(m, res)
+
+
+def test_tight_zigzag_tube_verified(paper_mission) -> None:
+    """A raw RRT zigzag with 0.1 m of room (like a Stage I tube) still gives a verified trajectory."""
+    res = smooth_path(paper_mission, *_path("paper_dense_cubes_raw"))
+    assert res.verified and res.summary()["waypoint_continuity_residual"] < 1e-7
+    _recheck_reference(paper_mission, res)

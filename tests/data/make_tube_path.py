@@ -1,9 +1,11 @@
 """Write tests/data/<mission>_path.json: a collision-free tube path for a mission, made without Stage I.
 
-OMPL RRTConnect (seeded) with validity clearance >= r_min + 0.3 m, path shortcutting, then every
+OMPL RRTConnect (seeded) with validity clearance >= r_min + 0.4 m and path shortcutting (--raw: + 0.1 m,
+no shortcutting, states about 1 m apart: a tight zigzag like a Stage I tube), then every
 edge is split until consecutive tube spheres satisfy the Stage I overlap rule
 d_k <= r_k + r_{k+1} - 2 r_min; radii are the exact world clearances. Run from the repository root:
-    PYTHONPATH=$PWD .venv/bin/python tests/data/make_tube_path.py paper_dense_cubes   (then quick_small)
+    PYTHONPATH=$PWD .venv/bin/python tests/data/make_tube_path.py paper_dense_cubes   (then quick_small,
+    and paper_dense_cubes --raw for the tight zigzag variant)
 """
 
 from __future__ import annotations
@@ -21,10 +23,14 @@ from cable_lift_common.mission import load_mission
 
 REPO = Path(__file__).resolve().parents[2]
 BUFFER = 0.4  # extra clearance for OMPL's validity, so edges can be split into overlapping spheres
+RAW_BUFFER = 0.1  # the raw variant: a tight, zigzag tube
 
 
-def plan_polyline(mission, seed: int = 1) -> np.ndarray:
-    """Seeded RRTConnect + simplification in the free space clearance >= r_min + BUFFER."""
+def plan_polyline(mission, seed: int = 1, raw: bool = False) -> np.ndarray:
+    """Seeded RRTConnect in the free space clearance >= r_min + buffer, simplified unless raw.
+
+    raw: the unsimplified zigzag with only RAW_BUFFER of room, like a tight Stage I tube.
+    """
     ou.RNG.setSeed(seed)
     ou.setLogLevel(ou.LOG_ERROR)
     space = ob.RealVectorStateSpace(3)
@@ -34,7 +40,7 @@ def plan_polyline(mission, seed: int = 1) -> np.ndarray:
         bounds.setHigh(i, float(mission.world.upper[i]))
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
-    need = mission.r_min + BUFFER
+    need = mission.r_min + (RAW_BUFFER if raw else BUFFER)
     ss.setStateValidityChecker(lambda s: mission.world.clearance_at([s[0], s[1], s[2]]) >= need)
     ss.getSpaceInformation().setStateValidityCheckingResolution(0.002)
     start, goal = space.allocState(), space.allocState()
@@ -44,8 +50,11 @@ def plan_polyline(mission, seed: int = 1) -> np.ndarray:
     ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
     if not ss.solve(10.0):
         raise SystemExit("no path")
-    ss.simplifySolution(2.0)
+    if not raw:
+        ss.simplifySolution(2.0)
     path = ss.getSolutionPath()
+    if raw:
+        path.interpolate(int(np.ceil(path.length() / 1.0)) + 1)  # states about 1 m apart
     return np.array([[path.getState(k)[i] for i in range(3)] for k in range(path.getStateCount())])
 
 
@@ -69,16 +78,16 @@ def split_edges(mission, poly: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return w, world.clearance(w)
 
 
-def write_fixture(name: str) -> None:
-    """Plan, split, write the fixture for missions/<name>.toml."""
+def write_fixture(name: str, raw: bool) -> None:
+    """Plan, split, write the fixture for missions/<name>.toml (<name>_raw_path.json when raw)."""
     mission = load_mission(REPO / "missions" / f"{name}.toml")
-    w, r = split_edges(mission, plan_polyline(mission))
+    w, r = split_edges(mission, plan_polyline(mission, raw=raw))
     out = {"waypoints": w.round(6).tolist(), "radii": (np.floor(r * 1e6) / 1e6).tolist(), "mission": mission.name,
-           "planner": "ompl-rrtconnect-fixture", "seed": 1}
-    path = REPO / "tests" / "data" / f"{name}_path.json"
+           "planner": "ompl-rrtconnect-raw-fixture" if raw else "ompl-rrtconnect-fixture", "seed": 1}
+    path = REPO / "tests" / "data" / f"{name}{'_raw' if raw else ''}_path.json"
     path.write_text(json.dumps(out, indent=1) + "\n")
     print(f"{path}: {len(w)} waypoints, min radius {r.min():.3f} m (r_min {mission.r_min:.3f} m)")
 
 
 if __name__ == "__main__":
-    write_fixture(sys.argv[1])  # one mission per process: OMPL's seed takes effect only once
+    write_fixture(sys.argv[1], "--raw" in sys.argv[2:])  # one per process: OMPL's seed takes effect once
