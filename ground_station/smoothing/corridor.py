@@ -4,9 +4,10 @@ Soundness: world clearance is 1-Lipschitz, so for any centre c the ball B(c, cle
 holds only payload positions with clearance >= r_min, i.e. where the whole system (inside its
 sphere of radius r_min about the payload centre) stays clear. A Stage I tube sphere B(w_k, r_k)
 with r_k <= clearance(w_k) is the special case c = w_k. A union of balls is not convex, so each
-sample gets one ball, fixed before solving, among candidate centres on its segment's chord and
-the tube waypoints the segment spans (assign_balls says which). Knots: consecutive tube waypoints are merged into
-one polynomial segment while the chord between the kept ends has clearance >= r_min + room,
+sample gets one ball, fixed before solving, among candidate centres on its segment's chord, the
+tube waypoints the segment spans and one of its own (assign_balls says which). Knots: consecutive
+tube waypoints are merged into one polynomial segment while the chord between the kept ends has
+clearance >= r_min + room,
 room = min(slack, half the smaller end waypoint's clearance above r_min) (a tight tube asks for
 less), checked at points `spacing` apart with the Lipschitz allowance spacing / 2, so no query
 misses a gap between samples.

@@ -7,7 +7,8 @@ its arc length. Stretching every duration by alpha scales velocity by 1/alpha an
 stretch by max(v_ratio, sqrt(a_ratio))). `allocate_durations` picks the smallest alpha at which
 that shape meets speed, acceleration and the cable-force cone with r_k / n_C per cable
 (eq:F0_guess_cn), so the initialization is feasible; a few damped per-segment rescalings before
-it shorten the segments that stay far below the limits.
+it shorten the segments that stay far below the limits. `stop_and_go_allocation` gives the
+durations at which the stop-at-every-knot reference is feasible (the fallback).
 """
 
 from __future__ import annotations
