@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +10,7 @@ import numpy as np
 from cable_lift_common.analytic_reference import AnalyticReference, Line, straight_toward
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference
+from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.errors import UserError
 
 #: longest and shortest straight leg of the default reference, m, and the most legs
@@ -18,10 +20,25 @@ DEFAULT_LEGS = 4
 
 
 def load_reference(path: str | Path, mission: Mission) -> PayloadReference:
-    """A Stage II trajectory file as a PayloadReference (hook: the file format does not exist yet)."""
-    raise UserError(f"cannot read reference file {path}: Stage II trajectory files are not supported yet "
-                    "(cable_lift_common/trajectory_file.py is missing); run without --reference to fly the "
-                    "analytic default reference")
+    """A Stage II trajectory file (cable_lift_common/trajectory_file.py) as a PayloadReference."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"reference file {path} not found; write one with `ground-station plan MISSION` "
+                        "(trajectory.npz in its run directory)")
+    try:
+        reference = Trajectory.load(path)
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as exc:
+        raise UserError(f"reference file {path} is not a Stage II trajectory file ({exc}); give the "
+                        "trajectory.npz that `ground-station plan` wrote") from None
+    cables = int(reference.header.get("cables", 0))
+    if cables != mission.system.n:
+        raise UserError(f"reference file {path} plans {cables} cables but mission {mission.name} has "
+                        f"{mission.system.n} UAVs; plan it again for this mission")
+    planned_for = reference.header.get("mission")
+    if planned_for not in (None, mission.name):
+        raise UserError(f"reference file {path} was planned for mission {planned_for!r}, not {mission.name!r}; "
+                        "plan it again for this mission")
+    return reference
 
 
 def free_tour(mission: Mission, legs: int = DEFAULT_LEGS) -> list[Line]:

@@ -82,12 +82,16 @@ def test_cli_writes_the_issue_json_keys(tmp_path):
 
 
 @pytest.mark.parametrize("command", [["closed_loop"], ["ground_station.cli", "simulate"]])
-def test_reference_file_is_refused_clearly(tmp_path, command):
+@pytest.mark.parametrize("content, message", [(None, "not found"), (b"not an npz", "is not a Stage II trajectory file")])
+def test_bad_reference_file_is_refused_clearly(tmp_path, command, content, message):
+    ref = tmp_path / "t.npz"
+    if content is not None:
+        ref.write_bytes(content)
     proc = subprocess.run([sys.executable, "-m", *command, str(MISSIONS / "quick_small.toml"), "--reference",
-                           str(tmp_path / "t.json"), "--out", str(tmp_path / "out")], cwd=REPO, capture_output=True,
+                           str(ref), "--out", str(tmp_path / "out")], cwd=REPO, capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 2
-    assert proc.stderr.count("Stage II trajectory files are not supported yet") == 1
+    assert proc.stderr.count(message) == 1
     assert "Traceback" not in proc.stderr
 
 
