@@ -24,7 +24,9 @@ imported, so the onboard controller can read the file.
 from __future__ import annotations
 
 import json
+from bisect import bisect_right
 from dataclasses import dataclass
+from functools import cached_property
 from math import factorial
 from pathlib import Path
 from typing import Any
@@ -62,15 +64,33 @@ class PiecewisePolynomial:
         """Polynomial degree n."""
         return int(self.coefficients.shape[1] - 1)
 
-    @property
+    @cached_property
     def knots(self) -> Array:
         """(S+1,) segment boundary times t_0 = 0 .. t_S, s."""
         return np.concatenate([[0.0], np.cumsum(self.durations)])
 
-    @property
+    @cached_property
     def duration(self) -> float:
         """Total duration t_S, s."""
         return float(np.sum(self.durations))
+
+    @cached_property
+    def _derivative_table(self) -> tuple[Array, Array]:
+        """j!/(j-q)! and max(j-q, 0) for q = 0..4 (rows) and j = 0..n (columns), for derivatives_at."""
+        j = np.arange(self.degree + 1)
+        q = np.arange(5)[:, None]
+        coef = np.array([[factorial(k) / factorial(k - o) if k >= o else 0.0 for k in j] for o in range(5)])
+        return coef, np.clip(j[None, :] - q, 0, None)
+
+    def derivatives_at(self, t: float) -> Array:
+        """(5, 3): position, velocity, acceleration, jerk and snap at one time t (clamped); the fast path."""
+        t = min(max(float(t), 0.0), self.duration)
+        seg = min(max(bisect_right(self.knots, t) - 1, 0), len(self.durations) - 1)
+        T = float(self.durations[seg])
+        tau = min(max((t - float(self.knots[seg])) / T, 0.0), 1.0)
+        coef, power = self._derivative_table
+        rows = coef * tau ** power  # (5, n+1)
+        return (rows @ self.coefficients[seg]) / (T ** np.arange(5))[:, None]
 
     def locate(self, t: ArrayLike) -> tuple[Array, Array]:
         """Segment index and normalized time tau for each t (clamped to [0, duration])."""
@@ -142,8 +162,8 @@ class Trajectory:
             return (1.0 - h) * self.samples[key][k] + h * self.samples[key][k1]
 
         r_a, r_b = self.samples["rotation"][k], self.samples["rotation"][k1]
-        rotation = r_a @ exp_so3(h * log_so3(r_a.T @ r_b))
-        d = [self.poly.evaluate(t, order)[0] for order in range(5)]
+        rotation = r_a if np.array_equal(r_a, r_b) else r_a @ exp_so3(h * log_so3(r_a.T @ r_b))
+        d = self.poly.derivatives_at(t)
         return PayloadSetpoint(t=t, position=d[0], velocity=d[1], acceleration=d[2], jerk=d[3], snap=d[4],
                                rotation=rotation, angular_velocity=lerp("angular_velocity"),
                                angular_acceleration=lerp("angular_acceleration"), cable_forces=lerp("cable_forces"))

@@ -69,3 +69,12 @@ def test_reader_does_not_import_ground_station() -> None:
     code = ("import sys, cable_lift_common.trajectory_file; "
             "sys.exit(1 if any(m.startswith('ground_station') for m in sys.modules) else 0)")
     assert subprocess.run([sys.executable, "-c", code], cwd=REPO).returncode == 0
+
+
+def test_fast_derivatives_match_the_vector_evaluation():
+    rng = np.random.default_rng(4)
+    poly = PiecewisePolynomial(rng.normal(size=(4, 10, 3)), np.array([1.0, 2.5, 0.7, 4.0]))
+    for t in np.concatenate([rng.uniform(-1, 9.5, 50), poly.knots]):
+        fast = poly.derivatives_at(t)
+        for order in range(5):
+            np.testing.assert_allclose(fast[order], poly.evaluate(t, order)[0], rtol=1e-12, atol=1e-12)
