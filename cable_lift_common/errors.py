@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
+
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
 
@@ -19,3 +22,24 @@ class NoSolutionError(UserError):
 
     def __init__(self, message: str) -> None:
         super().__init__(message, EXIT_NO_SOLUTION)
+
+
+def exit_code_of(action: Callable[[], int | None]) -> int:
+    """Run a process's main action; print user-facing errors as one paragraph and return the exit code.
+
+    Mission-file errors and `UserError`s become their message on stderr (no traceback) and
+    their exit code; Ctrl-C exits 130. Anything else is a bug and keeps its traceback.
+    """
+    from .schema import MissionError  # schema imports nothing from here; kept local to stay one-way
+
+    try:
+        return int(action() or 0)
+    except MissionError as exc:
+        print(str(exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130

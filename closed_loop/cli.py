@@ -11,8 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.mission import Mission, load_mission
-from cable_lift_common.schema import MissionError
-from cable_lift_common.errors import EXIT_BAD_INPUT, UserError
+from cable_lift_common.errors import exit_code_of
 from cable_lift_common.run_output import write_json
 
 from .metrics import fidelity_violations, tracking_metrics
@@ -76,11 +75,4 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: bad input exits 2 with one paragraph, no traceback."""
     args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except MissionError as exc:
-        print(str(exc), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return exc.exit_code
+    return exit_code_of(lambda: run(args))

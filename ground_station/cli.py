@@ -8,10 +8,9 @@ import pkgutil
 import sys
 from collections.abc import Sequence
 
-from cable_lift_common.schema import MissionError
+from cable_lift_common.errors import exit_code_of
 
 from . import commands
-from .errors import EXIT_BAD_INPUT, UserError
 
 
 
@@ -31,19 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run one subcommand; bad input exits 2 with one paragraph and no traceback."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.run(args) or 0)
-    except MissionError as exc:
-        print(str(exc), file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    args = build_parser().parse_args(argv)
+    return exit_code_of(lambda: args.run(args))
 
 
 if __name__ == "__main__":
