@@ -1,4 +1,8 @@
-"""[planner] section: Stage I, Enhanced Tube-RRT* (paper Table "param_setting" defaults)."""
+"""[planner] section: Stage I, Enhanced Tube-RRT* (paper Table "param_setting" defaults).
+
+Fields marked "Table I" carry the paper's values; every other constant is one the
+paper leaves open, with the default chosen in docs/design.md, "## Stage I".
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ VARIANTS = ("enhanced", "stube", "aetube", "tube")
 
 @dataclass(frozen=True)
 class PlannerParams:
-    """Stage I parameters. Paper values: Table I; the rest: docs/design.md, 'Planner constants'."""
+    """Stage I parameters. Paper values: Table I; the rest: docs/design.md, '## Stage I'."""
 
     variant: str = param("enhanced", doc="planner variant", choices=VARIANTS,
                          hint="use enhanced, stube, aetube or tube")
@@ -39,16 +43,23 @@ class PlannerParams:
     w_a: float = param(1.0, doc="turning-acceleration cost weight (Table I)", check=positive, hint="e.g. 1")
     w_l: float = param(1.0, doc="length cost weight (Table I)", check=positive, hint="e.g. 1")
     d_ref: float = param(2.3, doc="length normalization, m (Table I)", check=positive, hint="e.g. 2.3")
-    regions: int = param(27, doc="K, number of Voronoi subregions (not in the paper)", check=at_least(1),
-                         hint="e.g. 27")
-    density_samples: int = param(400, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
-                                 check=at_least(1), hint="e.g. 400")
+    regions: tuple[int, int, int] = param(
+        (5, 5, 2), doc="Voronoi generators: a regular n_x x n_y x n_z lattice, K = product (not in the paper)",
+        check=positive, hint="three positive integers, e.g. [5, 5, 2]")
+    density_samples: int = param(200, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
+                                 check=at_least(1), hint="e.g. 200")
     r_max: float = param(5.0, doc="cap on a node's tube radius, m (not in the paper)", check=positive,
                          hint="e.g. 5")
-    gamma: float = param(2000.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,
-                         hint="e.g. 2000")
-    goal_tolerance: float = param(1.0, doc="distance at which a node connects to the goal, m", check=positive,
-                                  hint="e.g. 1.0")
+    gamma: float = param(1.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,
+                         hint="e.g. 1.0")
+    p_l: float = param(0.5, doc="p_l, assumed minimum expansion success probability in rho (Appendix A)",
+                       check=in_range(0.0, 1.0, open_lo=True), hint="e.g. 0.5")
+    min_step_fraction: float = param(0.1, doc="shortest pulled-back step, as a fraction of epsilon_0 (not in "
+                                     "the paper)", check=in_range(0.0, 1.0, open_lo=True), hint="e.g. 0.1")
+    pullback_tries: int = param(3, doc="how often the tube core halves a step whose new centre is blocked "
+                                "(not in the paper)", check=at_least(0), hint="e.g. 3")
+    certify_depth: int = param(3, doc="bisection levels of the ball chain that certifies an edge: up to "
+                               "2^depth - 1 intermediate balls (not in the paper)", check=at_least(0), hint="e.g. 3")
     sq_a: float = param(1.0, doc="superquadric potential amplitude A (not in the paper)", check=positive,
                         hint="e.g. 1")
     sq_eta: float = param(1.0, doc="superquadric potential decay eta (not in the paper)", check=positive,
@@ -57,9 +68,12 @@ class PlannerParams:
                               hint="e.g. 2")
     sq_shape_b: float = param(2.0, doc="superquadric shape exponent b (not in the paper)", check=positive,
                               hint="e.g. 2")
-    k_rep: float = param(1.0, doc="repulsion gain K_rep (not in the paper)", check=positive, hint="e.g. 1")
-    k_att: float = param(0.05, doc="attraction gain K_att (not in the paper)", check=positive, hint="e.g. 0.05")
-    k_line: float = param(0.2, doc="line-term gain K_line (not in the paper)", check=positive, hint="e.g. 0.2")
+    sq_c_floor: float = param(1e-3, doc="lower bound on C in the potential, so U stays finite (not in the paper)",
+                              check=positive, hint="e.g. 0.001")
+    k_rep: float = param(2.0, doc="repulsion gain K_rep (not in the paper)", check=positive, hint="e.g. 2")
+    k_att: float = param(0.02, doc="attraction gain K_att, 1/s (not in the paper)", check=positive,
+                         hint="e.g. 0.02")
+    k_line: float = param(0.3, doc="line-term gain K_line (not in the paper)", check=positive, hint="e.g. 0.3")
     f0: float = param(1.0, doc="F_0 of the adaptive weight alpha (not in the paper)", check=positive,
                       hint="e.g. 1")
     k_lambda: float = param(1.0, doc="k_lambda, density step coefficient (not in the paper)", check=positive,

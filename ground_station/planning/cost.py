@@ -1,0 +1,64 @@
+"""Edge cost of the planners (paper eq:turn_accel2 .. eq:total_cost_taes) and path metrics.
+
+The composite cost of an edge p -> x whose parent edge is pp -> p is
+    w_L |x - p| / d_ref  +  w_A A_e,   A_e = |a|^2 dt,   a = v_ref (u_out - u_in) / dt,
+with u_in, u_out the unit directions of pp -> p and p -> x (eq:uin_def, eq:uout_def).
+A node's cost J is the sum over the edges from the root (eq:total_cost_taes), so the
+turning term of an edge depends on the parent of its parent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cable_lift_common.so3 import Array
+
+
+@dataclass(frozen=True)
+class CostModel:
+    """Weights of eq:total_cost_taes; w_a = 0 gives the plain length cost of Tube-RRT*."""
+
+    w_l: float
+    w_a: float
+    d_ref: float
+    v_ref: float
+    dt: float
+
+    def turn_energy(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
+        """A_e of eq:turn_accel_energy for edges p -> x (rows), zero where p has no parent."""
+        u_in = _unit(p - pp)
+        u_out = _unit(x - p)
+        a = self.v_ref * (u_out - u_in) / self.dt  # eq:turn_accel2
+        energy = np.einsum("ij,ij->i", a, a) * self.dt  # eq:turn_accel_energy
+        return np.where(has_pp, energy, 0.0)
+
+    def edge_cost(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
+        """Cost increment of edges p -> x (rows of (M, 3) arrays), eq:total_cost_taes."""
+        p, x = np.atleast_2d(p), np.atleast_2d(x)
+        length = np.linalg.norm(x - p, axis=1)
+        cost = self.w_l * length / self.d_ref
+        if self.w_a > 0.0:
+            cost = cost + self.w_a * self.turn_energy(np.atleast_2d(pp), p, x, np.asarray(has_pp))
+        return cost
+
+
+def _unit(v: Array) -> Array:
+    """Row-wise unit vectors; zero rows stay zero."""
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0.0)
+
+
+def path_length(points: Array) -> float:
+    """Sum of segment lengths of a polyline (K, 3), m."""
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def turning_angle_sum(points: Array) -> float:
+    """Sum of the angles between consecutive segments of a polyline, rad (the paper's turning-angle sum)."""
+    seg = _unit(np.diff(points, axis=0))
+    if len(seg) < 2:
+        return 0.0
+    cos = np.clip(np.einsum("ij,ij->i", seg[:-1], seg[1:]), -1.0, 1.0)
+    return float(np.arccos(cos).sum())
