@@ -85,7 +85,7 @@ class TubeRRTStar:
         # Setup: the partition and its Monte Carlo densities (counted apart from the search).
         self.regions = Regions(world.lower, world.upper, params.regions)
         setup = ClearanceProbe(world)
-        self.regions.estimate_density(lambda x: setup(x) < self.r_min, params.density_samples,
+        self.regions.estimate_density(lambda x: setup(x) <= 0.0, params.density_samples,
                                       np.random.default_rng(density_seq))
         self.setup_queries = setup.queries
         self.cost_model = CostModel(w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
