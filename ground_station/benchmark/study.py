@@ -1,0 +1,69 @@
+"""The study: for each seed, the four variants and the OMPL peers, in worker processes (one per seed).
+
+Each task is one seed in a fresh worker process (`maxtasksperchild=1`), because OMPL
+seeds once per process. Our planners stop at the first solution (like the OMPL peers)
+unless `anytime` is set, under the same time cap.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from cable_lift_common.mission import load_mission
+from cable_lift_common.params.planner import VARIANTS
+
+from ..planning import make_planner
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """What to run: mission file, seeds, iteration budget, time cap, peers, anytime mode, workers."""
+
+    mission: Path
+    seeds: int = 50
+    budget: int = 20000
+    time_limit_s: float = 30.0
+    variants: tuple[str, ...] = VARIANTS
+    peers: tuple[str, ...] = ()
+    anytime: bool = False
+    workers: int = 2
+
+
+def run_seed(spec: StudySpec, seed: int) -> list[dict[str, Any]]:
+    """Every variant and every peer on one seed (the body of one worker process)."""
+    mission = load_mission(spec.mission)
+    params = dataclasses.replace(mission.spec.planner, stop_at_first=not spec.anytime,
+                                 time_limit_s=spec.time_limit_s, max_iterations=spec.budget)
+    runs: list[dict[str, Any]] = []
+    for variant in spec.variants:
+        result = make_planner(mission, params, seed=seed, variant=variant).run(spec.budget)
+        run = {"planner": variant, **result.metrics}
+        if result.success:
+            run.update(waypoints=result.waypoints, radii=result.radii, tree=result.tree)
+        runs.append(run)
+    if spec.peers:
+        from .ompl_peers import run_peers
+
+        runs.extend(run_peers(mission, seed, spec.time_limit_s, spec.peers))
+    return runs
+
+
+def _task(args: tuple[StudySpec, int]) -> list[dict[str, Any]]:
+    return run_seed(*args)
+
+
+def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+    """All seeds on `spec.workers` processes (fork, one fresh process per seed); runs sorted by seed."""
+    ctx = mp.get_context("fork")
+    runs: list[dict[str, Any]] = []
+    with ctx.Pool(spec.workers, maxtasksperchild=1) as pool:
+        for seed_runs in pool.imap_unordered(_task, [(spec, s) for s in range(spec.seeds)]):
+            runs.extend(seed_runs)
+            if progress is not None:
+                progress(1)
+    order = {name: i for i, name in enumerate(spec.variants + spec.peers)}
+    return sorted(runs, key=lambda r: (order[r["planner"]], r["seed"]))
