@@ -114,6 +114,7 @@ class TubeRRTStar:
                                  k_lambda=params.k_lambda, s_lambda_max=params.s_lambda_max)
             self.extender = AdaptiveExtender(field, self.goal, ep, self.rng)
         self.goal_index: int | None = None
+        self.rewires = 0
 
     # ------------------------------------------------------------ pieces
     def near_radius(self) -> float:
@@ -213,6 +214,7 @@ class TubeRRTStar:
             j = int(j)
             if tree.costs_to(new, np.array([j]))[0] < tree.cost[j] and not tree.is_ancestor(j, new):
                 tree.reparent(j, new)
+                self.rewires += 1
 
     def connect_goal(self, new: int) -> None:
         """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
@@ -279,7 +281,7 @@ class TubeRRTStar:
             "variant": self.variant, "seed": self.seed, "success": self.goal_index is not None,
             "iterations": iterations, "samples": iterations, "collision_checks": self.probe.queries,
             "setup_collision_checks": self.setup_queries, "nodes": n,
-            "nodes_added": added, "samples_added": samples_added,
+            "rewires": self.rewires, "nodes_added": added, "samples_added": samples_added,
             "effective_sampling_ratio": samples_added / iterations if iterations else 0.0,
             "time_s": elapsed, "iterations_per_s": iterations / elapsed if elapsed > 0 else 0.0,
             "straight_line_m": straight, "r_min_m": self.r_min,

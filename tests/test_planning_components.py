@@ -1,0 +1,127 @@
+"""Unit tests of Stage I's pieces against hand-computed values (softmin, steps, Beta, potential, cost)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cable_lift_common.so3 import rot_z
+from ground_station.planning.cost import CostModel, path_length, turning_angle_sum
+from ground_station.planning.extension import Superquadric, adaptive_weight, density_step, softmin, turn_step
+from ground_station.planning.sampling import ActiveSampler, Regions, beta_prior
+
+
+def test_softmin_hand_values() -> None:
+    assert softmin(1.0, 2.0, 8.0) == pytest.approx(1.0 - math.log(1.0 + math.exp(-8.0)) / 8.0, abs=1e-15)
+    assert softmin(2.0, 2.0, 8.0) == pytest.approx(2.0 - math.log(2.0) / 8.0, abs=1e-15)
+    assert softmin(3.0, 1.0, 8.0) == softmin(1.0, 3.0, 8.0)
+    assert softmin(1.0, 50.0, 8.0) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_turn_step_epsilon_1() -> None:
+    assert turn_step(3.0, 0.5, 2.5, 0.0) == pytest.approx(3.0)
+    assert turn_step(3.0, 0.5, 2.5, math.pi / 2) == pytest.approx(3.0 * (0.5 + 0.5 * math.exp(-1.25)))
+    assert turn_step(3.0, 1.0, 2.5, math.pi) == pytest.approx(3.0)  # tau = 1: no shortening
+
+
+def test_density_step_epsilon_2_and_projection() -> None:
+    assert density_step(3.0, 1.0, 0.5, 0.2, 0.1) == pytest.approx(3.0 * 1.125)  # S = 0.1 / 0.8
+    assert density_step(3.0, 1.0, 0.5, 0.2, 0.5) == pytest.approx(3.0 * 0.625)  # S = -0.375
+    assert density_step(3.0, 1.0, 0.5, 0.2, 0.9) == pytest.approx(1.5)  # S = -0.875 projected to -0.5
+    assert density_step(3.0, 4.0, 0.5, 0.2, 0.0) == pytest.approx(4.5)  # S = 1.0 projected to +0.5
+
+
+def test_adaptive_weight_alpha() -> None:
+    assert adaptive_weight(1.0, 3.0, 2.0, 1.0) == pytest.approx(4.0 / 9.0)
+    assert adaptive_weight(3.5, 3.0, 2.0, 1.0) == 0.0  # beyond d0 the field is off
+    assert adaptive_weight(0.0, 3.0, 1e9, 1.0) == pytest.approx(1.0)
+
+
+def test_beta_prior_and_update() -> None:
+    a, b = beta_prior(np.array([0.3, 0.0]), 10.0)
+    np.testing.assert_allclose(a, [8.0, 11.0])
+    np.testing.assert_allclose(b, [4.0, 1.0])
+    regions = Regions(np.zeros(3), np.ones(3) * 2, (2, 1, 1))
+    regions.density = np.array([0.3, 0.0])
+    sampler = ActiveSampler(regions, np.ones(3), epsilon_u=0.0, p_goal=0.0, kappa_p=10.0,
+                            rng=np.random.default_rng(0))
+    s = sampler.sample()
+    assert s.region is not None and regions.index_of(s.point) == s.region
+    k = s.region
+    sampler.update(s, True)
+    sampler.update(s, False)
+    sampler.update(s, False)
+    assert (sampler.alpha[k], sampler.beta[k]) == (a[k] + 1.0, b[k] + 2.0)
+    other = 1 - k
+    assert (sampler.alpha[other], sampler.beta[other]) == (a[other], b[other])
+
+
+def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
+    regions = Regions(np.zeros(3), np.ones(3), (1, 1, 1))
+    goal = np.array([0.5, 0.5, 0.5])
+    all_goal = ActiveSampler(regions, goal, epsilon_u=0.0, p_goal=1.0, kappa_p=1.0, rng=np.random.default_rng(1))
+    s = all_goal.sample()
+    assert s.region is None and np.array_equal(s.point, goal)
+    before = all_goal.alpha.copy()
+    all_goal.update(s, True)
+    assert np.array_equal(all_goal.alpha, before)
+    uniform = ActiveSampler(regions, goal, epsilon_u=1.0, p_goal=1.0, kappa_p=1.0, rng=np.random.default_rng(1))
+    assert all(uniform.sample().region is None for _ in range(20))
+
+
+def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
+    regions = Regions(np.array([0.0, 0.0, 0.0]), np.array([50.0, 50.0, 15.0]), (5, 4, 2))
+    pts = np.random.default_rng(2).uniform(regions.lower, regions.upper, size=(500, 3))
+    nearest = np.argmin(np.linalg.norm(pts[:, None] - regions.generators[None], axis=2), axis=1)
+    assert [regions.index_of(p) for p in pts] == nearest.tolist()
+    rng = np.random.default_rng(3)
+    assert all(regions.index_of(regions.sample_in(k, rng)) == k for k in range(regions.k))
+
+
+def _field(a: float, b: float) -> Superquadric:
+    return Superquadric(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]),
+                        rotations=np.stack([rot_z(0.4), np.eye(3)]), scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]),
+                        amplitude=1.3, eta=0.7, a=a, b=b, c_floor=1e-3)
+
+
+def test_superquadric_implicit_hand_values() -> None:
+    sq = Superquadric(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 2.0, 2.0, 1e-3)
+    assert sq.implicit(np.array([4.0, 0.0, 0.0]))[0][0] == pytest.approx(15.0)  # u = (2, 0, 0): 2^4 - 1
+    assert sq.implicit(np.array([2.0, 2.0, 2.0]))[0][0] == pytest.approx(2.0)  # (1 + 1)^1 + 1 - 1
+    sq12 = Superquadric(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 1.0, 2.0, 1e-3)
+    assert sq12.implicit(np.array([2.0, 2.0, 0.0]))[0][0] == pytest.approx(math.sqrt(2.0) - 1.0)
+
+
+@pytest.mark.parametrize("a,b", [(2.0, 2.0), (1.0, 2.0), (3.0, 1.5)])
+def test_superquadric_gradient_matches_finite_differences(a: float, b: float) -> None:
+    sq = _field(a, b)
+    rng = np.random.default_rng(4)
+    checked = 0
+    for x in rng.uniform(-6.0, 6.0, size=(200, 3)):
+        c, _ = sq.implicit(x)
+        if c.min() < 0.05:  # the analytic gradient is exact where C is above the floor
+            continue
+        h = 1e-6
+        fd = np.array([(sq.potential(x + h * e) - sq.potential(x - h * e)) / (2 * h) for e in np.eye(3)])
+        np.testing.assert_allclose(sq.gradient(x), fd, rtol=1e-5, atol=1e-8)
+        checked += 1
+    assert checked > 50
+
+
+def test_turn_energy_and_edge_cost_hand_values() -> None:
+    model = CostModel(w_l=1.0, w_a=1.0, d_ref=2.3, v_ref=1.0, dt=0.01)
+    pp, p, x = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[1.0, 2.0, 0]])
+    # u_in = e1, u_out = e2: |a|^2 = 2 v^2 / dt^2, A_e = |a|^2 dt = 200
+    assert model.turn_energy(pp, p, x, np.array([True]))[0] == pytest.approx(200.0)
+    assert model.edge_cost(pp, p, x, np.array([True]))[0] == pytest.approx(2.0 / 2.3 + 200.0)
+    assert model.edge_cost(pp, p, x, np.array([False]))[0] == pytest.approx(2.0 / 2.3)  # root edge: no turn
+    straight = np.array([[3.0, 0, 0]])
+    assert model.turn_energy(pp, p, straight, np.array([True]))[0] == pytest.approx(0.0)
+
+
+def test_path_metrics() -> None:
+    pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
+    assert path_length(pts) == pytest.approx(3.0)
+    assert turning_angle_sum(pts) == pytest.approx(math.pi)

@@ -1,0 +1,175 @@
+"""Stage I end to end: certified edges (exact clearance and fcl), costs after rewires, determinism, errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cable_lift_common.mission import Mission, load_mission
+from cable_lift_common.system_volume import SystemVolume
+from ground_station.cli import main
+from ground_station.errors import NoSolutionError, UserError
+from ground_station.planning import PlanResult, make_planner, plan_path
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+
+
+SEALED = """
+name = "sealed_goal"
+start = [3.0, 3.0, 5.0]
+goal = [15.0, 15.0, 5.0]
+[workspace]
+lower = [0.0, 0.0, 0.0]
+upper = [20.0, 20.0, 10.0]
+[[obstacles.box]]
+center = [12.0, 15.0, 5.0]
+size = [1.0, 7.0, 7.0]
+[[obstacles.box]]
+center = [18.0, 15.0, 5.0]
+size = [1.0, 7.0, 7.0]
+[[obstacles.box]]
+center = [15.0, 12.0, 5.0]
+size = [7.0, 1.0, 7.0]
+[[obstacles.box]]
+center = [15.0, 18.0, 5.0]
+size = [7.0, 1.0, 7.0]
+[[obstacles.box]]
+center = [15.0, 15.0, 2.0]
+size = [7.0, 7.0, 1.0]
+[[obstacles.box]]
+center = [15.0, 15.0, 8.0]
+size = [7.0, 7.0, 1.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def quick_run(quick_mission: Mission) -> tuple[PlanResult, object]:
+    """Enhanced on quick_small for 1500 iterations (anytime), with its planner."""
+    planner = make_planner(quick_mission, seed=5, variant="enhanced")
+    return planner.run(1500), planner
+
+
+def _dense(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
+    n = max(int(np.ceil(np.linalg.norm(b - a) / spacing)), 1)
+    return a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+
+
+def test_every_tree_and_path_edge_keeps_clearance_r_min(quick_run, quick_mission: Mission) -> None:
+    result, _ = quick_run
+    world, r_min = quick_mission.world, quick_mission.r_min
+    tree = result.tree
+    edges = tree.edges()
+    assert len(edges) > 500
+    pts = np.concatenate([_dense(tree.positions[i], tree.positions[j], 0.02) for i, j in edges])
+    assert world.clearance(pts).min() >= r_min
+    worst = min(world.segment_clearance(tree.positions[i], tree.positions[j]) for i, j in edges[::7])
+    assert worst >= r_min - 1e-6
+    wp = result.waypoints
+    assert np.array_equal(wp[0], quick_mission.start) and np.array_equal(wp[-1], quick_mission.goal)
+    assert min(world.segment_clearance(a, b) for a, b in zip(wp[:-1], wp[1:])) >= r_min - 1e-6
+    # tube radii: each waypoint ball is obstacle-free and consecutive balls overlap by the edge rule
+    assert np.all(world.clearance(wp) >= result.radii - 1e-12) and np.all(result.radii > r_min)
+    gaps = np.linalg.norm(np.diff(wp, axis=0), axis=1)
+    assert np.all(gaps <= result.radii[:-1] + result.radii[1:] - 2 * r_min + 1e-12)
+
+
+def test_path_clears_the_system_volume_in_fcl(quick_run, quick_mission: Mission) -> None:
+    result, _ = quick_run
+    volume = SystemVolume(quick_mission.world, quick_mission.system)
+    tilt = np.deg2rad(quick_mission.limits.tilt_max_deg)
+    rho = quick_mission.system.attach_points
+    outward = rho[:, :2] / np.linalg.norm(rho[:, :2], axis=1, keepdims=True)
+    tilted = np.column_stack([np.sin(tilt) * outward, np.full(len(rho), np.cos(tilt))])
+    vertical = np.tile([0.0, 0.0, 1.0], (len(rho), 1))
+    wp = result.waypoints
+    samples = np.concatenate([_dense(a, b, 0.1) for a, b in zip(wp[:-1], wp[1:])])
+    for x in samples:
+        for dirs in (vertical, tilted):
+            assert not volume.check(x, np.eye(3), dirs).collides
+    tree = result.tree
+    for i, j in tree.edges()[::25]:
+        for x in _dense(tree.positions[i], tree.positions[j], 0.25):
+            assert not volume.check(x, np.eye(3), vertical).collides
+
+
+def test_stored_costs_equal_recomputed_costs_after_rewires(quick_run) -> None:
+    result, planner = quick_run
+    assert planner.rewires > 50
+    np.testing.assert_allclose(planner.tree.cost[: planner.tree.size], planner.tree.recomputed_costs(),
+                               rtol=1e-12, atol=1e-9)
+    assert result.metrics["final_cost"] == pytest.approx(planner.tree.recomputed_costs()[planner.goal_index])
+
+
+def test_metrics_are_consistent(quick_run, quick_mission: Mission) -> None:
+    result, _ = quick_run
+    m = result.metrics
+    assert m["success"] and m["iterations"] == m["samples"] == 1500
+    assert m["nodes"] == len(result.tree.positions) == m["nodes_added"] + 2  # the root, the added nodes, the goal
+    assert m["effective_sampling_ratio"] == m["samples_added"] / m["samples"]
+    assert m["path_length_ratio"] == pytest.approx(m["path_length_m"] / np.linalg.norm(
+        quick_mission.goal - quick_mission.start))
+    assert 0 < m["iteration_first"] <= m["iterations"] and m["t_first_s"] <= m["time_s"]
+    assert m["path_length_m"] <= m["first_path_length_m"] + 1e-9  # anytime: never worse than the first
+
+
+@pytest.mark.parametrize("variant", ["tube", "stube", "aetube", "enhanced"])
+def test_same_seed_same_path_bit_for_bit(quick_mission: Mission, variant: str) -> None:
+    params = dataclasses.replace(quick_mission.spec.planner, stop_at_first=True)
+    a = plan_path(quick_mission, dataclasses.replace(params, variant=variant), seed=11, budget=3000)
+    b = plan_path(quick_mission, dataclasses.replace(params, variant=variant), seed=11, budget=3000)
+    assert a.waypoints.tobytes() == b.waypoints.tobytes()
+    assert a.tree.positions.tobytes() == b.tree.positions.tobytes()
+    c = plan_path(quick_mission, dataclasses.replace(params, variant=variant), seed=12, budget=3000)
+    assert c.tree.positions.shape != a.tree.positions.shape or not np.array_equal(c.tree.positions, a.tree.positions)
+
+
+def test_narrow_gap_is_solved() -> None:
+    mission = load_mission(MISSIONS / "narrow_gap.toml")
+    params = dataclasses.replace(mission.spec.planner, stop_at_first=True)
+    result = plan_path(mission, params, seed=0, budget=4000)
+    window = result.waypoints[np.argmin(np.abs(result.waypoints[:, 0] - 15.0))]
+    assert abs(window[0] - 15.0) < 1.0 and 8.0 < window[1] < 12.0 and 4.0 < window[2] < 8.0
+    assert min(mission.world.segment_clearance(a, b)
+               for a, b in zip(result.waypoints[:-1], result.waypoints[1:])) >= mission.r_min - 1e-6
+
+
+def test_sealed_goal_is_unreachable_exit_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "sealed.toml"
+    path.write_text(SEALED, encoding="utf-8")
+    with pytest.raises(NoSolutionError, match="found no path"):
+        plan_path(load_mission(path), budget=300)
+    assert main(["plan", str(path), "--budget", "300", "--out", str(tmp_path / "out")]) == 3
+    err = capsys.readouterr().err
+    assert "no path" in err and "iterations" in err and "Traceback" not in err
+
+
+def test_start_without_clearance_is_refused(quick_mission: Mission, tmp_path: Path) -> None:
+    bad = dataclasses.replace(quick_mission, spec=dataclasses.replace(quick_mission.spec, start=(1.0, 3.0, 5.0)))
+    with pytest.raises(UserError, match="r_min") as exc:
+        plan_path(bad)
+    assert exc.value.exit_code == 2
+    text = (MISSIONS / "quick_small.toml").read_text().replace("start = [3.0, 3.0, 5.0]", "start = [1.0, 3.0, 5.0]")
+    path = tmp_path / "bad_start.toml"
+    path.write_text(text, encoding="utf-8")
+    assert main(["plan", str(path), "--budget", "10"]) == 2
+
+
+def test_plan_command_writes_path_metrics_and_png(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code = main(["plan", str(MISSIONS / "quick_small.toml"), "--planner", "aetube", "--seed", "3", "--budget", "600",
+                 "--out", str(out), "--json", str(tmp_path / "m.json")])
+    assert code == 0
+    path = json.loads((out / "path.json").read_text())
+    assert set(path) == {"waypoints", "radii", "mission", "planner", "seed"}
+    assert path["planner"] == "aetube" and path["seed"] == 3 and path["mission"] == "quick_small"
+    assert len(path["waypoints"]) == len(path["radii"]) >= 2
+    metrics = json.loads((tmp_path / "m.json").read_text())
+    assert metrics == json.loads((out / "metrics.json").read_text())
+    for key in ("iterations", "samples", "collision_checks", "nodes", "effective_sampling_ratio", "t_first_s",
+                "iteration_first", "path_length_m", "path_length_ratio", "turning_angle_sum_rad", "final_cost"):
+        assert metrics[key] is not None
+    assert (out / "top_view.png").stat().st_size > 10_000
