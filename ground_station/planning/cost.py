@@ -15,6 +15,8 @@ import numpy as np
 
 from cable_lift_common.so3 import Array
 
+from .vec import row_norms, row_units
+
 
 @dataclass(frozen=True)
 class CostModel:
@@ -28,8 +30,8 @@ class CostModel:
 
     def turn_energy(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
         """A_e of eq:turn_accel_energy for edges p -> x (rows), zero where p has no parent."""
-        u_in = _unit(p - pp)
-        u_out = _unit(x - p)
+        u_in = row_units(p - pp)
+        u_out = row_units(x - p)
         a = self.v_ref * (u_out - u_in) / self.dt  # eq:turn_accel2
         energy = np.einsum("ij,ij->i", a, a) * self.dt  # eq:turn_accel_energy
         return np.where(has_pp, energy, 0.0)
@@ -37,27 +39,21 @@ class CostModel:
     def edge_cost(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
         """Cost increment of edges p -> x (rows of (M, 3) arrays), eq:total_cost_taes."""
         p, x = np.atleast_2d(p), np.atleast_2d(x)
-        length = np.linalg.norm(x - p, axis=1)
+        length = row_norms(x - p)
         cost = self.w_l * length / self.d_ref
         if self.w_a > 0.0:
             cost = cost + self.w_a * self.turn_energy(np.atleast_2d(pp), p, x, np.asarray(has_pp))
         return cost
 
 
-def _unit(v: Array) -> Array:
-    """Row-wise unit vectors; zero rows stay zero."""
-    n = np.linalg.norm(v, axis=1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 0.0)
-
-
 def path_length(points: Array) -> float:
     """Sum of segment lengths of a polyline (K, 3), m."""
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+    return float(row_norms(np.diff(points, axis=0)).sum())
 
 
 def turning_angle_sum(points: Array) -> float:
     """Sum of the angles between consecutive segments of a polyline, rad (the paper's turning-angle sum)."""
-    seg = _unit(np.diff(points, axis=0))
+    seg = row_units(np.diff(points, axis=0))
     if len(seg) < 2:
         return 0.0
     cos = np.clip(np.einsum("ij,ij->i", seg[:-1], seg[1:]), -1.0, 1.0)

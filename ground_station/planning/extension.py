@@ -13,6 +13,8 @@ import numpy as np
 
 from cable_lift_common.so3 import Array
 
+from .vec import norm3, unit3
+
 
 @dataclass(frozen=True)
 class Superquadric:
@@ -85,11 +87,6 @@ def softmin(x1: float, x2: float, alpha: float) -> float:
     return m - np.log(np.exp(-alpha * (x1 - m)) + np.exp(-alpha * (x2 - m))) / alpha
 
 
-def _unit(v: Array) -> Array:
-    n = np.linalg.norm(v)
-    return v / n if n > 0.0 else v
-
-
 @dataclass(frozen=True)
 class ExtensionParams:
     """Constants of Algorithm alg:adaptive_expand."""
@@ -124,7 +121,7 @@ class AdaptiveExtender:
         if self.field is not None:
             f = f - p.k_rep * self.field.gradient(x)
         if parent is not None:
-            ell = _unit(near - parent)  # eq:previous_direction
+            ell = unit3(near - parent)  # eq:previous_direction
             v = x - parent
             f = f - p.k_line * (v - (v @ ell) * ell)
         return f
@@ -133,18 +130,18 @@ class AdaptiveExtender:
                rho_mean: float, rho_k: float) -> Array:
         """The new point from the nearest node `near` (its parent and obstacle distance) toward `rand`."""
         p = self.p
-        u_rand = _unit(rand - near)  # eq:rand_direction
+        u_rand = unit3(rand - near)  # eq:rand_direction
         f = self.force(near + p.eps0 * u_rand, parent, near)
-        f_norm = float(np.linalg.norm(f))
+        f_norm = norm3(f)
         u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
         alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
-        fused = _unit(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
+        fused = unit3(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
         if not np.any(fused):
             fused = u_rand
         d = u_rand if self.rng.uniform() <= p.p_e else fused  # eq:fallback_cn
         angle = 0.0
         if parent is not None:
-            angle = float(np.arccos(np.clip(_unit(near - parent) @ d, -1.0, 1.0)))
+            angle = float(np.arccos(np.clip(unit3(near - parent) @ d, -1.0, 1.0)))
         eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
         eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
         return near + softmin(eps1, eps2, p.softmin_alpha) * d  # eq:tree_expand

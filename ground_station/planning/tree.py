@@ -14,6 +14,7 @@ import numpy as np
 from cable_lift_common.so3 import Array
 
 from .cost import CostModel
+from .vec import row_norms
 
 NO_PARENT = -1
 
@@ -68,7 +69,7 @@ class Tree:
 
     def within(self, x: Array, r: float) -> tuple[Array, Array]:
         """Indices of nodes within distance r of x, and their distances."""
-        d = np.linalg.norm(self.pos[: self.size] - x, axis=1)
+        d = row_norms(self.pos[: self.size] - x)
         idx = np.nonzero(d <= r)[0]
         return idx, d[idx]
 

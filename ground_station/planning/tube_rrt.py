@@ -30,6 +30,7 @@ from .probe import ClearanceProbe
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
 from .tree import NO_PARENT, Tree
+from .vec import norm3, unit3
 
 
 @dataclass(frozen=True)
@@ -53,11 +54,6 @@ Progress = Callable[[int, int], None]  # (iterations done, budget)
 
 class StartGoalError(ValueError):
     """Start or goal has no clearance r_min (the CLI turns it into exit 2)."""
-
-
-def _unit(v: Array) -> Array:
-    n = float(np.linalg.norm(v))
-    return v / n if n > 0.0 else v
 
 
 class TubeRRTStar:
@@ -115,28 +111,30 @@ class TubeRRTStar:
             self.extender = AdaptiveExtender(field, self.goal, ep, self.rng)
         self.goal_index: int | None = None
         self.rewires = 0
+        self._near_cache = (0, 0.0)
 
     # ------------------------------------------------------------ pieces
     def near_radius(self) -> float:
         """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0)."""
         n = self.tree.size
-        if n < 2:
-            return 0.0
-        return min((self.params.gamma * math.log(n) / (self.rho * n)) ** (1.0 / 3.0), 3.0 * self.params.step)
+        if n != self._near_cache[0]:
+            r = (self.params.gamma * math.log(n) / (self.rho * n)) ** (1.0 / 3.0) if n > 1 else 0.0
+            self._near_cache = (n, min(r, 3.0 * self.params.step))
+        return self._near_cache[1]
 
     def steer(self, i_near: int, target: Array) -> Array:
         """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
         tree, p = self.tree, self.params
         near = tree.pos[i_near]
-        dist = float(np.linalg.norm(target - near))
+        dist = norm3(target - near)
         if self.extender is None:
-            return near + min(p.step, dist) * _unit(target - near)
+            return near + min(p.step, dist) * unit3(target - near)
         parent = tree.parent[i_near]
         x = self.extender.extend(near, tree.pos[parent] if parent != NO_PARENT else None,
                                  max(tree.clearance[i_near] - self.r_min, 0.0), target,
                                  self.regions.mean_density, float(self.regions.density[self.regions.index_of(near)]))
-        step = float(np.linalg.norm(x - near))
-        return near + min(step, dist) * _unit(x - near) if step > dist else x
+        step = norm3(x - near)
+        return near + min(step, dist) * unit3(x - near) if step > dist else x
 
     def admit(self, i_near: int, x: Array) -> list[tuple[Array, float]] | None:
         """Tube core: the chain of balls (centre, clearance) from node i_near to x, or None.
@@ -147,7 +145,7 @@ class TubeRRTStar:
         """
         tree, p = self.tree, self.params
         near = tree.pos[i_near]
-        length = float(np.linalg.norm(x - near))
+        length = norm3(x - near)
         if length == 0.0:
             return None
         direction = (x - near) / length
@@ -167,25 +165,32 @@ class TubeRRTStar:
     def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int) -> list[tuple[Array, float]] | None:
         """Intermediate balls that make a..b a chain of pairwise overlapping balls (the edge rule), or None.
 
-        Balls at a and b certify the segment if |b - a| <= r_a + r_b - 2 r_min; otherwise the
-        midpoint's clearance is queried and both halves are certified recursively (depth levels).
+        Balls at a and b certify the segment if |b - a| <= r_a + r_b - 2 r_min. Otherwise the
+        midpoints of the failing pieces are queried (one vectorized call per level) and the
+        pieces re-tested, for at most `depth` levels; a blocked midpoint refutes the edge.
         """
         cap = self.params.r_max
-        if float(np.linalg.norm(b - a)) <= min(ca, cap) + min(cb, cap) - 2.0 * self.r_min:
-            return []
-        if depth == 0:
-            return None
-        m = (a + b) / 2.0
-        cm = self.probe.at(m)
-        if not cm > self.r_min:
-            return None
-        left = self.certify(a, ca, m, cm, depth - 1)
-        if left is None:
-            return None
-        right = self.certify(m, cm, b, cb, depth - 1)
-        if right is None:
-            return None
-        return left + [(m, cm)] + right
+        pts, clr = np.stack([a, b]), np.array([ca, cb])
+        for level in range(depth + 1):
+            rad = np.minimum(clr, cap)
+            gap = np.sqrt(np.einsum("ij,ij->i", np.diff(pts, axis=0), np.diff(pts, axis=0)))
+            bad = gap > rad[:-1] + rad[1:] - 2.0 * self.r_min
+            if not bad.any():
+                return list(zip(pts[1:-1], clr[1:-1].tolist()))
+            if level == depth:
+                return None
+            mids = (pts[:-1][bad] + pts[1:][bad]) / 2.0
+            cm = self.probe(mids)
+            if not np.all(cm > self.r_min):
+                return None
+            slots = np.arange(len(pts)) + np.concatenate([[0], np.cumsum(bad)])
+            new_pts = np.empty((len(pts) + len(mids), 3))
+            new_clr = np.empty(len(pts) + len(mids))
+            new_pts[slots], new_clr[slots] = pts, clr
+            mid_slots = slots[:-1][bad] + 1
+            new_pts[mid_slots], new_clr[mid_slots] = mids, cm
+            pts, clr = new_pts, new_clr
+        return None
 
     def certified_neighbours(self, x: Array, r: float) -> Array:
         """Tree nodes whose balls overlap the ball (x, r) by the edge rule (within the near radius r_n)."""
@@ -219,13 +224,15 @@ class TubeRRTStar:
     def connect_goal(self, new: int) -> None:
         """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
         tree = self.tree
-        if np.linalg.norm(tree.pos[new] - self.goal) < 1e-9:
+        d = norm3(tree.pos[new] - self.goal)
+        if d < 1e-9:
             self.goal_index = new
             return
         r = self.goal_radius
+        if d > tree.radius[new] + r - 2.0 * self.r_min:
+            return
         idx = self.certified_neighbours(self.goal, r)
-        if new in idx:
-            self.goal_index = self.insert(self.goal, r, self.goal_clearance, idx)
+        self.goal_index = self.insert(self.goal, r, self.goal_clearance, idx if new in idx else np.append(idx, new))
 
     # --------------------------------------------------------------- run
     def run(self, budget: int | None = None, progress: Progress | None = None) -> PlanResult:
@@ -243,14 +250,17 @@ class TubeRRTStar:
             sample = self.sampler.sample()
             i_near = tree.nearest(sample.point)
             ok = False
-            if np.linalg.norm(sample.point - tree.pos[i_near]) > 0.0:
+            if norm3(sample.point - tree.pos[i_near]) > 0.0:
                 chain = self.admit(i_near, self.steer(i_near, sample.point))
                 if chain is not None:
                     prev = i_near
-                    for x, c in chain:
+                    for k, (x, c) in enumerate(chain):
                         r = min(c, self.params.r_max)
-                        idx = self.certified_neighbours(x, r)
-                        prev = self.insert(x, r, c, idx if prev in idx else np.append(idx, prev))
+                        if k < len(chain) - 1:  # certification balls hang on the chain
+                            prev = tree.add(x, r, c, prev, float(tree.costs_via(np.array([prev]), x)[0]))
+                        else:  # the new node: NearConnect, ChooseParent, Rewire
+                            idx = self.certified_neighbours(x, r)
+                            prev = self.insert(x, r, c, idx if prev in idx else np.append(idx, prev))
                         added += 1
                         if self.goal_index is None:
                             self.connect_goal(prev)
@@ -276,7 +286,7 @@ class TubeRRTStar:
         tree = self.tree
         n = tree.size
         snapshot = TreeSnapshot(tree.pos[:n].copy(), tree.radius[:n].copy(), tree.parent[:n].copy())
-        straight = float(np.linalg.norm(self.goal - self.start))
+        straight = norm3(self.goal - self.start)
         metrics: dict[str, object] = {
             "variant": self.variant, "seed": self.seed, "success": self.goal_index is not None,
             "iterations": iterations, "samples": iterations, "collision_checks": self.probe.queries,
