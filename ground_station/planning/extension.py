@@ -131,13 +131,15 @@ class AdaptiveExtender:
         """The new point from the nearest node `near` (its parent and obstacle distance) toward `rand`."""
         p = self.p
         u_rand = unit3(rand - near)  # eq:rand_direction
-        f = self.force(near + p.eps0 * u_rand, parent, near)
-        f_norm = norm3(f)
-        u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
-        alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
-        fused = unit3(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
-        if not np.any(fused):
-            fused = u_rand
+        fused = u_rand  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
+        if d_obs < p.d0:
+            f = self.force(near + p.eps0 * u_rand, parent, near)
+            f_norm = norm3(f)
+            u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
+            alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
+            fused = unit3(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
+            if not np.any(fused):
+                fused = u_rand
         d = u_rand if self.rng.uniform() <= p.p_e else fused  # eq:fallback_cn
         angle = 0.0
         if parent is not None:

@@ -97,7 +97,8 @@ class TubeRRTStar:
         else:
             self.sampler = UniformSampler(world.lower, world.upper, self.goal, params.p_goal, self.rng)
             uniform_weight = 1.0 - params.p_goal
-        free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - self.regions.mean_density)
+        self.rho_mean = self.regions.mean_density
+        free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - self.rho_mean)
         self.rho = uniform_weight * params.p_l / max(free_volume, 1e-9)  # eq:rho_lower
         self.extender: AdaptiveExtender | None = None
         if self.parts.adaptive_extension:
@@ -132,7 +133,7 @@ class TubeRRTStar:
         parent = tree.parent[i_near]
         x = self.extender.extend(near, tree.pos[parent] if parent != NO_PARENT else None,
                                  max(tree.clearance[i_near] - self.r_min, 0.0), target,
-                                 self.regions.mean_density, float(self.regions.density[self.regions.index_of(near)]))
+                                 self.rho_mean, float(self.regions.density[self.regions.index_of(near)]))
         step = norm3(x - near)
         return near + min(step, dist) * unit3(x - near) if step > dist else x
 
@@ -170,6 +171,8 @@ class TubeRRTStar:
         pieces re-tested, for at most `depth` levels; a blocked midpoint refutes the edge.
         """
         cap = self.params.r_max
+        if norm3(b - a) <= min(ca, cap) + min(cb, cap) - 2.0 * self.r_min:
+            return []
         pts, clr = np.stack([a, b]), np.array([ca, cb])
         for level in range(depth + 1):
             rad = np.minimum(clr, cap)
@@ -215,9 +218,12 @@ class TubeRRTStar:
         if candidates.size == 0:
             return
         via = tree.costs_to(new, candidates)
-        for j in candidates[via < tree.cost[candidates]]:
-            j = int(j)
-            if tree.costs_to(new, np.array([j]))[0] < tree.cost[j] and not tree.is_ancestor(j, new):
+        better = np.nonzero(via < tree.cost[candidates])[0]
+        for k, pos in enumerate(better):
+            j = int(candidates[pos])
+            if k > 0 and not via[pos] < tree.cost[j]:  # an earlier rewire may have lowered cost[j]
+                continue
+            if not tree.is_ancestor(j, new):
                 tree.reparent(j, new)
                 self.rewires += 1
 
