@@ -140,59 +140,63 @@ class TubeRRTStar:
     def admit(self, i_near: int, x: Array) -> list[tuple[Array, float]] | None:
         """Tube core: the chain of balls (centre, clearance) from node i_near to x, or None.
 
-        The new centre needs r > r_min (Remark 2); a blocked centre is pulled halfway back
-        toward node i_near, at most `pullback_tries` times and never below min_step_fraction
-        * eps_0. The segment is certified by `certify`.
+        The new centre needs r > r_min (Remark 2). A centre that is blocked, or whose segment
+        cannot be certified, is pulled halfway back toward node i_near, at most
+        `pullback_tries` times and never below min_step_fraction * eps_0. All candidate
+        centres of the ray are queried in one vectorized call (each point counts); the
+        shorter candidates then serve as the first links of the farther ones' ball chains.
         """
         tree, p = self.tree, self.params
         near = tree.pos[i_near]
         length = norm3(x - near)
         if length == 0.0:
             return None
-        direction = (x - near) / length
         shortest = p.min_step_fraction * p.step
-        for attempt in range(p.pullback_tries + 1):
-            c = self.probe.at(x)
-            if c > self.r_min:
-                chain = self.certify(near, float(tree.clearance[i_near]), x, c, p.certify_depth)
-                if chain is not None:
-                    return chain + [(x, c)]
-            length /= 2.0
-            if attempt == p.pullback_tries or length < shortest:
-                return None
-            x = near + length * direction
+        halvings = [k for k in range(p.pullback_tries + 1) if k == 0 or length / 2.0**k >= shortest]
+        lengths = length / 2.0 ** np.array(halvings)
+        ray = near + lengths[:, None] * ((x - near) / length)
+        clr = self.probe(ray)
+        free = clr > self.r_min
+        blocked = np.nonzero(~free)[0]
+        first = int(blocked.max()) + 1 if blocked.size else 0  # candidates beyond a blocked point are refuted
+        for k in range(first, len(ray)):
+            # the shorter candidates sit at fractions 2^-(j - k) of this ray: bisection reuses them
+            known = {2.0 ** (k - j): float(clr[j]) for j in range(k + 1, len(ray))}
+            chain = self.certify(near, float(tree.clearance[i_near]), ray[k], float(clr[k]), p.certify_depth, known)
+            if chain is not None:
+                return chain
         return None
 
-    def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int) -> list[tuple[Array, float]] | None:
-        """Intermediate balls that make a..b a chain of pairwise overlapping balls (the edge rule), or None.
+    def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int,
+                known: dict[float, float]) -> list[tuple[Array, float]] | None:
+        """Balls (centre, clearance) after a, ending with b, forming a chain of overlapping balls, or None.
 
-        Balls at a and b certify the segment if |b - a| <= r_a + r_b - 2 r_min. Otherwise the
-        midpoints of the failing pieces are queried (one vectorized call per level) and the
-        pieces re-tested, for at most `depth` levels; a blocked midpoint refutes the edge.
+        Consecutive balls certify their piece if |q - p| <= r_p + r_q - 2 r_min (the edge rule).
+        Otherwise the failing pieces are bisected: the midpoints' clearances come from `known`
+        (fraction along a..b -> clearance) or one vectorized query per level, for at most
+        `depth` levels; a blocked midpoint refutes the edge.
         """
         cap = self.params.r_max
-        if norm3(b - a) <= min(ca, cap) + min(cb, cap) - 2.0 * self.r_min:
-            return []
-        pts, clr = np.stack([a, b]), np.array([ca, cb])
+        t, clr = np.array([0.0, 1.0]), np.array([ca, cb])
         for level in range(depth + 1):
+            pts = a + t[:, None] * (b - a)
             rad = np.minimum(clr, cap)
-            gap = np.sqrt(np.einsum("ij,ij->i", np.diff(pts, axis=0), np.diff(pts, axis=0)))
+            step = np.diff(pts, axis=0)
+            gap = np.sqrt(np.einsum("ij,ij->i", step, step))
             bad = gap > rad[:-1] + rad[1:] - 2.0 * self.r_min
             if not bad.any():
-                return list(zip(pts[1:-1], clr[1:-1].tolist()))
+                return list(zip(pts[1:], clr[1:].tolist()))
             if level == depth:
                 return None
-            mids = (pts[:-1][bad] + pts[1:][bad]) / 2.0
-            cm = self.probe(mids)
+            mid_t = (t[:-1][bad] + t[1:][bad]) / 2.0
+            cm = np.array([known.get(float(m), np.nan) for m in mid_t])
+            ask = np.isnan(cm)
+            if ask.any():
+                cm[ask] = self.probe(a + mid_t[ask][:, None] * (b - a))
             if not np.all(cm > self.r_min):
                 return None
-            slots = np.arange(len(pts)) + np.concatenate([[0], np.cumsum(bad)])
-            new_pts = np.empty((len(pts) + len(mids), 3))
-            new_clr = np.empty(len(pts) + len(mids))
-            new_pts[slots], new_clr[slots] = pts, clr
-            mid_slots = slots[:-1][bad] + 1
-            new_pts[mid_slots], new_clr[mid_slots] = mids, cm
-            pts, clr = new_pts, new_clr
+            order = np.argsort(np.concatenate([t, mid_t]), kind="stable")
+            t, clr = np.concatenate([t, mid_t])[order], np.concatenate([clr, cm])[order]
         return None
 
     def certified_neighbours(self, x: Array, r: float) -> Array:
