@@ -112,7 +112,7 @@ def test_metrics_are_consistent(quick_run, quick_mission: Mission) -> None:
     assert m["effective_sampling_ratio"] == m["samples_added"] / m["samples"]
     assert m["path_length_ratio"] == pytest.approx(m["path_length_m"] / np.linalg.norm(
         quick_mission.goal - quick_mission.start))
-    assert 0 < m["iteration_first"] <= m["iterations"] and m["t_first_s"] <= m["time_s"]
+    assert 0 < m["iteration_first"] <= m["iterations"] and m["t_first_s"] <= m["setup_s"] + m["time_s"]
     assert m["path_length_m"] <= m["first_path_length_m"] + 1e-9  # anytime: never worse than the first
 
 

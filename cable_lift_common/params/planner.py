@@ -46,8 +46,8 @@ class PlannerParams:
     regions: tuple[int, int, int] = param(
         (5, 5, 2), doc="Voronoi generators: a regular n_x x n_y x n_z lattice, K = product (not in the paper)",
         check=positive, hint="three positive integers, e.g. [5, 5, 2]")
-    density_samples: int = param(200, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
-                                 check=at_least(1), hint="e.g. 200")
+    density_samples: int = param(64, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
+                                 check=at_least(1), hint="e.g. 64")
     r_max: float = param(5.0, doc="cap on a node's tube radius, m (not in the paper)", check=positive,
                          hint="e.g. 5")
     gamma: float = param(1.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,

@@ -47,8 +47,9 @@ class Regions:
 
     def estimate_density(self, blocked: Callable[[Array], Array], samples: int, rng: np.random.Generator) -> Array:
         """Monte Carlo rho_k^obs: the fraction of uniform points of X_k where `blocked` is true."""
-        pts = self.cell_lower[:, None, :] + rng.uniform(size=(self.k, samples, 3)) * self.cell
-        self.density = blocked(pts.reshape(-1, 3)).reshape(self.k, samples).mean(axis=1)
+        pts = (self.cell_lower[:, None, :] + rng.uniform(size=(self.k, samples, 3)) * self.cell).reshape(-1, 3)
+        hits = np.concatenate([blocked(pts[i:i + 512]) for i in range(0, len(pts), 512)])  # cache-sized chunks
+        self.density = hits.reshape(self.k, samples).mean(axis=1)
         return self.density
 
     @property

@@ -69,6 +69,7 @@ class TubeRRTStar:
         self.variant = variant or params.variant
         self.parts = VARIANT_PARTS[self.variant]
         self.seed = params.seed if seed is None else int(seed)
+        setup_start = time.perf_counter()
         ss = np.random.SeedSequence(self.seed)
         search_seq, density_seq = ss.spawn(2)
         self.rng = np.random.default_rng(search_seq)
@@ -113,6 +114,7 @@ class TubeRRTStar:
         self.goal_index: int | None = None
         self.rewires = 0
         self._near_cache = (0, 0.0)
+        self.setup_s = time.perf_counter() - setup_start  # counted in T_first
 
     # ------------------------------------------------------------ pieces
     def near_radius(self) -> float:
@@ -275,7 +277,8 @@ class TubeRRTStar:
                         if self.goal_index is None:
                             self.connect_goal(prev)
                             if self.goal_index is not None:
-                                first = self._first_solution(time.perf_counter() - t0, iterations)
+                                first = self._first_solution(self.setup_s + time.perf_counter() - t0,
+                                                             iterations)
                     ok = True
                     samples_added += 1
             self.sampler.update(sample, ok)
@@ -303,7 +306,7 @@ class TubeRRTStar:
             "setup_collision_checks": self.setup_queries, "nodes": n,
             "rewires": self.rewires, "nodes_added": added, "samples_added": samples_added,
             "effective_sampling_ratio": samples_added / iterations if iterations else 0.0,
-            "time_s": elapsed, "iterations_per_s": iterations / elapsed if elapsed > 0 else 0.0,
+            "time_s": elapsed, "setup_s": self.setup_s, "iterations_per_s": iterations / elapsed if elapsed > 0 else 0.0,
             "straight_line_m": straight, "r_min_m": self.r_min,
             "t_first_s": None, "iteration_first": None, "first_path_length_m": None,
             "first_turning_angle_sum_rad": None, "first_cost": None,
