@@ -15,6 +15,7 @@ from cable_lift_common.params.planner import VARIANTS
 from ..benchmark.ompl_peers import PEERS
 from ..benchmark.report import markdown_table, runs_json, save_box_plots, save_top_views, summarize
 from ..benchmark.study import StudySpec, run_study
+from ..errors import UserError
 from ..output import default_run_dir, write_json
 
 
@@ -46,8 +47,6 @@ def run(args: argparse.Namespace) -> int:
     variants = tuple(v for v in args.variants.split(",") if v)
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown or args.seeds < 1 or args.budget < 1:
-        from ..errors import UserError
-
         raise UserError(f"bad study: variants must be among {', '.join(VARIANTS)} (got {', '.join(unknown) or 'ok'}), "
                         f"--seeds and --budget must be positive")
     spec = StudySpec(mission=Path(args.mission), seeds=args.seeds, budget=args.budget,

@@ -135,9 +135,3 @@ class Tree:
                 out[nxt] = out[p] + self._edge_costs(p, nxt)
             level = nxt
         return out
-
-    def edges(self) -> Array:
-        """(E, 2) array of (parent, child) index pairs."""
-        child = np.arange(1, self.size) if self.size > 1 else np.zeros(0, dtype=np.int64)
-        child = child[self.parent[child] != NO_PARENT]
-        return np.stack([self.parent[child], child], axis=1)
