@@ -49,7 +49,8 @@ size = [7.0, 7.0, 1.0]
 @pytest.fixture(scope="module")
 def quick_run(quick_mission: Mission) -> tuple[PlanResult, object]:
     """Enhanced on quick_small for 1500 iterations (anytime), with its planner."""
-    planner = make_planner(quick_mission, seed=5, variant="enhanced")
+    params = dataclasses.replace(quick_mission.spec.planner, stop_at_first=False)
+    planner = make_planner(quick_mission, params, seed=5, variant="enhanced")
     return planner.run(1500), planner
 
 

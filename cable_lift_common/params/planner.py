@@ -21,9 +21,10 @@ class PlannerParams:
                          hint="use enhanced, stube, aetube or tube")
     seed: int = param(0, doc="random seed; same mission + seed gives the same path bit for bit",
                       check=at_least(0), hint="use a non-negative integer")
-    max_iterations: int = param(4000, doc="iteration budget", check=at_least(1), hint="e.g. 4000")
+    max_iterations: int = param(20000, doc="iteration budget (the 50-seed study's, docs/benchmarks.md)",
+                                check=at_least(1), hint="e.g. 20000")
     time_limit_s: float = param(30.0, doc="wall-time cap, s", check=positive, hint="e.g. 30")
-    stop_at_first: bool = param(False, doc="stop at the first solution instead of using the whole budget",
+    stop_at_first: bool = param(True, doc="stop at the first solution; false: anytime, refine to the budget",
                                 hint="true or false")
     epsilon_u: float = param(0.2, doc="uniform mixture coefficient (Table I)", check=probability, hint="e.g. 0.2")
     p_goal: float = param(0.2, doc="goal-bias probability (Table I)", check=probability, hint="e.g. 0.2")

@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", choices=VARIANTS, help="variant (default: the mission's [planner] variant)")
     p.add_argument("--seed", type=int, help="random seed (default: the mission's [planner] seed)")
     p.add_argument("--budget", type=int, help="iteration budget (default: [planner] max_iterations)")
-    p.add_argument("--first", action="store_true", help="stop at the first solution")
+    p.add_argument("--anytime", action="store_true", help="refine to the whole budget instead of stopping at the "
+                                                           "first solution ([planner] stop_at_first)")
     p.add_argument("--out", metavar="DIR", help="output directory (default: logs/<time>-<mission>/)")
     p.add_argument("--json", metavar="PATH", help="also write the metrics as one JSON object")
     p.set_defaults(run=run)
@@ -38,8 +39,8 @@ def run_stage1(mission: Mission, args: argparse.Namespace, out: Path, console: C
     params = mission.spec.planner
     if args.planner:
         params = dataclasses.replace(params, variant=args.planner)
-    if args.first:
-        params = dataclasses.replace(params, stop_at_first=True)
+    if args.anytime:
+        params = dataclasses.replace(params, stop_at_first=False)
     budget = args.budget if args.budget is not None else params.max_iterations
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task(f"Stage I ({params.variant})", total=budget)
