@@ -125,3 +125,12 @@ def test_path_metrics() -> None:
     pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
     assert path_length(pts) == pytest.approx(3.0)
     assert turning_angle_sum(pts) == pytest.approx(math.pi)
+
+
+def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None:
+    kw = dict(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]), rotations=np.stack([np.eye(3)] * 2),
+              scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]), amplitude=1.3, eta=0.7, a=2.0, b=2.0, c_floor=1e-3)
+    x = np.array([3.5, -1.0, 4.0])
+    general, fast = Superquadric(**kw), Superquadric(**kw, axis_aligned=True)
+    np.testing.assert_allclose(fast.gradient(x), general.gradient(x), rtol=1e-14)
+    np.testing.assert_allclose(fast.implicit(x)[0], general.implicit(x)[0], rtol=1e-14)

@@ -29,20 +29,18 @@ class CostModel:
     dt: float
 
     def turn_energy(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
-        """A_e of eq:turn_accel_energy for edges p -> x (rows), zero where p has no parent."""
-        u_in = row_units(p - pp)
-        u_out = row_units(x - p)
+        """A_e of eq:turn_accel_energy for edges p -> x (rows, broadcast), zero where p has no parent."""
+        u_in = row_units(np.atleast_2d(p - pp))
+        u_out = row_units(np.atleast_2d(x - p))
         a = self.v_ref * (u_out - u_in) / self.dt  # eq:turn_accel2
         energy = np.einsum("ij,ij->i", a, a) * self.dt  # eq:turn_accel_energy
         return np.where(has_pp, energy, 0.0)
 
     def edge_cost(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
-        """Cost increment of edges p -> x (rows of (M, 3) arrays), eq:total_cost_taes."""
-        p, x = np.atleast_2d(p), np.atleast_2d(x)
-        length = row_norms(x - p)
-        cost = self.w_l * length / self.d_ref
+        """Cost increment of edges p -> x (rows of (M, 3) arrays or broadcast 3-vectors), eq:total_cost_taes."""
+        cost = self.w_l * row_norms(np.atleast_2d(x - p)) / self.d_ref
         if self.w_a > 0.0:
-            cost = cost + self.w_a * self.turn_energy(np.atleast_2d(pp), p, x, np.asarray(has_pp))
+            cost = cost + self.w_a * self.turn_energy(pp, p, x, has_pp)
         return cost
 
 

@@ -32,10 +32,13 @@ class Superquadric:
     a: float
     b: float
     c_floor: float
+    axis_aligned: bool = False  # all rotations are the identity: skip the frame changes
 
     def implicit(self, x: Array) -> tuple[Array, Array]:
         """C(xi) of every box and its gradient in world coordinates, (N,), (N, 3)."""
-        local = np.einsum("nji,nj->ni", self.rotations, x - self.centers)  # R^T (x - c)
+        local = x - self.centers
+        if not self.axis_aligned:
+            local = np.einsum("nji,nj->ni", self.rotations, local)  # R^T (x - c)
         u = np.abs(local) / self.scales
         a, b = self.a, self.b
         s = u[:, 0] ** (2 * b) + u[:, 1] ** (2 * b)
@@ -45,7 +48,7 @@ class Superquadric:
         g[:, :2] = 2 * a * s_pow[:, None] * u[:, :2] ** (2 * b - 1)
         g[:, 2] = 2 * a * u[:, 2] ** (2 * a - 1)
         g *= np.sign(local) / self.scales
-        return c, np.einsum("nij,nj->ni", self.rotations, g)
+        return c, g if self.axis_aligned else np.einsum("nij,nj->ni", self.rotations, g)
 
     def potential(self, x: Array) -> float:
         """Sum over boxes of U(xi), with C floored at c_floor."""

@@ -38,8 +38,9 @@ class Regions:
 
     def index_of(self, x: Array) -> int:
         """k of the subregion X_k holding point x (nearest generator; ties to the lower cell)."""
-        ijk = np.clip(((np.asarray(x) - self.lower) // self.cell).astype(np.int64), 0, self.counts - 1)
-        return int((ijk[0] * self.counts[1] + ijk[1]) * self.counts[2] + ijk[2])
+        n = self.counts
+        i, j, k = (min(max(int((x[a] - self.lower[a]) // self.cell[a]), 0), int(n[a]) - 1) for a in range(3))
+        return int((i * n[1] + j) * n[2] + k)
 
     def sample_in(self, k: int, rng: np.random.Generator) -> Array:
         """A uniform point of X_k (eq:sampling)."""

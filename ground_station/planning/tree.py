@@ -78,16 +78,13 @@ class Tree:
         pp = self.parent[parents]
         has_pp = pp != NO_PARENT
         pp_pos = self.pos[np.where(has_pp, pp, 0)]
-        xs = np.broadcast_to(x, (len(parents), 3))
-        return self.cost[parents] + self.cost_model.edge_cost(pp_pos, self.pos[parents], xs, has_pp)
+        return self.cost[parents] + self.cost_model.edge_cost(pp_pos, self.pos[parents], x, has_pp)
 
     def costs_to(self, i: int, targets: Array) -> Array:
         """Cost each target node would have with node i as its parent."""
         pp = self.parent[i]
-        has_pp = np.full(len(targets), pp != NO_PARENT)
-        pp_pos = np.broadcast_to(self.pos[pp if pp != NO_PARENT else 0], (len(targets), 3))
-        p = np.broadcast_to(self.pos[i], (len(targets), 3))
-        return self.cost[i] + self.cost_model.edge_cost(pp_pos, p, self.pos[targets], has_pp)
+        pp_pos = self.pos[pp if pp != NO_PARENT else 0]
+        return self.cost[i] + self.cost_model.edge_cost(pp_pos, self.pos[i], self.pos[targets], pp != NO_PARENT)
 
     def path_to_root(self, i: int) -> list[int]:
         """Node indices from the root to node i."""

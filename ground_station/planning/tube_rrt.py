@@ -104,7 +104,8 @@ class TubeRRTStar:
         self.extender: AdaptiveExtender | None = None
         if self.parts.adaptive_extension:
             field = Superquadric(world.centers, world.rotations, world.half_sizes + self.r_min, params.sq_a,
-                                 params.sq_eta, params.sq_shape_a, params.sq_shape_b, params.sq_c_floor) \
+                                 params.sq_eta, params.sq_shape_a, params.sq_shape_b, params.sq_c_floor,
+                                 world.axis_aligned) \
                 if world.num_obstacles else None
             ep = ExtensionParams(eps0=params.step, tau=params.turn_tau, beta=params.turn_beta,
                                  softmin_alpha=params.softmin_alpha, d0=params.d0, p_e=params.p_e,
@@ -163,25 +164,27 @@ class TubeRRTStar:
         first = int(blocked.max()) + 1 if blocked.size else 0  # candidates beyond a blocked point are refuted
         for k in range(first, len(ray)):
             # the shorter candidates sit at fractions 2^-(j - k) of this ray: bisection reuses them
-            known = {2.0 ** (k - j): float(clr[j]) for j in range(k + 1, len(ray))}
+            known = {2.0 ** (k - j): (ray[j], float(clr[j])) for j in range(k + 1, len(ray))}
             chain = self.certify(near, float(tree.clearance[i_near]), ray[k], float(clr[k]), p.certify_depth, known)
             if chain is not None:
                 return chain
         return None
 
     def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int,
-                known: dict[float, float]) -> list[tuple[Array, float]] | None:
+                known: dict[float, tuple[Array, float]]) -> list[tuple[Array, float]] | None:
         """Balls (centre, clearance) after a, ending with b, forming a chain of overlapping balls, or None.
 
         Consecutive balls certify their piece if |q - p| <= r_p + r_q - 2 r_min (the edge rule).
-        Otherwise the failing pieces are bisected: the midpoints' clearances come from `known`
-        (fraction along a..b -> clearance) or one vectorized query per level, for at most
-        `depth` levels; a blocked midpoint refutes the edge.
+        Otherwise the failing pieces are bisected: a midpoint comes from `known` (fraction along
+        a..b -> the point and its clearance, already queried) or is queried (one vectorized call
+        per level), for at most `depth` levels; a blocked midpoint refutes the edge. Every
+        returned centre is exactly the point whose clearance was queried.
         """
         cap = self.params.r_max
-        t, clr = np.array([0.0, 1.0]), np.array([ca, cb])
+        if norm3(b - a) <= min(ca, cap) + min(cb, cap) - 2.0 * self.r_min:
+            return [(b, cb)]
+        t, pts, clr = np.array([0.0, 1.0]), np.stack([a, b]), np.array([ca, cb])
         for level in range(depth + 1):
-            pts = a + t[:, None] * (b - a)
             rad = np.minimum(clr, cap)
             step = np.diff(pts, axis=0)
             gap = np.sqrt(np.einsum("ij,ij->i", step, step))
@@ -191,14 +194,19 @@ class TubeRRTStar:
             if level == depth:
                 return None
             mid_t = (t[:-1][bad] + t[1:][bad]) / 2.0
-            cm = np.array([known.get(float(m), np.nan) for m in mid_t])
+            mid_p = (pts[:-1][bad] + pts[1:][bad]) / 2.0
+            cm = np.full(len(mid_t), np.nan)
+            for i, m in enumerate(mid_t.tolist()):
+                if m in known:
+                    mid_p[i], cm[i] = known[m]
             ask = np.isnan(cm)
             if ask.any():
-                cm[ask] = self.probe(a + mid_t[ask][:, None] * (b - a))
+                cm[ask] = self.probe(mid_p[ask])
             if not np.all(cm > self.r_min):
                 return None
             order = np.argsort(np.concatenate([t, mid_t]), kind="stable")
-            t, clr = np.concatenate([t, mid_t])[order], np.concatenate([clr, cm])[order]
+            t, pts = np.concatenate([t, mid_t])[order], np.concatenate([pts, mid_p])[order]
+            clr = np.concatenate([clr, cm])[order]
         return None
 
     def certified_neighbours(self, x: Array, r: float) -> Array:
