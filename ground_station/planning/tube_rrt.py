@@ -79,7 +79,7 @@ class TubeRRTStar:
             if not c > self.r_min:
                 raise StartGoalError(f"{name} {p.tolist()} has clearance {c:.3f} m, not above the system radius "
                                      f"r_min = {self.r_min:.3f} m: move it away from obstacles and walls")
-        # Setup: the partition and its Monte Carlo densities (counted apart from the search).
+        # Setup: the partition and its Monte Carlo densities (queries counted apart, time counted in T_first).
         self.regions = Regions(world.lower, world.upper, params.regions)
         setup = ClearanceProbe(world)
         self.regions.estimate_density(lambda x: setup(x) <= 0.0, params.density_samples,
