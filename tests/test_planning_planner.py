@@ -174,3 +174,14 @@ def test_plan_command_writes_path_metrics_and_png(tmp_path: Path) -> None:
                 "iteration_first", "path_length_m", "path_length_ratio", "turning_angle_sum_rad", "final_cost"):
         assert metrics[key] is not None
     assert (out / "top_view.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_paper_world_enhanced_solves_ten_seeds_with_certified_paths(paper_mission: Mission) -> None:
+    """The study's budget on the paper's world (slow: about 30 s)."""
+    params = dataclasses.replace(paper_mission.spec.planner, stop_at_first=True)
+    for seed in range(10):
+        result = plan_path(paper_mission, params, seed=seed, budget=20000)
+        wp = result.waypoints
+        assert min(paper_mission.world.segment_clearance(a, b) for a, b in zip(wp[:-1], wp[1:])) \
+            >= paper_mission.r_min - 1e-6
