@@ -57,7 +57,10 @@ def _task(args: tuple[StudySpec, int]) -> list[dict[str, Any]]:
 
 
 def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
-    """All seeds on `spec.workers` processes (fork, one fresh process per seed); runs sorted by seed."""
+    """All seeds on `spec.workers` processes (fork, one fresh process per seed); runs sorted by seed.
+
+    OMPL is imported only inside the workers, so each forked worker seeds a pristine OMPL.
+    """
     ctx = mp.get_context("fork")
     runs: list[dict[str, Any]] = []
     with ctx.Pool(spec.workers, maxtasksperchild=1) as pool:
