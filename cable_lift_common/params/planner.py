@@ -45,10 +45,10 @@ class PlannerParams:
     w_l: float = param(1.0, doc="length cost weight (Table I)", check=positive, hint="e.g. 1")
     d_ref: float = param(2.3, doc="length normalization, m (Table I)", check=positive, hint="e.g. 2.3")
     regions: tuple[int, int, int] = param(
-        (5, 5, 2), doc="Voronoi generators: a regular n_x x n_y x n_z lattice, K = product (not in the paper)",
-        check=positive, hint="three positive integers, e.g. [5, 5, 2]")
-    density_samples: int = param(64, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
-                                 check=at_least(1), hint="e.g. 64")
+        (10, 10, 3), doc="Voronoi generators: a regular n_x x n_y x n_z lattice, K = product (not in the paper)",
+        check=positive, hint="three positive integers, e.g. [10, 10, 3]")
+    density_samples: int = param(16, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
+                                 check=at_least(1), hint="e.g. 16")
     r_max: float = param(5.0, doc="cap on a node's tube radius, m (not in the paper)", check=positive,
                          hint="e.g. 5")
     gamma: float = param(1.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,
