@@ -30,17 +30,26 @@ class CostModel:
 
     def turn_energy(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
         """A_e of eq:turn_accel_energy for edges p -> x (rows, broadcast), zero where p has no parent."""
-        u_in = row_units(np.atleast_2d(p - pp))
-        u_out = row_units(np.atleast_2d(x - p))
-        a = self.v_ref * (u_out - u_in) / self.dt  # eq:turn_accel2
-        energy = np.einsum("ij,ij->i", a, a) * self.dt  # eq:turn_accel_energy
-        return np.where(has_pp, energy, 0.0)
+        out = np.atleast_2d(x - p)
+        return self._turn(np.atleast_2d(p - pp), out, row_norms(out), has_pp)
+
+    def _turn(self, inc: Array, out: Array, out_norm: Array, has_pp: Array) -> Array:
+        """A_e from the incoming and outgoing edge vectors (rows) and the outgoing lengths.
+
+        a = v_ref (u_out - u_in) / dt (eq:turn_accel2) with unit u_in, u_out, so
+        A_e = |a|^2 dt = v_ref^2 |u_out - u_in|^2 / dt and |u_out - u_in|^2 = 2 - 2 cos(theta).
+        """
+        denom = row_norms(inc) * out_norm
+        cos = np.divide(np.einsum("ij,ij->i", inc, out), denom, out=np.ones_like(denom), where=denom > 0.0)
+        return np.where(has_pp, (self.v_ref**2 / self.dt) * (2.0 - 2.0 * cos), 0.0)
 
     def edge_cost(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
         """Cost increment of edges p -> x (rows of (M, 3) arrays or broadcast 3-vectors), eq:total_cost_taes."""
-        cost = self.w_l * row_norms(np.atleast_2d(x - p)) / self.d_ref
+        out = np.atleast_2d(x - p)
+        length = row_norms(out)
+        cost = self.w_l * length / self.d_ref
         if self.w_a > 0.0:
-            cost = cost + self.w_a * self.turn_energy(pp, p, x, has_pp)
+            cost = cost + self.w_a * self._turn(np.atleast_2d(p - pp), out, length, has_pp)
         return cost
 
 
