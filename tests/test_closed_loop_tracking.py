@@ -64,10 +64,15 @@ def test_converges_from_initial_error(paper_mission, short_reference):
     assert log.slack_events == 0
 
 
-def test_cli_writes_the_issue_json_keys(tmp_path):
+CLOSED_LOOP_PLOTS = {"cable_config_errors.png", "payload_attitude.png", "payload_position.png",
+                     "swing_tension.png", "trajectory_views.png", "uav_config_errors.png"}
+
+
+@pytest.mark.parametrize("source", [[], ["--analytic"]], ids=["planned", "analytic"])
+def test_cli_writes_the_issue_json_keys(tmp_path, source):
     out, js = tmp_path / "plots", tmp_path / "m.json"
     proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(MISSIONS / "quick_small.toml"),
-                           "--json", str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True,
+                           *source, "--json", str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True,
                           timeout=300)
     assert proc.returncode == 0, proc.stderr
     data = json.loads(js.read_text())
@@ -76,9 +81,12 @@ def test_cli_writes_the_issue_json_keys(tmp_path):
                                      "max_tension_n", "max_swing_deg", "slack_events", "collision_free",
                                      "final_pos_err_m"}
     assert data["tracking"]["collision_free"] is True
-    assert sorted(p.name for p in out.glob("*.png")) == ["cable_config_errors.png", "payload_attitude.png",
-                                                         "payload_position.png", "swing_tension.png",
-                                                         "trajectory_views.png", "uav_config_errors.png"]
+    pngs = {p.name for p in out.glob("*.png")}
+    if source:  # the analytic reference: only the closed loop's plots
+        assert pngs == CLOSED_LOOP_PLOTS
+    else:  # planned first: Stage I and Stage II outputs are in the same run directory
+        assert CLOSED_LOOP_PLOTS < pngs and "top_view.png" in pngs
+        assert (out / "trajectory.npz").is_file() and (out / "path.json").is_file()
 
 
 @pytest.mark.parametrize("command", [["closed_loop"], ["ground_station.cli", "simulate"]])

@@ -169,7 +169,12 @@ def test_plan_command_writes_path_metrics_and_png(tmp_path: Path) -> None:
     assert path["planner"] == "aetube" and path["seed"] == 3 and path["mission"] == "quick_small"
     assert len(path["waypoints"]) == len(path["radii"]) >= 2
     metrics = json.loads((tmp_path / "m.json").read_text())
+    stage2 = metrics.pop("stage2")  # plan runs Stage II on the tube too (issue 3: --json adds "stage2")
     assert metrics == json.loads((out / "metrics.json").read_text())
+    assert {"status", "verified", "duration_s", "segments", "compile_time_s", "solve_time_s", "max_speed_mps",
+            "max_accel_mps2", "min_tension_n", "max_tension_n", "max_tilt_deg", "min_clearance_m"} <= set(stage2)
+    assert stage2["verified"] is True
+    assert (out / "trajectory.npz").is_file()
     for key in ("iterations", "samples", "collision_checks", "nodes", "effective_sampling_ratio", "t_first_s",
                 "iteration_first", "path_length_m", "path_length_ratio", "turning_angle_sum_rad", "final_cost"):
         assert metrics[key] is not None

@@ -1,35 +1,63 @@
-"""`ground-station fly MISSION [--out DIR]`: run a mission end to end through every stage that exists."""
+"""`ground-station fly MISSION [--out DIR]`: check, plan (Stage I), smooth (Stage II) and fly the closed loop."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from rich.console import Console
+from rich.table import Table
 
 from cable_lift_common.mission import load_mission
 
 from ..output import default_run_dir, run_dir, write_json
+from ..pipeline import fly_closed_loop, run_stage1, run_stage2
 from .check import summarize
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the `fly` subcommand."""
     p = sub.add_parser("fly", help="run a mission end to end (check, plan, smooth, simulate)",
-                       description="Validate MISSION and run every stage in order, writing all outputs "
-                                   "into one run directory.")
+                       description="Validate MISSION and run every stage in order (Stage I, Stage II, the closed "
+                                   "loop), writing all outputs and fly.json into one run directory; stops at the "
+                                   "first stage that fails, with its exit code.")
     p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
     p.add_argument("--out", metavar="DIR", help="run directory (default logs/<time>-<mission>/)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Check the mission, then run each stage, stopping at the first failure."""
+    """Every stage in order; fly.json collects each stage's summary."""
     console = Console()
     mission = load_mission(args.mission)
     out = default_run_dir(mission.name) if args.out is None else run_dir(args.out)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
-    summary = summarize(mission)
-    write_json(out / "check.json", summary)
-    console.print(f"check: valid; {summary['obstacles']['count']} obstacles, r_min {summary['r_min_m']:.3f} m")
+    report = {"mission": mission.name, "check": summarize(mission)}
+    write_json(out / "check.json", report["check"])
+    console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
+                  f"r_min {report['check']['r_min_m']:.3f} m")
+    plan = run_stage1(mission, out, console)
+    report["stage1"] = plan.metrics
+    stage2 = run_stage2(mission, plan.waypoints, plan.radii, out, console)
+    report["stage2"] = stage2.summary()
+    report["simulate"] = fly_closed_loop(args.mission, out, Path(stage2.files["trajectory"]))
+    write_json(out / "fly.json", report)
+    console.print(_summary(report, out))
     return 0
 
+
+def _summary(report: dict, out: Path) -> Table:
+    """One table of the headline figures of every stage."""
+    s1, s2, tr = report["stage1"], report["stage2"], report["simulate"]["tracking"]
+    t = Table(title=f"fly {report['mission']}: done", show_header=False)
+    t.add_column("stage", style="bold")
+    t.add_column("result")
+    t.add_row("Stage I", f"path {s1['path_length_m']:.1f} m ({s1['path_length_ratio']:.2f} x straight), first "
+              f"solution {s1['t_first_s']:.2f} s")
+    t.add_row("Stage II", f"{s2['status']}, {'verified' if s2['verified'] else 'NOT verified'}, "
+              f"{s2['duration_s']:.1f} s, tension {s2['min_tension_n']:.1f}..{s2['max_tension_n']:.1f} N")
+    t.add_row("closed loop", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "
+              f"attitude RMS {tr['att_rms_deg']:.2f} deg, swing max {tr['max_swing_deg']:.1f} deg, "
+              f"slack {tr['slack_events']}, collision-free {tr['collision_free']}")
+    t.add_row("outputs", str(out))
+    return t

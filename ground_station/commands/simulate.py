@@ -1,45 +1,50 @@
-"""`ground-station simulate MISSION [--reference FILE] [--json PATH] [--out DIR]`: the in-process closed loop.
+"""`ground-station simulate MISSION [--reference FILE | --analytic] [--json PATH] [--out DIR]`: the closed loop.
 
-Starts `python -m closed_loop ...` as a subprocess (a process starts another by command,
-never by import); its console output passes through, its error message becomes ours.
+Without a reference file it plans one first (Stage I, then Stage II) into the run directory.
+The flight itself runs in a child process, `python -m closed_loop ...` (a process starts
+another by command, never by import); its console output passes through.
 """
 
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
+from pathlib import Path
+
+from rich.console import Console
 
 from cable_lift_common.mission import load_mission
 
-from ..errors import UserError
-from ..output import default_run_dir
+from ..output import check_writable, default_run_dir, run_dir
+from ..pipeline import fly_closed_loop, run_stage1, run_stage2
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the `simulate` subcommand."""
-    p = sub.add_parser("simulate", help="fly the mission's reference in one simulated closed loop",
+    p = sub.add_parser("simulate", help="fly the mission's payload reference in one simulated closed loop",
                        description="Fly MISSION's payload reference with the cascaded dynamics, the UAV attitude "
                                    "loops and the centralized controller in one process; print tracking metrics "
-                                   "and write plots (default logs/<time>-<mission>/).")
+                                   "and write plots (default logs/<time>-<mission>/). Without --reference, Stage I "
+                                   "and Stage II run first and their trajectory is flown.")
     p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
-    p.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (default: analytic reference)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (trajectory.npz)")
+    source.add_argument("--analytic", action="store_true",
+                        help="fly the analytic reference from the tracking start (no planning)")
     p.add_argument("--json", metavar="PATH", help="also write the metrics as a JSON object")
-    p.add_argument("--out", metavar="DIR", help="directory for the plots (default: logs/<time>-<mission>/)")
+    p.add_argument("--out", metavar="DIR", help="run directory (default: logs/<time>-<mission>/)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Validate the mission here (clear errors early), then run the closed loop as a child process."""
-    mission = load_mission(args.mission)
-    out = args.out or str(default_run_dir(mission.name))
-    cmd = [sys.executable, "-m", "closed_loop", args.mission, "--out", out]
-    if args.reference:
-        cmd += ["--reference", args.reference]
+    """Validate the mission here (clear errors early), get a reference, fly it in a child process."""
+    console = Console()
     if args.json:
-        cmd += ["--json", args.json]
-    proc = subprocess.run(cmd, stderr=subprocess.PIPE, text=True)
-    if proc.returncode != 0:
-        msg = proc.stderr.strip().removeprefix("error: ") or f"closed loop exited with code {proc.returncode}"
-        raise UserError(msg, proc.returncode)
+        check_writable(args.json)
+    mission = load_mission(args.mission)
+    out = run_dir(args.out) if args.out else default_run_dir(mission.name)
+    reference = Path(args.reference) if args.reference else None
+    if reference is None and not args.analytic:
+        plan = run_stage1(mission, out, console)
+        reference = Path(run_stage2(mission, plan.waypoints, plan.radii, out, console).files["trajectory"])
+    fly_closed_loop(args.mission, out, reference, args.json)
     return 0

@@ -8,12 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
-from rich.table import Table
 
 from cable_lift_common.mission import load_mission
 
 from ..errors import UserError
-from ..output import default_run_dir, write_json
+from ..output import check_writable, default_run_dir, run_dir, write_json
+from ..pipeline import run_stage2
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,32 +44,16 @@ def read_path(path: str | Path) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Load mission and path, run Stage II, print the summary, write outputs."""
-    from ..smoothing import smooth_path  # cvxpy import only for this command
-
     console = Console()
+    if args.json:
+        check_writable(args.json)
     mission = load_mission(args.mission)
     data = read_path(args.path)
     if data.get("mission") not in (None, mission.name):
         console.print(f"[yellow]warning:[/yellow] the path was planned for mission {data['mission']!r}, "
                       f"not {mission.name!r}")
-    out = Path(args.out) if args.out else default_run_dir(mission.name)
-    result = smooth_path(mission, data["waypoints"], data["radii"], out_dir=out, console=console)
-    s = result.summary()
-    t = Table(title=f"Stage II on {mission.name}: {s['status']}, verified", show_header=False)
-    t.add_column("what", style="bold")
-    t.add_column("value")
-    t.add_row("duration", f"{s['duration_s']:.2f} s over {s['segments']} segments "
-              f"({s['tube_waypoints']} tube waypoints)")
-    t.add_row("solver", f"{s['solver']} {s['solver_status']}, {s['iterations']} iterations, compile "
-              f"{s['compile_time_s'] * 1e3:.0f} ms, solve {s['solve_time_s'] * 1e3:.0f} ms, {s['attempts']} attempt(s)")
-    t.add_row("speed / accel", f"max {s['max_speed_mps']:.3f} m/s, {s['max_accel_mps2']:.3f} m/s^2")
-    t.add_row("tension", f"{s['min_tension_n']:.2f} .. {s['max_tension_n']:.2f} N; "
-              f"tilt max {s['max_tilt_deg']:.2f} deg")
-    t.add_row("clearance", f"system >= {s['min_clearance_m']:.3f} m (fcl, {s['fcl_checks']} checks of "
-              f"{s['dense_samples']} dense samples)")
-    for k, v in s["files"].items():
-        t.add_row(k, v)
-    console.print(t)
+    out = run_dir(args.out) if args.out else default_run_dir(mission.name)
+    s = run_stage2(mission, data["waypoints"], data["radii"], out, console).summary()
     if args.json:
         write_json(args.json, {"stage2": s})
     return 0

@@ -1,0 +1,39 @@
+"""`ground-station fly`: every stage in one run directory; a failing stage stops it with its exit code."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from conftest import MISSIONS, REPO
+
+
+def test_fly_runs_every_stage_into_one_directory(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(MISSIONS / "quick_small.toml"),
+                           "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((out / "fly.json").read_text())
+    assert set(report) == {"mission", "check", "stage1", "stage2", "simulate"}
+    assert report["stage2"]["verified"] is True
+    tracking = report["simulate"]["tracking"]
+    assert tracking["collision_free"] is True and tracking["slack_events"] == 0
+    assert tracking["pos_rms_m"] <= 0.05 and tracking["final_pos_err_m"] < 0.1
+    for name in ("check.json", "path.json", "metrics.json", "top_view.png", "trajectory.npz", "simulate.json",
+                 "payload_position.png"):
+        assert (out / name).is_file(), name
+    assert "fly quick_small: done" in proc.stdout
+
+
+def test_fly_stops_at_the_failing_stage_with_its_exit_code(tmp_path):
+    """A goal sealed in a box: check passes, Stage I finds no path (exit 3), nothing later runs."""
+    mission = Path(__file__).parent / "data" / "sealed_goal.toml"
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(mission), "--out", str(out)],
+                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 3
+    assert "Traceback" not in proc.stderr and "no path" in proc.stderr
+    assert (out / "check.json").is_file(), "what was written before the failure is kept"
+    assert not (out / "fly.json").exists() and not (out / "trajectory.npz").exists()
