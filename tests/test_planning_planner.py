@@ -190,3 +190,15 @@ def test_paper_world_enhanced_solves_ten_seeds_with_certified_paths(paper_missio
         wp = result.waypoints
         assert min(paper_mission.world.segment_clearance(a, b) for a, b in zip(wp[:-1], wp[1:])) \
             >= paper_mission.r_min - 1e-6
+
+
+def test_paper_mission_path_has_no_repeated_nodes_and_smooths(paper_mission: Mission) -> None:
+    """Seed 0 of the paper mission once planned a node twice (a repeated goal sample); Stage II refused it."""
+    from ground_station.smoothing import smooth_path
+
+    result = plan_path(paper_mission, seed=0)
+    steps = np.linalg.norm(np.diff(result.waypoints, axis=0), axis=1)
+    assert steps.min() > 1e-6
+    positions = result.tree.positions
+    assert len(np.unique(positions, axis=0)) == len(positions), "no two tree nodes share a centre"
+    assert smooth_path(paper_mission, result.waypoints, result.radii).summary()["verified"] is True

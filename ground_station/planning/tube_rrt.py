@@ -50,6 +50,7 @@ VARIANT_PARTS: dict[str, Parts] = {
 }
 
 Progress = Callable[[int, int], None]  # (iterations done, budget)
+DUPLICATE_TOLERANCE_M = 1e-9  # a new centre this close to a node repeats it
 
 
 class StartGoalError(ValueError):
@@ -217,6 +218,12 @@ class TubeRRTStar:
         idx, dist = tree.within(x, min(rn, reach) if rn > 0.0 else reach)
         return idx[dist <= tree.radius[idx] + r - 2.0 * self.r_min]
 
+    def repeats_a_node(self, chain: list[tuple[Array, float]]) -> bool:
+        """True when a chain centre coincides with a tree node: a repeated sample (the goal bias draws the
+        same point again) steers from the same node to the same centre, which would add a zero-length edge."""
+        tree = self.tree
+        return any(norm3(x - tree.pos[tree.nearest(x)]) < DUPLICATE_TOLERANCE_M for x, _ in chain)
+
     def insert(self, x: Array, r: float, c: float, idx: Array) -> int:
         """ChooseParent among the certified neighbours idx, add the node, Rewire (Algorithm alg:tube_rrtstar_cn)."""
         tree = self.tree
@@ -272,6 +279,8 @@ class TubeRRTStar:
             ok = False
             if norm3(sample.point - tree.pos[i_near]) > 0.0:
                 chain = self.admit(i_near, self.steer(i_near, sample.point))
+                if chain is not None and self.repeats_a_node(chain):
+                    chain = None
                 if chain is not None:
                     prev = i_near
                     for k, (x, c) in enumerate(chain):
