@@ -1,4 +1,4 @@
-"""`python -m closed_loop.bench [MISSION]`: the figures of docs/benchmarks.md, "Dynamics and control".
+"""`python -m closed_loop.bench [MISSION] [--reference FILE]`: the figures of docs/benchmarks.md, "Dynamics and control".
 
 1. integrator: RK4 + projection against DOP853 (rtol = atol = 1e-12) on a forced 2 s manoeuvre,
    per physics step, with the cost of one step (the default step is chosen from this table);
@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 import time
@@ -27,7 +28,7 @@ from sim_bridge.dynamics import CascadedDynamics, SystemState
 from sim_bridge.dynamics.model import derivative
 
 from .metrics import cable_config_errors, fidelity_violations, tracking_metrics, uav_config_errors
-from .reference import default_reference
+from .reference import default_reference, load_reference
 from .runner import run_closed_loop
 
 HOLD = 0.002
@@ -144,8 +145,13 @@ def gain_table(mission: Mission, ref) -> Table:
 
 def main(argv: list[str] | None = None) -> int:
     """Print every table."""
-    args = sys.argv[1:] if argv is None else argv
-    mission = load_mission(args[0] if args else "missions/paper_dense_cubes.toml")
+    parser = argparse.ArgumentParser(prog="python -m closed_loop.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("mission", nargs="?", default="missions/paper_dense_cubes.toml")
+    parser.add_argument("--reference", metavar="FILE", help="also fly this Stage II trajectory.npz (e.g. from "
+                                                             "`ground-station plan MISSION`)")
+    args = parser.parse_args(argv)
+    mission = load_mission(args.mission)
+    planned = load_reference(args.reference, mission) if args.reference else None
     console = Console(width=170)
     t = Table(title="integrator vs DOP853 (forced 2 s manoeuvre)")
     for c in ("physics dt (s)", "max state error", "wall us per 2 ms tick"):
@@ -162,10 +168,12 @@ def main(argv: list[str] | None = None) -> int:
     for c in ("pos RMS / max (cm)", "att RMS / max (deg)", "T min..max (N)", "swing (deg)", "slack", "collision free",
               "final (cm)", "x real time", "bounds"):
         t.add_column(c)
-    cases = [("default", mission), ("wind 3 N + 2 N gust", _variant(mission, wind_force=(3.0, 0.0, 0.0),
-                                                                    wind_gust=(0.0, 2.0, 0.0)))]
-    for name, m in cases:
-        log = run_closed_loop(m, ref)
+    cases = [("default", mission, ref), ("wind 3 N + 2 N gust", _variant(mission, wind_force=(3.0, 0.0, 0.0),
+                                                                         wind_gust=(0.0, 2.0, 0.0)), ref)]
+    if planned is not None:
+        cases.append((f"Stage II trajectory ({planned.duration:.0f} s)", mission, planned))
+    for name, m, reference in cases:
+        log = run_closed_loop(m, reference)
         r = tracking_metrics(m, log)
         tr = r["tracking"]
         bad = fidelity_violations(m, r)

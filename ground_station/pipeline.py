@@ -21,7 +21,7 @@ from rich.table import Table
 from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission
 
-from .output import check_writable, write_json
+from cable_lift_common.run_output import check_writable, write_json
 from .planning import PlanResult, plan_path
 from .planning.plot import save_top_view
 

@@ -12,38 +12,13 @@ import pytest
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.system_volume import SystemVolume
 from ground_station.cli import main
-from ground_station.errors import NoSolutionError, UserError
+from cable_lift_common.errors import NoSolutionError, UserError
 from ground_station.planning import PlanResult, make_planner, plan_path
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 
-SEALED = """
-name = "sealed_goal"
-start = [3.0, 3.0, 5.0]
-goal = [15.0, 15.0, 5.0]
-[workspace]
-lower = [0.0, 0.0, 0.0]
-upper = [20.0, 20.0, 10.0]
-[[obstacles.box]]
-center = [12.0, 15.0, 5.0]
-size = [1.0, 7.0, 7.0]
-[[obstacles.box]]
-center = [18.0, 15.0, 5.0]
-size = [1.0, 7.0, 7.0]
-[[obstacles.box]]
-center = [15.0, 12.0, 5.0]
-size = [7.0, 1.0, 7.0]
-[[obstacles.box]]
-center = [15.0, 18.0, 5.0]
-size = [7.0, 1.0, 7.0]
-[[obstacles.box]]
-center = [15.0, 15.0, 2.0]
-size = [7.0, 7.0, 1.0]
-[[obstacles.box]]
-center = [15.0, 15.0, 8.0]
-size = [7.0, 7.0, 1.0]
-"""
+SEALED = Path(__file__).parent / "data" / "sealed_goal.toml"  # a goal inside a closed box
 
 
 @pytest.fixture(scope="module")
@@ -139,8 +114,7 @@ def test_narrow_gap_is_solved() -> None:
 
 
 def test_sealed_goal_is_unreachable_exit_3(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    path = tmp_path / "sealed.toml"
-    path.write_text(SEALED, encoding="utf-8")
+    path = SEALED
     with pytest.raises(NoSolutionError, match="found no path"):
         plan_path(load_mission(path), budget=300)
     assert main(["plan", str(path), "--budget", "300", "--out", str(tmp_path / "out")]) == 3

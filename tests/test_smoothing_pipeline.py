@@ -11,7 +11,7 @@ import pytest
 
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.system_model import E3, GRAVITY, hover_equilibrium
-from ground_station.errors import EXIT_NO_SOLUTION, NoSolutionError
+from cable_lift_common.errors import EXIT_NO_SOLUTION, NoSolutionError
 from ground_station.smoothing import pipeline, smooth_path
 from ground_station.smoothing.corridor import build_corridor
 from ground_station.smoothing.socp import build_problem

@@ -15,8 +15,8 @@ from cable_lift_common.params.planner import VARIANTS
 from ..benchmark.ompl_peers import PEERS
 from ..benchmark.report import markdown_table, runs_json, save_box_plots, save_top_views, summarize
 from ..benchmark.study import StudySpec, run_study
-from ..errors import UserError
-from ..output import default_run_dir, write_json
+from cable_lift_common.errors import UserError
+from cable_lift_common.run_output import default_run_dir, write_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:

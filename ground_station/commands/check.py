@@ -12,7 +12,7 @@ from rich.table import Table
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
 
-from ..output import check_writable, write_json
+from cable_lift_common.run_output import check_writable, write_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from cable_lift_common.mission import load_mission
 
-from ..output import default_run_dir, run_dir, write_json
+from cable_lift_common.run_output import default_run_dir, run_dir, write_json
 from ..pipeline import fly_closed_loop, run_stage1, run_stage2
 from .check import summarize
 

@@ -9,7 +9,7 @@ from rich.console import Console
 from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
 
-from ..output import check_writable, default_run_dir, run_dir, write_json
+from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
 from ..pipeline import run_stage1, run_stage2
 
 

@@ -14,7 +14,7 @@ from rich.console import Console
 
 from cable_lift_common.mission import load_mission
 
-from ..output import check_writable, default_run_dir, run_dir
+from cable_lift_common.run_output import check_writable, default_run_dir, run_dir
 from ..pipeline import fly_closed_loop, run_stage1, run_stage2
 
 

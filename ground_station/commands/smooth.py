@@ -11,8 +11,8 @@ from rich.console import Console
 
 from cable_lift_common.mission import load_mission
 
-from ..errors import UserError
-from ..output import check_writable, default_run_dir, run_dir, write_json
+from cable_lift_common.errors import UserError
+from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
 from ..pipeline import run_stage2
 
 

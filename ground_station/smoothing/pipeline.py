@@ -20,7 +20,7 @@ from cable_lift_common.system_model import E3, GRAVITY, hover_equilibrium
 from cable_lift_common.system_volume import SystemVolume
 from cable_lift_common.trajectory_file import PiecewisePolynomial, Trajectory
 
-from ..errors import NoSolutionError, UserError
+from cable_lift_common.errors import NoSolutionError, UserError
 from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
