@@ -24,6 +24,7 @@ from cable_lift_common.mission import Mission
 from cable_lift_common.run_output import check_writable, write_json
 from .planning import PlanResult, plan_path
 from .planning.plot import save_top_view
+from .planning.shortcut import shortcut_result
 
 if TYPE_CHECKING:
     from .smoothing import Stage2Result
@@ -42,6 +43,9 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
         task = bar.add_task(f"Stage I ({params.variant})", total=budget)
         result = plan_path(mission, params, seed=seed, budget=budget,
                            progress=lambda done, total: bar.update(task, completed=done))
+    raw_waypoints = len(result.waypoints)
+    if params.shortcut:
+        result = shortcut_result(result, mission.world, mission.r_min, params)
     m = result.metrics
     write_json(out / "path.json", result.path_json(mission.name))
     write_json(out / "metrics.json", m)
@@ -53,7 +57,11 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     t.add_row("iterations / nodes", f"{m['iterations']} / {m['nodes']} ({m['iterations_per_s']:.0f} it/s)")
     t.add_row("first solution", f"{m['t_first_s']:.3f} s at iteration {m['iteration_first']}")
     t.add_row("path", f"{m['path_length_m']:.2f} m ({m['path_length_ratio']:.3f} x straight line), "
-              f"{len(result.waypoints)} waypoints, turning {m['turning_angle_sum_rad']:.2f} rad")
+              f"{raw_waypoints} waypoints, turning {m['turning_angle_sum_rad']:.2f} rad")
+    if "shortcut" in m:
+        sc = m["shortcut"]
+        t.add_row("after shortcut", f"{sc['path_length_m']:.2f} m ({sc['path_length_ratio']:.3f} x straight line), "
+                  f"{sc['waypoints']} waypoints, turning {sc['turning_angle_sum_rad']:.2f} rad")
     t.add_row("clearance queries", f"{m['collision_checks']} (+{m['setup_collision_checks']} for the densities)")
     t.add_row("effective sampling ratio", f"{m['effective_sampling_ratio']:.3f}")
     t.add_row("final cost", f"{m['final_cost']:.3f}")

@@ -176,3 +176,21 @@ def test_paper_mission_path_has_no_repeated_nodes_and_smooths(paper_mission: Mis
     positions = result.tree.positions
     assert len(np.unique(positions, axis=0)) == len(positions), "no two tree nodes share a centre"
     assert smooth_path(paper_mission, result.waypoints, result.radii).summary()["verified"] is True
+
+
+def test_shortcut_keeps_a_certified_chain_and_straightens_the_path(paper_mission: Mission) -> None:
+    from ground_station.planning.cost import path_length, turning_angle_sum
+    from ground_station.planning.shortcut import shortcut_path
+
+    raw = plan_path(paper_mission, seed=2)
+    p = paper_mission.spec.planner
+    pts, radii, clear = shortcut_path(paper_mission.world, raw.waypoints, paper_mission.r_min, p.r_max,
+                                      p.certify_depth)
+    assert np.array_equal(pts[0], raw.waypoints[0]) and np.array_equal(pts[-1], raw.waypoints[-1])
+    gaps = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    assert np.all(gaps <= radii[:-1] + radii[1:] - 2 * paper_mission.r_min + 1e-9), "edge rule on every link"
+    assert np.allclose(clear, paper_mission.world.clearance(pts))
+    assert min(paper_mission.world.segment_clearance(a, b) for a, b in zip(pts[:-1], pts[1:])) \
+        >= paper_mission.r_min - 1e-9
+    assert path_length(pts) < path_length(raw.waypoints)
+    assert turning_angle_sum(pts) < 0.5 * turning_angle_sum(raw.waypoints)

@@ -61,6 +61,9 @@ class PlannerParams:
                                 "(not in the paper)", check=at_least(0), hint="e.g. 3")
     certify_depth: int = param(3, doc="bisection levels of the ball chain that certifies an edge: up to "
                                "2^depth - 1 intermediate balls (not in the paper)", check=at_least(0), hint="e.g. 3")
+    shortcut: bool = param(True, doc="before Stage II, shortcut the path to the farthest waypoints whose ball chain "
+                           "certifies with certify_depth levels (not in the paper; the study keeps raw paths)",
+                           hint="true or false")
     sq_a: float = param(1.0, doc="superquadric potential amplitude A (not in the paper)", check=positive,
                         hint="e.g. 1")
     sq_eta: float = param(1.0, doc="superquadric potential decay eta (not in the paper)", check=positive,

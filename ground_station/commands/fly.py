@@ -52,8 +52,10 @@ def _summary(report: dict, out: Path) -> Table:
     t = Table(title=f"fly {report['mission']}: done", show_header=False)
     t.add_column("stage", style="bold")
     t.add_column("result")
+    shortcut = s1.get("shortcut")
     t.add_row("Stage I", f"path {s1['path_length_m']:.1f} m ({s1['path_length_ratio']:.2f} x straight), first "
-              f"solution {s1['t_first_s']:.2f} s")
+              f"solution {s1['t_first_s']:.2f} s" + (f"; shortcut {shortcut['path_length_m']:.1f} m "
+                                                      f"({shortcut['path_length_ratio']:.2f} x)" if shortcut else ""))
     t.add_row("Stage II", f"{s2['status']}, {'verified' if s2['verified'] else 'NOT verified'}, "
               f"{s2['duration_s']:.1f} s, tension {s2['min_tension_n']:.1f}..{s2['max_tension_n']:.1f} N")
     t.add_row("closed loop", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "

@@ -24,6 +24,7 @@ from cable_lift_common.params.planner import PlannerParams
 from cable_lift_common.so3 import Array
 from cable_lift_common.world import World
 
+from .certify import certify_chain
 from .cost import CostModel, path_length, turning_angle_sum
 from .extension import AdaptiveExtender, ExtensionParams, Superquadric
 from .probe import ClearanceProbe
@@ -173,42 +174,8 @@ class TubeRRTStar:
 
     def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int,
                 known: dict[float, tuple[Array, float]]) -> list[tuple[Array, float]] | None:
-        """Balls (centre, clearance) after a, ending with b, forming a chain of overlapping balls, or None.
-
-        Consecutive balls certify their piece if |q - p| <= r_p + r_q - 2 r_min (the edge rule).
-        Otherwise the failing pieces are bisected: a midpoint comes from `known` (fraction along
-        a..b -> the point and its clearance, already queried) or is queried (one vectorized call
-        per level), for at most `depth` levels; a blocked midpoint refutes the edge. Every
-        returned centre is exactly the point whose clearance was queried.
-        """
-        cap = self.params.r_max
-        if norm3(b - a) <= min(ca, cap) + min(cb, cap) - 2.0 * self.r_min:
-            return [(b, cb)]
-        t, pts, clr = np.array([0.0, 1.0]), np.stack([a, b]), np.array([ca, cb])
-        for level in range(depth + 1):
-            rad = np.minimum(clr, cap)
-            step = np.diff(pts, axis=0)
-            gap = np.sqrt(np.einsum("ij,ij->i", step, step))
-            bad = gap > rad[:-1] + rad[1:] - 2.0 * self.r_min
-            if not bad.any():
-                return list(zip(pts[1:], clr[1:].tolist()))
-            if level == depth:
-                return None
-            mid_t = (t[:-1][bad] + t[1:][bad]) / 2.0
-            mid_p = (pts[:-1][bad] + pts[1:][bad]) / 2.0
-            cm = np.full(len(mid_t), np.nan)
-            for i, m in enumerate(mid_t.tolist()):
-                if m in known:
-                    mid_p[i], cm[i] = known[m]
-            ask = np.isnan(cm)
-            if ask.any():
-                cm[ask] = self.probe(mid_p[ask])
-            if not np.all(cm > self.r_min):
-                return None
-            order = np.argsort(np.concatenate([t, mid_t]), kind="stable")
-            t, pts = np.concatenate([t, mid_t])[order], np.concatenate([pts, mid_p])[order]
-            clr = np.concatenate([clr, cm])[order]
-        return None
+        """The ball chain from a to b by the edge rule (see `certify_chain`), or None."""
+        return certify_chain(self.probe, self.r_min, self.params.r_max, a, ca, b, cb, depth, known)
 
     def certified_neighbours(self, x: Array, r: float) -> Array:
         """Tree nodes whose balls overlap the ball (x, r) by the edge rule (within the near radius r_n)."""

@@ -1,0 +1,80 @@
+"""Certified shortcutting of a Stage I path before Stage II (not part of the paper's planner).
+
+The tube's first solution zigzags in tight corridors (many short certified links), which
+Stage II must follow slowly. Greedily, from each kept waypoint, the farthest later waypoint
+whose ball chain certifies by the edge rule (`certify_chain`, bisected up to `depth` levels)
+replaces the links between them; the bisection balls join the path, so the result is again a
+chain of overlapping obstacle-free balls: every point of it keeps clearance >= r_min.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cable_lift_common.params.planner import PlannerParams
+from cable_lift_common.so3 import Array
+from cable_lift_common.world import World
+
+from .certify import certify_chain
+from .cost import path_length, turning_angle_sum
+from .probe import ClearanceProbe
+from .result import PlanResult
+
+
+def shortcut_path(world: World, waypoints: Array, r_min: float, r_max: float,
+                  depth: int) -> tuple[Array, Array, Array]:
+    """(waypoints, tube radii, clearances) of the shortcut ball chain from start to goal.
+
+    The farthest certifiable waypoint is found by doubling then bisection over the index
+    (certifiability is not monotone in the index, so this is greedy, not optimal); the link to
+    the next waypoint is always certifiable, since the input path is a certified chain.
+    """
+    probe = ClearanceProbe(world)
+    clear = probe(waypoints)
+    count = len(waypoints)
+
+    def chain(i: int, j: int) -> list[tuple[Array, float]] | None:
+        return certify_chain(probe, r_min, r_max, waypoints[i], float(clear[i]), waypoints[j], float(clear[j]),
+                             depth, {})
+
+    points, clearances = [waypoints[0]], [float(clear[0])]
+    i = 0
+    while i < count - 1:
+        lo, best = i + 1, chain(i, i + 1)
+        if best is None:  # the input link itself: keep it as planned
+            best = [(waypoints[i + 1], float(clear[i + 1]))]
+        hi, probe_j = None, i + 2
+        while probe_j <= count - 1:
+            found = chain(i, probe_j)
+            if found is None:
+                hi = probe_j
+                break
+            lo, best = probe_j, found
+            if probe_j == count - 1:
+                break
+            probe_j = min(i + 2 * (probe_j - i), count - 1)
+        while hi is not None and hi - lo > 1:
+            mid = (lo + hi) // 2
+            found = chain(i, mid)
+            if found is None:
+                hi = mid
+            else:
+                lo, best = mid, found
+        for x, c in best:
+            points.append(x)
+            clearances.append(c)
+        i = lo
+    pts, clr = np.array(points), np.array(clearances)
+    return pts, np.minimum(clr, r_max), clr
+
+
+def shortcut_result(result: PlanResult, world: World, r_min: float, params: PlannerParams) -> PlanResult:
+    """The plan with its path shortcut; metrics keep the planner's figures and gain a "shortcut" object."""
+    points, radii, _ = shortcut_path(world, result.waypoints, r_min, params.r_max, params.certify_depth)
+    metrics = dict(result.metrics)
+    metrics["shortcut"] = {"waypoints": int(len(points)), "path_length_m": path_length(points),
+                           "path_length_ratio": path_length(points) / float(np.linalg.norm(points[-1] - points[0])),
+                           "turning_angle_sum_rad": turning_angle_sum(points)}
+    return dataclasses.replace(result, waypoints=points, radii=radii, metrics=metrics)
