@@ -19,15 +19,23 @@ from rich.progress import Progress
 from rich.table import Table
 
 from cable_lift_common.errors import UserError
-from cable_lift_common.mission import Mission
+from cable_lift_common.mission import Mission, load_mission
 
-from cable_lift_common.run_output import check_writable, write_json
+from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
 from .planning import PlanResult, plan_path
 from .planning.plot import save_top_view
 from .planning.shortcut import shortcut_result
 
 if TYPE_CHECKING:
     from .smoothing import Stage2Result
+
+
+def start_run(mission_path: str, out: str | None, json_path: str | None = None) -> tuple[Mission, Path]:
+    """Refuse an unwritable --json before any work, load and validate the mission, create the run directory."""
+    if json_path:
+        check_writable(json_path)
+    mission = load_mission(mission_path)
+    return mission, run_dir(out) if out else default_run_dir(mission.name)
 
 
 def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | None = None,

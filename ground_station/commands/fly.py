@@ -8,10 +8,9 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from cable_lift_common.mission import load_mission
+from cable_lift_common.run_output import write_json
 
-from cable_lift_common.run_output import default_run_dir, run_dir, write_json
-from ..pipeline import fly_closed_loop, run_stage1, run_stage2
+from ..pipeline import fly_closed_loop, run_stage1, run_stage2, start_run
 from .check import summarize
 
 
@@ -29,8 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Every stage in order; fly.json collects each stage's summary."""
     console = Console()
-    mission = load_mission(args.mission)
-    out = default_run_dir(mission.name) if args.out is None else run_dir(args.out)
+    mission, out = start_run(args.mission, args.out)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
     report = {"mission": mission.name, "check": summarize(mission)}
     write_json(out / "check.json", report["check"])

@@ -6,11 +6,11 @@ import argparse
 
 from rich.console import Console
 
-from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
 
-from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
-from ..pipeline import run_stage1, run_stage2
+from cable_lift_common.run_output import write_json
+
+from ..pipeline import run_stage1, run_stage2, start_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,10 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load the mission, run Stage I and (unless --stage1-only) Stage II."""
     console = Console()
-    if args.json:
-        check_writable(args.json)
-    mission = load_mission(args.mission)
-    out = run_dir(args.out) if args.out else default_run_dir(mission.name)
+    mission, out = start_run(args.mission, args.out, args.json)
     result = run_stage1(mission, out, console, variant=args.planner, seed=args.seed, budget=args.budget,
                         anytime=args.anytime)
     report = dict(result.metrics)

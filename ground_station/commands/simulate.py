@@ -12,10 +12,8 @@ from pathlib import Path
 
 from rich.console import Console
 
-from cable_lift_common.mission import load_mission
 
-from cable_lift_common.run_output import check_writable, default_run_dir, run_dir
-from ..pipeline import fly_closed_loop, run_stage1, run_stage2
+from ..pipeline import fly_closed_loop, run_stage1, run_stage2, start_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -38,10 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Validate the mission here (clear errors early), get a reference, fly it in a child process."""
     console = Console()
-    if args.json:
-        check_writable(args.json)
-    mission = load_mission(args.mission)
-    out = run_dir(args.out) if args.out else default_run_dir(mission.name)
+    mission, out = start_run(args.mission, args.out, args.json)
     reference = Path(args.reference) if args.reference else None
     if reference is None and not args.analytic:
         plan = run_stage1(mission, out, console)

@@ -9,11 +9,10 @@ from typing import Any
 
 from rich.console import Console
 
-from cable_lift_common.mission import load_mission
-
 from cable_lift_common.errors import UserError
-from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
-from ..pipeline import run_stage2
+from cable_lift_common.run_output import write_json
+
+from ..pipeline import run_stage2, start_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,14 +44,11 @@ def read_path(path: str | Path) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Load mission and path, run Stage II, print the summary, write outputs."""
     console = Console()
-    if args.json:
-        check_writable(args.json)
-    mission = load_mission(args.mission)
     data = read_path(args.path)
+    mission, out = start_run(args.mission, args.out, args.json)
     if data.get("mission") not in (None, mission.name):
         console.print(f"[yellow]warning:[/yellow] the path was planned for mission {data['mission']!r}, "
                       f"not {mission.name!r}")
-    out = run_dir(args.out) if args.out else default_run_dir(mission.name)
     s = run_stage2(mission, data["waypoints"], data["radii"], out, console).summary()
     if args.json:
         write_json(args.json, {"stage2": s})
