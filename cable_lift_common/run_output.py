@@ -16,6 +16,7 @@ from .errors import UserError
 def write_json(path: str | Path, data: Any) -> Path:
     """Write JSON atomically (temp file + rename), so a crash never leaves half a file."""
     path = check_writable(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
@@ -29,16 +30,17 @@ def write_json(path: str | Path, data: Any) -> Path:
 
 
 def check_writable(path: str | Path) -> Path:
-    """Refuse, before any work is done, an output file path that cannot be written."""
+    """Refuse, before any work is done, an output file path that cannot be written (creates nothing)."""
     path = Path(path)
     if path.is_dir():
         raise UserError(f"output path {path} is a directory; give a file name, e.g. {path / 'out.json'}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create the folder for {path} ({exc.strerror}); choose another path") from None
-    if not os.access(path.parent, os.W_OK):
-        raise UserError(f"cannot write into {path.parent}; choose another path")
+    ancestor = path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"cannot write {path}: {ancestor} is a file, not a folder; choose another path")
+    if not os.access(ancestor, os.W_OK):
+        raise UserError(f"cannot write into {ancestor}; choose another path")
     return path
 
 
@@ -62,8 +64,12 @@ def default_run_dir(mission_name: str, root: str | Path = "logs") -> Path:
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", mission_name).strip("._") or "mission"
     stamp = time.strftime("%Y%m%d-%H%M%S")
     base = Path(root) / f"{stamp}-{safe}"
-    path, k = base, 1
-    while path.exists():
-        k += 1
-        path = base.with_name(f"{base.name}-{k}")
-    return run_dir(path)
+    run_dir(base.parent)
+    for k in range(1, 1000):
+        path = base if k == 1 else base.with_name(f"{base.name}-{k}")
+        try:
+            path.mkdir()  # atomic: two runs started in the same second get different directories
+            return path
+        except FileExistsError:
+            continue
+    raise UserError(f"cannot find a free run directory next to {base}; give --out DIR")

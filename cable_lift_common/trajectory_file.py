@@ -43,12 +43,17 @@ SAMPLED_KEYS = ("t", "position", "velocity", "acceleration", "jerk", "snap", "ro
                 "angular_acceleration", "cable_forces")
 
 
+def derivative_factors(degree: int, order: int) -> tuple[Array, Array]:
+    """j!/(j-order)! (0 for j < order) and max(j - order, 0) for j = 0..degree: d^order/dtau^order of tau^j."""
+    j = np.arange(degree + 1)
+    coef = np.array([factorial(k) / factorial(k - order) if k >= order else 0.0 for k in j])
+    return coef, np.clip(j - order, 0, None)
+
+
 def derivative_rows(tau: ArrayLike, degree: int, order: int) -> Array:
     """(M, degree+1) rows with d^order/dtau^order of tau^j: j!/(j-order)! tau^(j-order), 0 for j < order."""
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    j = np.arange(degree + 1)
-    coef = np.array([factorial(k) / factorial(k - order) if k >= order else 0.0 for k in j])
-    powers = np.clip(j - order, 0, None)
+    coef, powers = derivative_factors(degree, order)
     return coef[None, :] * tau[:, None] ** powers[None, :]
 
 
@@ -76,11 +81,9 @@ class PiecewisePolynomial:
 
     @cached_property
     def _derivative_table(self) -> tuple[Array, Array]:
-        """j!/(j-q)! and max(j-q, 0) for q = 0..4 (rows) and j = 0..n (columns), for derivatives_at."""
-        j = np.arange(self.degree + 1)
-        q = np.arange(5)[:, None]
-        coef = np.array([[factorial(k) / factorial(k - o) if k >= o else 0.0 for k in j] for o in range(5)])
-        return coef, np.clip(j[None, :] - q, 0, None)
+        """`derivative_factors` for orders 0..4 stacked (rows), for derivatives_at."""
+        factors = [derivative_factors(self.degree, order) for order in range(5)]
+        return np.stack([c for c, _ in factors]), np.stack([p for _, p in factors])
 
     def derivatives_at(self, t: float) -> Array:
         """(5, 3): position, velocity, acceleration, jerk and snap at one time t (clamped); the fast path."""
@@ -108,10 +111,30 @@ class PiecewisePolynomial:
 
 
 def _header(poly: PiecewisePolynomial, cables: int, extra: dict[str, Any]) -> dict[str, Any]:
-    """The JSON header fields every file carries, plus the producer's metadata."""
-    return {"format": FORMAT, "version": VERSION, "frame": "ENU world, FLU payload body",
+    """The producer's metadata plus the fields every file carries (computed from the data, so they win)."""
+    return {**extra, "format": FORMAT, "version": VERSION, "frame": "ENU world, FLU payload body",
             "units": "SI: m, s, N, rad", "basis": "normalized-monomial", "degree": poly.degree,
-            "segments": int(len(poly.durations)), "duration_s": poly.duration, "cables": cables, **extra}
+            "segments": int(len(poly.durations)), "duration_s": poly.duration, "cables": cables}
+
+
+def _check_shapes(poly: PiecewisePolynomial, samples: dict[str, Array]) -> None:
+    """Refuse (ValueError) arrays that do not form one trajectory: shapes, positive durations, finite values."""
+    c, d = poly.coefficients, poly.durations
+    if c.ndim != 3 or c.shape[2] != 3 or c.shape[1] < 2 or d.shape != (c.shape[0],) or c.shape[0] < 1:
+        raise ValueError(f"coefficients {c.shape} and durations {d.shape} do not form (S, n+1, 3) and (S,)")
+    if not np.all(np.isfinite(c)) or not np.all(np.isfinite(d)) or np.any(d <= 0.0):
+        raise ValueError("coefficients must be finite and durations positive")
+    n = samples["t"].shape
+    if len(n) != 1 or n[0] < 1:
+        raise ValueError(f"sample times have shape {n}, not (N,)")
+    expected = {"position": (3,), "velocity": (3,), "acceleration": (3,), "jerk": (3,), "snap": (3,),
+                "rotation": (3, 3), "angular_velocity": (3,), "angular_acceleration": (3,)}
+    for key, tail in expected.items():
+        if samples[key].shape != n + tail:
+            raise ValueError(f"sampled {key} has shape {samples[key].shape}, not {n + tail}")
+    forces = samples["cable_forces"]
+    if forces.ndim != 3 or forces.shape[0] != n[0] or forces.shape[2] != 3:
+        raise ValueError(f"sampled cable_forces has shape {forces.shape}, not (N, n_C, 3)")
 
 
 class Trajectory:
@@ -123,12 +146,16 @@ class Trajectory:
             raise ValueError(f"sampled reference lacks {missing}")
         self.poly = poly
         self.samples = {k: np.asarray(samples[k], dtype=float) for k in SAMPLED_KEYS}
+        _check_shapes(poly, self.samples)
         self.header = _header(poly, int(self.samples["cable_forces"].shape[1]), header)
 
     @classmethod
     def load(cls, path: str | Path) -> "Trajectory":
         """Read a file written by `save` (refuses other formats and versions)."""
-        with np.load(Path(path), allow_pickle=False) as data:
+        data = np.load(Path(path), allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path}: a single array, not a {FORMAT} archive")
+        with data:
             header = json.loads(str(data["header"]))
             if header.get("format") != FORMAT or header.get("version") != VERSION:
                 raise ValueError(f"{path}: not a {FORMAT} version {VERSION} file")

@@ -22,12 +22,14 @@ DEFAULT_LEGS = 4
 def load_reference(path: str | Path, mission: Mission) -> PayloadReference:
     """A Stage II trajectory file (cable_lift_common/trajectory_file.py) as a PayloadReference."""
     path = Path(path)
+    if path.is_dir():
+        raise UserError(f"reference {path} is a directory; give the trajectory.npz inside a run directory")
     if not path.is_file():
         raise UserError(f"reference file {path} not found; write one with `ground-station plan MISSION` "
                         "(trajectory.npz in its run directory)")
     try:
         reference = Trajectory.load(path)
-    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as exc:
+    except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
         raise UserError(f"reference file {path} is not a Stage II trajectory file ({exc}); give the "
                         "trajectory.npz that `ground-station plan` wrote") from None
     cables = int(reference.header.get("cables", 0))

@@ -78,6 +78,12 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     return result
 
 
+def plan_and_smooth(mission: Mission, out: Path, console: Console, **stage1: Any) -> tuple[PlanResult, "Stage2Result"]:
+    """Stage I (keyword options of run_stage1), then Stage II on its tube."""
+    plan = run_stage1(mission, out, console, **stage1)
+    return plan, run_stage2(mission, plan.waypoints, plan.radii, out, console)
+
+
 def run_stage2(mission: Mission, waypoints: Any, radii: Any, out: Path, console: Console) -> "Stage2Result":
     """Stage II on a Stage I tube: verified trajectory.npz and plots into out, summary printed."""
     from .smoothing import smooth_path  # cvxpy is imported only when Stage II runs
@@ -122,6 +128,7 @@ def fly_closed_loop(mission_path: str | Path, out: Path, reference: Path | None,
         cmd += ["--reference", str(reference)]
     proc = subprocess.run(cmd, stderr=subprocess.PIPE, text=True)
     if proc.returncode != 0:
-        msg = proc.stderr.strip().removeprefix("error: ") or f"closed loop exited with code {proc.returncode}"
-        raise UserError(msg, proc.returncode)
+        code = proc.returncode if proc.returncode > 0 else 128 - proc.returncode  # killed by a signal
+        msg = proc.stderr.strip().removeprefix("error: ") or f"closed loop exited with code {code}"
+        raise UserError(msg, code)
     return json.loads(metrics_path.read_text(encoding="utf-8"))

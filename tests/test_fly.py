@@ -7,6 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from cable_lift_common.mission import load_mission
+
 from conftest import MISSIONS, REPO
 
 
@@ -21,6 +25,9 @@ def test_fly_runs_every_stage_into_one_directory(tmp_path):
     tracking = report["simulate"]["tracking"]
     assert tracking["collision_free"] is True and tracking["slack_events"] == 0
     assert tracking["pos_rms_m"] <= 0.05 and tracking["final_pos_err_m"] < 0.1
+    # it flew the planned trajectory (not the analytic one): as long as Stage II's plus the settle time
+    settle = load_mission(MISSIONS / "quick_small.toml").spec.simulation.settle_time_s
+    assert report["simulate"]["sim_time_s"] == pytest.approx(report["stage2"]["duration_s"] + settle, abs=0.02)
     for name in ("check.json", "path.json", "metrics.json", "top_view.png", "trajectory.npz", "simulate.json",
                  "payload_position.png"):
         assert (out / name).is_file(), name
@@ -37,3 +44,15 @@ def test_fly_stops_at_the_failing_stage_with_its_exit_code(tmp_path):
     assert "Traceback" not in proc.stderr and "no path" in proc.stderr
     assert (out / "check.json").is_file(), "what was written before the failure is kept"
     assert not (out / "fly.json").exists() and not (out / "trajectory.npz").exists()
+
+
+def test_simulate_reports_a_bad_reference_from_the_child_process(tmp_path):
+    """The closed loop runs in a child process; its refusal reaches the user once, exit 2, no traceback."""
+    bad = tmp_path / "t.npz"
+    bad.write_bytes(b"not an archive")
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(MISSIONS / "quick_small.toml"),
+                           "--reference", str(bad), "--out", str(tmp_path / "run")], cwd=REPO, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.count("is not a Stage II trajectory file") == 1

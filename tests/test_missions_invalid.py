@@ -90,3 +90,15 @@ def test_fly_refuses_an_out_path_that_is_a_file(tmp_path, capsys):
     assert code == 2
     assert "is a file" in capsys.readouterr().err
     assert f.read_text() == "keep me", "nothing already written is lost"
+
+
+def test_output_helpers_create_nothing_on_refusal_and_unique_run_dirs(tmp_path):
+    from cable_lift_common.run_output import check_writable, default_run_dir, write_json
+
+    target = tmp_path / "a" / "b" / "out.json"
+    check_writable(target)
+    assert not (tmp_path / "a").exists(), "checking creates nothing"
+    write_json(target, {"x": 1})
+    assert target.read_text().strip().startswith("{")
+    runs = {default_run_dir("same/../name", root=tmp_path / "logs") for _ in range(3)}
+    assert len(runs) == 3 and all(r.parent == tmp_path / "logs" and r.is_dir() for r in runs)

@@ -44,3 +44,36 @@ def test_reference_planned_for_another_mission_is_refused(quick_trajectory):
     _, file = quick_trajectory
     with pytest.raises(UserError, match="planned for mission 'quick_small'"):
         load_reference(file, load_mission(MISSIONS / "narrow_gap.toml"))
+
+
+def _tampered(file, tmp_path, name, **changes):
+    """A copy of the trajectory archive with some arrays replaced."""
+    import numpy as np
+
+    with np.load(file, allow_pickle=False) as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    arrays.update(changes)
+    out = tmp_path / name
+    np.savez(out, **arrays)
+    return out
+
+
+def test_malformed_reference_files_are_refused(quick_trajectory, tmp_path):
+    import numpy as np
+
+    from cable_lift_common.errors import UserError
+
+    mission, file = quick_trajectory
+    with np.load(file) as data:
+        forces, durations, coef = np.array(data["cable_forces"]), np.array(data["durations"]), np.array(data["coefficients"])
+    np.save(tmp_path / "one.npy", np.zeros(3))
+    cases = {
+        tmp_path / "one.npy": "single array",
+        _tampered(file, tmp_path, "two_cables.npz", cable_forces=forces[:, :2]): "plans 2 cables",
+        _tampered(file, tmp_path, "zero.npz", durations=np.zeros_like(durations)): "durations positive",
+        _tampered(file, tmp_path, "flat.npz", coefficients=coef[..., :2]): "do not form",
+        tmp_path: "is a directory",
+    }
+    for path, message in cases.items():
+        with pytest.raises(UserError, match=message):
+            load_reference(path, mission)

@@ -144,6 +144,7 @@ def test_plan_command_writes_path_metrics_and_png(tmp_path: Path) -> None:
     assert len(path["waypoints"]) == len(path["radii"]) >= 2
     metrics = json.loads((tmp_path / "m.json").read_text())
     stage2 = metrics.pop("stage2")  # plan runs Stage II on the tube too (issue 3: --json adds "stage2")
+    assert len(path["waypoints"]) == metrics["shortcut"]["waypoints"], "path.json holds the shortcut path"
     assert metrics == json.loads((out / "metrics.json").read_text())
     assert {"status", "verified", "duration_s", "segments", "compile_time_s", "solve_time_s", "max_speed_mps",
             "max_accel_mps2", "min_tension_n", "max_tension_n", "max_tilt_deg", "min_clearance_m"} <= set(stage2)

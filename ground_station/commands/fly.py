@@ -10,7 +10,7 @@ from rich.table import Table
 
 from cable_lift_common.run_output import write_json
 
-from ..pipeline import fly_closed_loop, run_stage1, run_stage2, start_run
+from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
 from .check import summarize
 
 
@@ -31,13 +31,13 @@ def run(args: argparse.Namespace) -> int:
     mission, out = start_run(args.mission, args.out)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
     report = {"mission": mission.name, "check": summarize(mission)}
+    for warning in mission.warnings:
+        console.print(f"[yellow]warning:[/yellow] {warning}")
     write_json(out / "check.json", report["check"])
     console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
                   f"r_min {report['check']['r_min_m']:.3f} m")
-    plan = run_stage1(mission, out, console)
-    report["stage1"] = plan.metrics
-    stage2 = run_stage2(mission, plan.waypoints, plan.radii, out, console)
-    report["stage2"] = stage2.summary()
+    plan, stage2 = plan_and_smooth(mission, out, console)
+    report["stage1"], report["stage2"] = plan.metrics, stage2.summary()
     report["simulate"] = fly_closed_loop(args.mission, out, Path(stage2.files["trajectory"]))
     write_json(out / "fly.json", report)
     console.print(_summary(report, out))

@@ -10,7 +10,7 @@ from cable_lift_common.params.planner import VARIANTS
 
 from cable_lift_common.run_output import write_json
 
-from ..pipeline import run_stage1, run_stage2, start_run
+from ..pipeline import plan_and_smooth, run_stage1, start_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,11 +35,12 @@ def run(args: argparse.Namespace) -> int:
     """Load the mission, run Stage I and (unless --stage1-only) Stage II."""
     console = Console()
     mission, out = start_run(args.mission, args.out, args.json)
-    result = run_stage1(mission, out, console, variant=args.planner, seed=args.seed, budget=args.budget,
-                        anytime=args.anytime)
-    report = dict(result.metrics)
-    if not args.stage1_only:
-        report["stage2"] = run_stage2(mission, result.waypoints, result.radii, out, console).summary()
+    options = {"variant": args.planner, "seed": args.seed, "budget": args.budget, "anytime": args.anytime}
+    if args.stage1_only:
+        report = dict(run_stage1(mission, out, console, **options).metrics)
+    else:
+        plan, stage2 = plan_and_smooth(mission, out, console, **options)
+        report = {**plan.metrics, "stage2": stage2.summary()}
     if args.json:
         write_json(args.json, report)
     return 0

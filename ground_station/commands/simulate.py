@@ -13,7 +13,7 @@ from pathlib import Path
 from rich.console import Console
 
 
-from ..pipeline import fly_closed_loop, run_stage1, run_stage2, start_run
+from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     mission, out = start_run(args.mission, args.out, args.json)
     reference = Path(args.reference) if args.reference else None
     if reference is None and not args.analytic:
-        plan = run_stage1(mission, out, console)
-        reference = Path(run_stage2(mission, plan.waypoints, plan.radii, out, console).files["trajectory"])
+        _, stage2 = plan_and_smooth(mission, out, console)
+        reference = Path(stage2.files["trajectory"])
     fly_closed_loop(args.mission, out, reference, args.json)
     return 0

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 
 from cable_lift_common.errors import UserError
@@ -38,7 +39,17 @@ def read_path(path: str | Path) -> dict[str, Any]:
         raise UserError(f"path file {path} cannot be read as JSON ({exc})") from None
     if not isinstance(data, dict) or "waypoints" not in data or "radii" not in data:
         raise UserError(f"path file {path} needs the keys \"waypoints\" and \"radii\"")
-    return data
+    try:
+        waypoints, radii = np.asarray(data["waypoints"], dtype=float), np.asarray(data["radii"], dtype=float)
+    except (TypeError, ValueError):
+        raise UserError(f"path file {path}: \"waypoints\" must be a list of [x, y, z] numbers and \"radii\" a "
+                        "list of numbers") from None
+    if waypoints.ndim != 2 or waypoints.shape[1:] != (3,) or radii.shape != (len(waypoints),):
+        raise UserError(f"path file {path}: needs K waypoints [x, y, z] and K radii (got shapes "
+                        f"{waypoints.shape} and {radii.shape})")
+    if not (np.all(np.isfinite(waypoints)) and np.all(np.isfinite(radii))):
+        raise UserError(f"path file {path}: waypoints and radii must be finite numbers")
+    return {**data, "waypoints": waypoints, "radii": radii}
 
 
 def run(args: argparse.Namespace) -> int:
