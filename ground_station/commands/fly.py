@@ -11,6 +11,7 @@ from rich.table import Table
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
+from ._arguments import add_run_arguments
 from .check import summarize
 
 
@@ -20,8 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Validate MISSION and run every stage in order (Stage I, Stage II, the closed "
                                    "loop), writing all outputs and fly.json into one run directory; stops at the "
                                    "first stage that fails, with its exit code.")
-    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
-    p.add_argument("--out", metavar="DIR", help="run directory (default logs/<time>-<mission>/)")
+    add_run_arguments(p)
     p.set_defaults(run=run)
 
 

@@ -11,6 +11,7 @@ from cable_lift_common.params.planner import VARIANTS
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import plan_and_smooth, run_stage1, start_run
+from ._arguments import add_run_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,15 +20,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run Stage I on MISSION (path.json, metrics.json, top_view.png), then Stage II "
                                    "on its tube (trajectory.npz and plots), all into DIR. Exit 3 when no path or "
                                    "no trajectory exists within the budget or the limits.")
-    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
+    add_run_arguments(p, 'also write the Stage I metrics (and a "stage2" object)')
     p.add_argument("--planner", choices=VARIANTS, help="variant (default: the mission's [planner] variant)")
     p.add_argument("--seed", type=int, help="random seed (default: the mission's [planner] seed)")
     p.add_argument("--budget", type=int, help="iteration budget (default: [planner] max_iterations)")
     p.add_argument("--anytime", action="store_true", help="refine to the whole budget instead of stopping at the "
                                                            "first solution ([planner] stop_at_first)")
     p.add_argument("--stage1-only", action="store_true", help="stop after Stage I")
-    p.add_argument("--out", metavar="DIR", help="output directory (default: logs/<time>-<mission>/)")
-    p.add_argument("--json", metavar="PATH", help="also write the Stage I metrics (and a \"stage2\" object)")
     p.set_defaults(run=run)
 
 

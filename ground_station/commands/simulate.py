@@ -14,6 +14,7 @@ from rich.console import Console
 
 
 from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
+from ._arguments import add_run_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -23,13 +24,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "loops and the centralized controller in one process; print tracking metrics "
                                    "and write plots (default logs/<time>-<mission>/). Without --reference, Stage I "
                                    "and Stage II run first and their trajectory is flown.")
-    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
+    add_run_arguments(p, "also write the metrics as a JSON object")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (trajectory.npz)")
     source.add_argument("--analytic", action="store_true",
                         help="fly the analytic reference from the tracking start (no planning)")
-    p.add_argument("--json", metavar="PATH", help="also write the metrics as a JSON object")
-    p.add_argument("--out", metavar="DIR", help="run directory (default: logs/<time>-<mission>/)")
     p.set_defaults(run=run)
 
 

@@ -14,6 +14,7 @@ from cable_lift_common.errors import UserError
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import run_stage2, start_run
+from ._arguments import add_run_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,10 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Read a Stage I path.json (waypoints and tube radii), solve the tension-aware "
                                    "SOCP, check it densely and write trajectory.npz plus plots. Exit 3 when no "
                                    "trajectory exists within the limits.")
-    p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
+    add_run_arguments(p, 'also write {"stage2": {...}} as JSON')
     p.add_argument("--path", required=True, metavar="PATH.json", help="Stage I output: waypoints and radii")
-    p.add_argument("--out", metavar="DIR", help="output directory (default logs/<time>-<mission>/)")
-    p.add_argument("--json", metavar="PATH", help="also write {\"stage2\": {...}} as JSON")
     p.set_defaults(run=run)
 
 
