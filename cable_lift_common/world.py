@@ -92,7 +92,7 @@ class World:
         if self._grid is None and self.num_obstacles > _GRID_MIN_BOXES:
             self._queried += p.shape[0]
             if self._queried > _GRID_AFTER:
-                self._grid = _CandidateGrid(self)
+                self.prepare_queries()
         if self._grid is not None:
             return self._grid.clearance(p)
         return self.obstacle_distances(p).min(axis=1)
@@ -105,6 +105,12 @@ class World:
         excess = np.maximum(np.maximum(self.lower - p, p - self.upper), 0.0)
         outside = -np.linalg.norm(excess, axis=1)
         return np.where(inside >= 0.0, inside, outside)
+
+    def prepare_queries(self) -> None:
+        """Build the candidate grid now rather than after _GRID_AFTER queries (benchmarks call this before
+        timing, so no planner pays for the build and the ones that run later get it for free)."""
+        if self._grid is None and self.num_obstacles > _GRID_MIN_BOXES:
+            self._grid = _CandidateGrid(self)
 
     def clearance(self, points: ArrayLike) -> Array:
         """Signed clearance (M,): min of obstacle and workspace-boundary distances."""

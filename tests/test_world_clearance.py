@@ -161,3 +161,15 @@ def test_candidate_grid_stays_small_for_thin_workspaces():
         boxes = [Box(np.array([i * 0.03 * upper[0], upper[1] / 2, upper[2] / 2]), np.full(3, 0.001)) for i in range(30)]
         grid = _CandidateGrid(World([0, 0, 0], upper, boxes))
         assert np.prod(grid.shape) <= 1.2 * _GRID_CELLS
+
+
+def test_prepare_queries_builds_the_grid_without_changing_answers(paper_mission):
+    from cable_lift_common.world import World
+
+    fresh = World(paper_mission.world.lower, paper_mission.world.upper, paper_mission.world.boxes)
+    pts = np.random.default_rng(9).uniform(fresh.lower, fresh.upper, (300, 3))
+    before = fresh.clearance(pts)
+    assert fresh._grid is None
+    fresh.prepare_queries()
+    assert fresh._grid is not None
+    assert np.array_equal(fresh.clearance(pts), before)

@@ -36,6 +36,7 @@ class StudySpec:
 def run_seed(spec: StudySpec, seed: int) -> list[dict[str, Any]]:
     """Every variant and every peer on one seed (the body of one worker process)."""
     mission = load_mission(spec.mission)
+    mission.world.prepare_queries()  # before any timing: every planner and peer meets the same world
     params = dataclasses.replace(mission.spec.planner, stop_at_first=not spec.anytime,
                                  time_limit_s=spec.time_limit_s, max_iterations=spec.budget)
     runs: list[dict[str, Any]] = []
