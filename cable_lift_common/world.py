@@ -75,10 +75,7 @@ class World:
     def obstacle_distances(self, points: ArrayLike) -> Array:
         """Signed distance from each point to each box: (M, N), negative inside."""
         p = np.atleast_2d(np.asarray(points, dtype=float))
-        q = np.abs(self._local(p)) - self.half_sizes[None, :, :]
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=2)
-        inside = np.minimum(q.max(axis=2), 0.0)
-        return outside + inside
+        return _signed_distances(self._local(p), self.half_sizes[None, :, :])
 
     def obstacle_clearance(self, points: ArrayLike) -> Array:
         """Signed distance to the nearest obstacle for each point (M,); +inf with no obstacles.
@@ -192,8 +189,7 @@ class World:
         """Signed distance from point k to box k (K,), for the per-box line searches."""
         d = points - self.centers
         local = d if self.axis_aligned else np.einsum("nj,nji->ni", d, self.rotations)
-        q = np.abs(local) - self.half_sizes
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        return _signed_distances(local, self.half_sizes)
 
     # ------------------------------------------------------------------ stats
     def occupied_volume_fraction(self, samples: int = 200_000, seed: int = 0) -> float:
@@ -213,7 +209,10 @@ class World:
 
 
 def _signed_distances(local: Array, half_sizes: Array) -> Array:
-    """Signed distance of points already in box coordinates (..., 3) to boxes of half sizes (..., 3)."""
+    """Signed distance of points already in box coordinates (..., 3) to boxes of half sizes (..., 3).
+
+    The one box-SDF formula: |max(q, 0)| + min(max_k q_k, 0) with q = |local| - half_sizes.
+    """
     q = np.abs(local) - half_sizes
     return np.sqrt((np.maximum(q, 0.0) ** 2).sum(axis=-1)) + np.minimum(q.max(axis=-1), 0.0)
 

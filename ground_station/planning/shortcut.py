@@ -17,6 +17,7 @@ from cable_lift_common.params.planner import PlannerParams
 from cable_lift_common.so3 import Array
 from cable_lift_common.world import World
 
+from ..farthest_reach import greedy_walk
 from .certify import certify_chain
 from .cost import path_length, turning_angle_sum
 from .probe import ClearanceProbe
@@ -27,45 +28,31 @@ def shortcut_path(world: World, waypoints: Array, r_min: float, r_max: float,
                   depth: int) -> tuple[Array, Array, Array]:
     """(waypoints, tube radii, clearances) of the shortcut ball chain from start to goal.
 
-    The farthest certifiable waypoint is found by doubling then bisection over the index
-    (certifiability is not monotone in the index, so this is greedy, not optimal); the link to
-    the next waypoint is always certifiable, since the input path is a certified chain.
+    The farthest certifiable waypoint is found by `greedy_walk` (doubling then bisection over the
+    index; certifiability is not monotone in it, so this is greedy, not optimal). The link to the
+    next waypoint is an edge of the input chain and is kept as planned when this depth does not
+    re-certify it.
     """
     probe = ClearanceProbe(world)
     clear = probe(waypoints)
     count = len(waypoints)
 
-    def chain(i: int, j: int) -> list[tuple[Array, float]] | None:
-        return certify_chain(probe, r_min, r_max, waypoints[i], float(clear[i]), waypoints[j], float(clear[j]),
-                             depth, {})
+    chains: dict[tuple[int, int], list[tuple[Array, float]] | None] = {}
 
+    def chain(i: int, j: int) -> list[tuple[Array, float]] | None:
+        if (i, j) not in chains:
+            chains[(i, j)] = certify_chain(probe, r_min, r_max, waypoints[i], float(clear[i]), waypoints[j],
+                                           float(clear[j]), depth, {})
+        return chains[(i, j)]
+
+    kept = greedy_walk(count, lambda i, j: chain(i, j) is not None)
     points, clearances = [waypoints[0]], [float(clear[0])]
-    i = 0
-    while i < count - 1:
-        lo, best = i + 1, chain(i, i + 1)
-        if best is None:  # the input link itself: keep it as planned
-            best = [(waypoints[i + 1], float(clear[i + 1]))]
-        hi, probe_j = None, i + 2
-        while probe_j <= count - 1:
-            found = chain(i, probe_j)
-            if found is None:
-                hi = probe_j
-                break
-            lo, best = probe_j, found
-            if probe_j == count - 1:
-                break
-            probe_j = min(i + 2 * (probe_j - i), count - 1)
-        while hi is not None and hi - lo > 1:
-            mid = (lo + hi) // 2
-            found = chain(i, mid)
-            if found is None:
-                hi = mid
-            else:
-                lo, best = mid, found
-        for x, c in best:
+    for i, j in zip(kept[:-1], kept[1:]):
+        # j == i + 1 may fail at this depth when the planner certified it with its own chain balls
+        # (they are waypoints themselves); then the input link is kept as planned.
+        for x, c in chain(i, j) or [(waypoints[j], float(clear[j]))]:
             points.append(x)
             clearances.append(c)
-        i = lo
     pts, clr = np.array(points), np.array(clearances)
     return pts, np.minimum(clr, r_max), clr
 

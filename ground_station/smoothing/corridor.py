@@ -23,6 +23,8 @@ from cable_lift_common.so3 import Array
 from cable_lift_common.trajectory_file import derivative_rows
 from cable_lift_common.world import World
 
+from ..farthest_reach import greedy_walk
+
 from .hermite import hermite_columns
 
 
@@ -58,25 +60,8 @@ def build_corridor(world: World, waypoints: Array, r_min: float, slack: float, m
         room = min(slack, 0.5 * (min(way_clear[i], way_clear[j]) - r_min))  # tight tubes ask for less
         return bool(chord(i, j)[1].min() >= r_min + room + spacing / 2.0)
 
-    knots = [0]
-    i = 0
-    while i < count - 1:
-        lo, hi = i + 1, None  # the Stage I edge i -> i+1 is certified by the tube overlap rule
-        probe = i + 2
-        while merge and probe <= count - 1:
-            if ok(i, probe):
-                lo = probe
-                if probe == count - 1:
-                    break
-                probe = min(i + 2 * (probe - i), count - 1)
-            else:
-                hi = probe
-                break
-        while hi is not None and hi - lo > 1:
-            mid = (lo + hi) // 2
-            lo, hi = (mid, hi) if ok(i, mid) else (lo, mid)
-        knots.append(lo)
-        i = lo
+    # The Stage I edge i -> i+1 is certified by the tube overlap rule; without merging, keep every waypoint.
+    knots = greedy_walk(count, ok) if merge else list(range(count))
     centres, radii = [], []
     for a, b in zip(knots[:-1], knots[1:]):
         pts, clear = chord(a, b)
