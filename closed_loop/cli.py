@@ -9,8 +9,8 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.errors import exit_code_of
+from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.run_output import write_json
 
 from .metrics import fidelity_violations, tracking_metrics

@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from cable_lift_common.analytic_reference import AnalyticReference, Line, straight_toward
+from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference
 from cable_lift_common.trajectory_file import Trajectory
-from cable_lift_common.errors import UserError
 
 #: longest and shortest straight leg of the default reference, m, and the most legs
 DEFAULT_LEG_MAX_M = 15.0

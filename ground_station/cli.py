@@ -13,8 +13,6 @@ from cable_lift_common.errors import exit_code_of
 from . import commands
 
 
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand found in ground_station/commands/."""
     parser = argparse.ArgumentParser(

@@ -20,8 +20,8 @@ from rich.table import Table
 
 from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission, load_mission
-
 from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
+
 from .planning import PlanResult, plan_path
 from .planning.plot import save_top_view
 from .planning.shortcut import shortcut_result

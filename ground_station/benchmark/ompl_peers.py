@@ -22,7 +22,9 @@ PEERS = ("RRTstar", "InformedRRTstar", "BITstar", "RRTConnect")
 
 def run_peers(mission: Mission, seed: int, time_limit_s: float, peers: tuple[str, ...] = PEERS) -> list[dict[str, Any]]:
     """Run every peer once with OMPL seeded by `seed` (call once per fresh process)."""
-    from ompl import base as ob, geometric as og, util as ou
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
 
     ou.setLogLevel(ou.LogLevel.LOG_ERROR)
     ou.RNG.setSeed(int(seed) + 1)  # OMPL refuses seed 0

@@ -9,14 +9,14 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from cable_lift_common.errors import UserError
 from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
+from cable_lift_common.run_output import default_run_dir, write_json
 
 from ..benchmark.ompl_peers import PEERS
 from ..benchmark.report import markdown_table, runs_json, save_box_plots, save_top_views, summarize
 from ..benchmark.study import StudySpec, run_study
-from cable_lift_common.errors import UserError
-from cable_lift_common.run_output import default_run_dir, write_json
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -10,9 +10,8 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.mission import Mission, load_mission
-from cable_lift_common.system_model import GRAVITY, hover_equilibrium
-
 from cable_lift_common.run_output import check_writable, write_json
+from cable_lift_common.system_model import GRAVITY, hover_equilibrium
 
 
 def register(sub: argparse._SubParsersAction) -> None:

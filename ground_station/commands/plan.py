@@ -7,7 +7,6 @@ import argparse
 from rich.console import Console
 
 from cable_lift_common.params.planner import VARIANTS
-
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import plan_and_smooth, run_stage1, start_run

@@ -12,7 +12,6 @@ from pathlib import Path
 
 from rich.console import Console
 
-
 from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
 from ._arguments import add_run_arguments
 

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 
+from cable_lift_common.errors import NoSolutionError, UserError
 from cable_lift_common.mission import Mission
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 
-from cable_lift_common.errors import NoSolutionError, UserError
 from .result import PlanResult, TreeSnapshot
 from .tube_rrt import VARIANT_PARTS, Progress, StartGoalError, TubeRRTStar
 

@@ -8,11 +8,10 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection, PatchCollection  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
-
-import numpy as np  # noqa: E402
 
 from cable_lift_common.so3 import Array  # noqa: E402
 from cable_lift_common.world import World  # noqa: E402

@@ -13,8 +13,8 @@ import json
 import platform
 import statistics
 import tempfile
-from dataclasses import replace
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 

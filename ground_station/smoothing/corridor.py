@@ -24,7 +24,6 @@ from cable_lift_common.trajectory_file import derivative_rows
 from cable_lift_common.world import World
 
 from ..farthest_reach import greedy_walk
-
 from .hermite import hermite_columns
 
 

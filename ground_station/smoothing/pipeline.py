@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 from rich.console import Console
 
+from cable_lift_common.errors import NoSolutionError, UserError
 from cable_lift_common.mission import Mission
 from cable_lift_common.so3 import Array
 from cable_lift_common.system_model import E3, GRAVITY, hover_equilibrium
 from cable_lift_common.system_volume import SystemVolume
 from cable_lift_common.trajectory_file import PiecewisePolynomial, Trajectory
 
-from cable_lift_common.errors import NoSolutionError, UserError
 from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
@@ -28,8 +28,14 @@ from .constraints import equality_constraints
 from .corridor import Corridor, assign_balls, build_corridor, chord_progress
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
-from .timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone, stop_and_go_allocation,
-                     trapezoid_durations)
+from .timing import (
+    SampleLimits,
+    allocate_durations,
+    cone_contains,
+    project_to_tilt_cone,
+    stop_and_go_allocation,
+    trapezoid_durations,
+)
 from .verify import DenseCheck, dense_check, interpolate_forces
 
 _MAX_SAMPLES_PER_SEGMENT = 96

@@ -7,10 +7,9 @@ check guards the smoother's own entry, which can be called with limits changed i
 
 from __future__ import annotations
 
+from cable_lift_common.errors import NoSolutionError
 from cable_lift_common.mission import LimitsSpec
 from cable_lift_common.system_model import SystemParams, hover_equilibrium
-
-from cable_lift_common.errors import NoSolutionError
 
 
 def check_physics(limits: LimitsSpec, system: SystemParams) -> None:

@@ -11,8 +11,8 @@ from cable_lift_common.system_model import GRAVITY, SystemParams
 
 from .disturbance import Wind, Wrenches
 from .integrator import advance
-from .model import derivative
 from .layout import SystemState
+from .model import derivative
 
 
 @dataclass(frozen=True)
