@@ -56,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         t = time_calls(fn, arg, args.repeats, inner)
         table.add_row(name, str(n), f"{t * 1e6:.1f} us", f"{n / t:,.0f}")
     Console().print(table)
-    if w._grid is not None:
-        print(f"candidate grid: {w._grid.shape.tolist()} cells, {w._grid.mean_candidates:.1f} boxes per cell on average")
+    t = w.clearance_tables
+    print(f"candidate grid: {t.shape.tolist()} cells, {t.counts.mean():.1f} boxes per cell on average")
     return 0
 
 

@@ -9,15 +9,17 @@ because the planner asks it for thousands of points per second.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .clearance_kernel import (ClearanceTables, bind_point_clearance, grid_candidates, point_clearance,
+                               points_clearance)
 from .so3 import Array
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
 _GRID_MIN_BOXES = 24  # below this many boxes, brute force is as fast as the grid
-_GRID_AFTER = 5_000  # queried points before the candidate grid pays for its build
 _GRID_CELLS = 20_000  # target number of grid cells
 
 
@@ -53,10 +55,8 @@ class World:
         self.axis_aligned = bool(n == 0 or np.allclose(self.rotations, np.eye(3), atol=0.0))
         # Bounding-sphere radius of each box, for cheap pruning in segment queries.
         self.bounding_radii = np.linalg.norm(self.half_sizes, axis=1)
-        self._grid: _CandidateGrid | None = None
-        self._queried = 0
-        self._lower_t = tuple(float(v) for v in self.lower)
-        self._upper_t = tuple(float(v) for v in self.upper)
+        self._tables: ClearanceTables | None = None
+        self._point_query: Callable[[float, float, float], float] | None = None
 
     # ------------------------------------------------------------------ points
     @property
@@ -78,21 +78,9 @@ class World:
         return _signed_distances(self._local(p), self.half_sizes[None, :, :])
 
     def obstacle_clearance(self, points: ArrayLike) -> Array:
-        """Signed distance to the nearest obstacle for each point (M,); +inf with no obstacles.
-
-        Exact. After `_GRID_AFTER` queried points a candidate grid is built once
-        (`_CandidateGrid`), so each later point is compared with a few boxes only.
-        """
-        p = np.atleast_2d(np.asarray(points, dtype=float))
-        if self.num_obstacles == 0:
-            return np.full(p.shape[0], np.inf)
-        if self._grid is None and self.num_obstacles > _GRID_MIN_BOXES:
-            self._queried += p.shape[0]
-            if self._queried > _GRID_AFTER:
-                self.prepare_queries()
-        if self._grid is not None:
-            return self._grid.clearance(p)
-        return self.obstacle_distances(p).min(axis=1)
+        """Signed distance to the nearest obstacle for each point (M,); +inf with no obstacles (exact)."""
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+        return points_clearance(self.clearance_tables, p, False)
 
     def boundary_clearance(self, points: ArrayLike) -> Array:
         """Signed distance to the workspace boundary (M,): positive inside, negative outside."""
@@ -103,32 +91,34 @@ class World:
         outside = -np.linalg.norm(excess, axis=1)
         return np.where(inside >= 0.0, inside, outside)
 
+    @property
+    def clearance_tables(self) -> ClearanceTables:
+        """The compiled queries' view of this world, built on first use (the candidate grid takes ~0.1 s)."""
+        if self._tables is None:
+            self._tables = build_tables(self)
+        return self._tables
+
     def prepare_queries(self) -> None:
-        """Build the candidate grid now rather than after _GRID_AFTER queries (benchmarks call this before
-        timing, so no planner pays for the build and the ones that run later get it for free)."""
-        if self._grid is None and self.num_obstacles > _GRID_MIN_BOXES:
-            self._grid = _CandidateGrid(self)
+        """Build the query tables now (benchmarks call this before timing, so no planner pays for it)."""
+        _ = self.clearance_tables
 
     def clearance(self, points: ArrayLike) -> Array:
-        """Signed clearance (M,): min of obstacle and workspace-boundary distances."""
-        if self._grid is not None and np.ndim(points) == 2 and np.shape(points)[0] == 1:
-            return np.array([self.clearance_at(points[0])])  # scalar path: less numpy overhead
-        return np.minimum(self.obstacle_clearance(points), self.boundary_clearance(points))
+        """Signed clearance (M,): min of obstacle and workspace-boundary distances (`points_clearance`)."""
+        p = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+        return points_clearance(self.clearance_tables, p, True)
+
+    def point_query(self) -> Callable[[float, float, float], float]:
+        """A compiled `clearance(x, y, z)` with this world's tables bound in: ~0.4 us a call from Python
+        against ~3.5 us for `clearance_at`, which unboxes the tables each call. Compiling takes ~0.25 s,
+        once per world; the OMPL peers' validity checker uses it."""
+        if self._point_query is None:
+            self._point_query = bind_point_clearance(self.clearance_tables)
+        return self._point_query
 
     def clearance_at(self, point: ArrayLike) -> float:
-        """Signed clearance of a single point, as a float.
-
-        Same value as clearance(); with the candidate grid built, a scalar path over the
-        cell's few boxes avoids numpy's per-call overhead (planners call this per sample).
-        """
-        x, y, z = (float(v) for v in np.asarray(point, dtype=float).reshape(3))
-        lx, ly, lz = self._lower_t
-        ux, uy, uz = self._upper_t
-        boundary = min(x - lx, y - ly, z - lz, ux - x, uy - y, uz - z)
-        if self._grid is None or boundary < 0.0:
-            p = np.array([[x, y, z]])
-            return float(min(self.obstacle_clearance(p)[0], self.boundary_clearance(p)[0]))
-        return min(boundary, self._grid.clearance_scalar(x, y, z))
+        """Signed clearance of a single point, as a float (same value as clearance())."""
+        x, y, z = point
+        return point_clearance(self.clearance_tables, float(x), float(y), float(z))
 
     def nearest_obstacle(self, point: ArrayLike) -> NearestObstacle | None:
         """The box nearest to one point, its signed distance and the closest surface point."""
@@ -217,86 +207,37 @@ def _signed_distances(local: Array, half_sizes: Array) -> Array:
     return np.sqrt((np.maximum(q, 0.0) ** 2).sum(axis=-1)) + np.minimum(q.max(axis=-1), 0.0)
 
 
-class _CandidateGrid:
-    """Uniform grid over the workspace; each cell lists the boxes that can be nearest inside it.
+def grid_shape(lower: Array, upper: Array) -> Array:
+    """Cells per axis of the candidate grid: cubic cells of about volume / _GRID_CELLS.
 
-    The signed distance to a box is 1-Lipschitz, so for any point p of a cell with centre c
-    and half-diagonal h, |sdf_b(p) - sdf_b(c)| <= h. A box b can then be the nearest one at
-    p only if sdf_b(c) <= min_b' sdf_b'(c) + 2 h. Keeping exactly those boxes makes the
-    per-cell minimum exact for every point in the cell; points outside the grid fall back
-    to all boxes.
+    An axis thinner than a cell gets one layer and the cell size is recomputed over the
+    other axes, so the total stays near _GRID_CELLS.
     """
+    extent = upper - lower
+    shape = np.ones(3, dtype=np.int64)
+    free = np.ones(3, dtype=bool)
+    cell = 1.0
+    while free.any():
+        cell = float((np.prod(extent[free]) / _GRID_CELLS) ** (1.0 / free.sum()))
+        thin = free & (extent < cell)
+        if not thin.any():
+            break
+        free &= ~thin
+    shape[free] = np.maximum(np.ceil(extent[free] / cell).astype(np.int64), 1)
+    return shape
 
-    def __init__(self, world: World) -> None:
-        self.world = world
-        extent = world.upper - world.lower
-        # Cubic cells of about volume / _GRID_CELLS; an axis thinner than a cell gets one layer
-        # and the cell size is recomputed over the other axes, so the total stays near _GRID_CELLS.
-        shape = np.ones(3, dtype=int)
-        free = np.ones(3, dtype=bool)
-        cell = 1.0
-        while free.any():
-            cell = float((np.prod(extent[free]) / _GRID_CELLS) ** (1.0 / free.sum()))
-            thin = free & (extent < cell)
-            if not thin.any():
-                break
-            free &= ~thin
-        shape[free] = np.maximum(np.ceil(extent[free] / cell).astype(int), 1)
-        self.shape = shape
-        self.cell = extent / self.shape
-        half_diag = float(np.linalg.norm(self.cell) / 2.0)
-        axes = [world.lower[i] + (np.arange(self.shape[i]) + 0.5) * self.cell[i] for i in range(3)]
-        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        lists = []
-        per_chunk = max(1, 400_000 // world.num_obstacles)  # bounds the (chunk, N, 3) temporaries
-        for chunk in np.array_split(centres, max(1, len(centres) // per_chunk)):
-            d = world.obstacle_distances(chunk)
-            keep = d <= d.min(axis=1, keepdims=True) + 2.0 * half_diag
-            lists.extend(np.nonzero(row)[0] for row in keep)
-        width = max(len(c) for c in lists)
-        self.candidates = np.full((len(lists), width), -1, dtype=np.int64)
-        for i, c in enumerate(lists):
-            self.candidates[i, : len(c)] = c
-            self.candidates[i, len(c):] = c[0]  # pad with a real candidate: min is unchanged
-        self.mean_candidates = float(np.mean([len(c) for c in lists]))
-        # Plain-float copies for the scalar path: per cell, (centre, half size, R rows) per box.
-        boxes = [(tuple(map(float, world.centers[b])), tuple(map(float, world.half_sizes[b])),
-                  tuple(tuple(map(float, row)) for row in world.rotations[b].T)) for b in range(world.num_obstacles)]
-        self._cell_boxes = [[boxes[b] for b in c] for c in lists]
-        self._scalar = (tuple(float(v) for v in world.lower), tuple(float(v) for v in self.cell),
-                        tuple(int(v) for v in self.shape))
 
-    def clearance(self, points: Array) -> Array:
-        """Exact signed obstacle clearance of points (M, 3)."""
-        w = self.world
-        idx = np.floor((points - w.lower) / self.cell).astype(np.int64)
-        inside = np.all((idx >= 0) & (idx < self.shape), axis=1)
-        out = np.empty(points.shape[0])
-        if not np.all(inside):
-            out[~inside] = w.obstacle_distances(points[~inside]).min(axis=1)
-        if np.any(inside):
-            p = points[inside]
-            i = idx[inside]
-            flat = (i[:, 0] * self.shape[1] + i[:, 1]) * self.shape[2] + i[:, 2]
-            cand = self.candidates[flat]  # (M, K)
-            d = p[:, None, :] - w.centers[cand]
-            local = d if w.axis_aligned else np.einsum("mkj,mkji->mki", d, w.rotations[cand])
-            out[inside] = _signed_distances(local, w.half_sizes[cand]).min(axis=1)
-        return out
-
-    def clearance_scalar(self, x: float, y: float, z: float) -> float:
-        """Exact signed obstacle clearance of one point inside the workspace, plain floats."""
-        (lx, ly, lz), (cx, cy, cz), (nx, ny, nz) = self._scalar
-        i, j, k = min(int((x - lx) / cx), nx - 1), min(int((y - ly) / cy), ny - 1), min(int((z - lz) / cz), nz - 1)
-        best = np.inf
-        for (bx, by, bz), (hx, hy, hz), (r0, r1, r2) in self._cell_boxes[(i * ny + j) * nz + k]:
-            dx, dy, dz = x - bx, y - by, z - bz
-            # local = R^T d: the rows of R^T are the columns of R
-            qx = abs(r0[0] * dx + r0[1] * dy + r0[2] * dz) - hx
-            qy = abs(r1[0] * dx + r1[1] * dy + r1[2] * dz) - hy
-            qz = abs(r2[0] * dx + r2[1] * dy + r2[2] * dz) - hz
-            ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
-            d = (ox * ox + oy * oy + oz * oz) ** 0.5 + min(max(qx, qy, qz), 0.0)
-            if d < best:
-                best = d
-        return best
+def build_tables(world: World) -> ClearanceTables:
+    """The world as `ClearanceTables`: one cell listing every box, or (many boxes) the exact candidate grid."""
+    n = world.num_obstacles
+    one_cell = ClearanceTables(world.lower, world.upper, world.upper - world.lower, np.ones(3, dtype=np.int64),
+                               np.arange(max(n, 1), dtype=np.int64)[None, :], np.array([n], dtype=np.int64),
+                               world.centers, world.half_sizes, world.rotations, world.axis_aligned)
+    if n <= _GRID_MIN_BOXES:
+        return one_cell
+    shape = grid_shape(world.lower, world.upper)
+    cell = (world.upper - world.lower) / shape
+    axes = [world.lower[i] + (np.arange(shape[i]) + 0.5) * cell[i] for i in range(3)]
+    centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    candidates, counts = grid_candidates(one_cell, centres, float(np.linalg.norm(cell)))  # 2 x half-diagonal
+    return one_cell._replace(cell=cell, shape=shape, candidates=candidates, counts=counts)

@@ -127,9 +127,7 @@ def test_candidate_grid_is_exact(oriented):
     """After the grid is built, vector and scalar clearance equal the brute-force minimum."""
     world = random_world(11, n=60, oriented=oriented)
     rng = np.random.default_rng(3)
-    warm = rng.uniform(0, 20, (6000, 3))
-    world.clearance(warm)  # crosses the build threshold
-    assert world._grid is not None
+    assert world.clearance_tables.counts.size > 1  # the candidate grid, not one cell
     pts = np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
                           np.round(rng.uniform(0, 20, (500, 3)))])  # on cell and box borders
     brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
@@ -143,33 +141,35 @@ def test_candidate_grid_is_exact_where_the_nearest_box_changes_inside_a_cell():
     rng = np.random.default_rng(5)
     boxes = [Box(rng.uniform(1, 9, 3), rng.uniform(0.1, 0.4, 3), exp_so3(rng.normal(size=3))) for _ in range(80)]
     world = World([0, 0, 0], [10, 10, 10], boxes)
-    world.clearance(rng.uniform(0, 10, (6000, 3)))
-    grid = world._grid
-    assert grid is not None
+    grid = world.clearance_tables
+    assert grid.counts.size > 1
     corners = np.stack(np.meshgrid(*[np.arange(n + 1) * c for n, c in zip(grid.shape, grid.cell)],
                                    indexing="ij"), axis=-1).reshape(-1, 3)
     lattice = rng.uniform(0, 10, (20000, 3))
     pts = np.concatenate([corners, lattice])
     brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
-    assert np.array_equal(world.clearance(pts), brute)
+    assert np.allclose(world.clearance(pts), brute, rtol=0.0, atol=1e-12)  # a wrong candidate list errs by far more
 
 
 def test_candidate_grid_stays_small_for_thin_workspaces():
-    from cable_lift_common.world import _GRID_CELLS, _CandidateGrid
+    from cable_lift_common.world import _GRID_CELLS, grid_shape
 
     for upper in ([1000, 1000, 0.001], [1000, 0.01, 0.001], [50, 50, 15]):
         boxes = [Box(np.array([i * 0.03 * upper[0], upper[1] / 2, upper[2] / 2]), np.full(3, 0.001)) for i in range(30)]
-        grid = _CandidateGrid(World([0, 0, 0], upper, boxes))
-        assert np.prod(grid.shape) <= 1.2 * _GRID_CELLS
+        world = World([0, 0, 0], upper, boxes)
+        assert np.prod(grid_shape(world.lower, world.upper)) <= 1.2 * _GRID_CELLS
+        assert np.prod(world.clearance_tables.shape) <= 1.2 * _GRID_CELLS
 
 
-def test_prepare_queries_builds_the_grid_without_changing_answers(paper_mission):
+def test_prepare_queries_builds_the_tables_the_queries_use(paper_mission):
     from cable_lift_common.world import World
 
     fresh = World(paper_mission.world.lower, paper_mission.world.upper, paper_mission.world.boxes)
-    pts = np.random.default_rng(9).uniform(fresh.lower, fresh.upper, (300, 3))
-    before = fresh.clearance(pts)
-    assert fresh._grid is None
+    assert fresh._tables is None
     fresh.prepare_queries()
-    assert fresh._grid is not None
-    assert np.array_equal(fresh.clearance(pts), before)
+    tables = fresh._tables
+    assert tables is not None and tables.counts.size > 1
+    pts = np.random.default_rng(9).uniform(fresh.lower, fresh.upper, (300, 3))
+    brute = np.minimum(fresh.obstacle_distances(pts).min(axis=1), fresh.boundary_clearance(pts))
+    assert np.allclose(fresh.clearance(pts), brute, rtol=0.0, atol=1e-12)
+    assert fresh.clearance_tables is tables  # built once

@@ -1,7 +1,8 @@
 """OMPL peers for the study: RRTstar, InformedRRTstar, BITstar, RRTConnect on the mission's world.
 
-Validity of a state is `World.clearance(state) >= r_min`, one state per call (the same
-clearance function our planners query, counted the same way). Optimizing planners stop
+Validity of a state is `clearance(state) >= r_min`, one state per call, through the same
+compiled clearance function our planners query (`World.point_query`, bound to the world's
+tables so one call costs ~0.4 us from Python), counted the same way. Optimizing planners stop
 at their first exact solution (cost threshold = infinite cost). OMPL seeds its global RNG
 only once per process before any planner exists, so one worker process serves one seed.
 """
@@ -37,10 +38,11 @@ def run_peers(mission: Mission, seed: int, time_limit_s: float, peers: tuple[str
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
     calls = [0]
+    clearance = world.point_query()
 
     def valid(state: Any) -> bool:
         calls[0] += 1
-        return bool(world.clearance(np.array([[state[0], state[1], state[2]]]))[0] >= r_min)
+        return clearance(state[0], state[1], state[2]) >= r_min
 
     si.setStateValidityChecker(valid)
     si.setup()
