@@ -81,16 +81,16 @@ def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
 
 
 def _field(a: float, b: float) -> Superquadric:
-    return Superquadric(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]),
+    return Superquadric.of(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]),
                         rotations=np.stack([rot_z(0.4), np.eye(3)]), scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]),
                         amplitude=1.3, eta=0.7, a=a, b=b, c_floor=1e-3)
 
 
 def test_superquadric_implicit_hand_values() -> None:
-    sq = Superquadric(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 2.0, 2.0, 1e-3)
+    sq = Superquadric.of(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 2.0, 2.0, 1e-3)
     assert sq.implicit(np.array([4.0, 0.0, 0.0]))[0][0] == pytest.approx(15.0)  # u = (2, 0, 0): 2^4 - 1
     assert sq.implicit(np.array([2.0, 2.0, 2.0]))[0][0] == pytest.approx(2.0)  # (1 + 1)^1 + 1 - 1
-    sq12 = Superquadric(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 1.0, 2.0, 1e-3)
+    sq12 = Superquadric.of(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 1.0, 2.0, 1e-3)
     assert sq12.implicit(np.array([2.0, 2.0, 0.0]))[0][0] == pytest.approx(math.sqrt(2.0) - 1.0)
 
 
@@ -131,6 +131,6 @@ def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None
     kw = dict(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]), rotations=np.stack([np.eye(3)] * 2),
               scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]), amplitude=1.3, eta=0.7, a=2.0, b=2.0, c_floor=1e-3)
     x = np.array([3.5, -1.0, 4.0])
-    general, fast = Superquadric(**kw), Superquadric(**kw, axis_aligned=True)
+    general, fast = Superquadric.of(**kw), Superquadric.of(**kw, axis_aligned=True)
     np.testing.assert_allclose(fast.gradient(x), general.gradient(x), rtol=1e-14)
     np.testing.assert_allclose(fast.implicit(x)[0], general.implicit(x)[0], rtol=1e-14)

@@ -7,49 +7,88 @@ section 2: every point of the segment then has clearance >= (r_p + r_q - d) / 2 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
+from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
 from cable_lift_common.so3 import Array
-
-from .probe import ClearanceProbe
-from .vec import norm3
+from cable_lift_common.world import World
 
 
-def certify_chain(probe: ClearanceProbe, r_min: float, r_max: float, a: Array, ca: float, b: Array, cb: float,
-                  depth: int, known: dict[float, tuple[Array, float]]) -> list[tuple[Array, float]] | None:
-    """Balls (centre, clearance) after a, ending with b, forming a chain of overlapping balls, or None.
+@njit(cache=True)
+def _overlap(p: Array, cp: float, q: Array, cq: float, r_min: float, r_max: float) -> bool:
+    """The edge rule for balls (p, cp) and (q, cq): |q - p| <= min(cp, r_max) + min(cq, r_max) - 2 r_min."""
+    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz) <= min(cp, r_max) + min(cq, r_max) - 2.0 * r_min
 
-    Consecutive balls certify their piece if |q - p| <= r_p + r_q - 2 r_min (the edge rule).
-    Otherwise the failing pieces are bisected: a midpoint comes from `known` (fraction along
-    a..b -> the point and its clearance, already queried) or is queried (one vectorized call
-    per level), for at most `depth` levels; a blocked midpoint refutes the edge. Every
-    returned centre is exactly the point whose clearance was queried.
+
+@njit(cache=True)
+def chain_balls(tables: ClearanceTables, r_min: float, r_max: float, a: Array, ca: float, b: Array, cb: float,
+                depth: int, known_t: Array, known_p: Array, known_c: Array, out_p: Array, out_c: Array,
+                queries: Array) -> int:
+    """Balls after a, ending with b, forming a chain of overlapping balls; returns their count, 0 if none.
+
+    Consecutive balls certify their piece by the edge rule. Otherwise the failing pieces are
+    bisected, for at most `depth` levels: a midpoint at fraction t of a..b comes from the known
+    points (`known_t` fractions, their points and clearances, already queried) or is queried
+    (`queries[0]` counts); a blocked midpoint refutes the edge. Every returned centre is exactly
+    the point whose clearance was queried. `out_p`, `out_c` need room for 2^depth balls.
     """
-    cap = r_max
-    if norm3(b - a) <= min(ca, cap) + min(cb, cap) - 2.0 * r_min:
-        return [(b, cb)]
-    t, pts, clr = np.array([0.0, 1.0]), np.stack([a, b]), np.array([ca, cb])
+    if _overlap(a, ca, b, cb, r_min, r_max):
+        out_p[0, :] = b
+        out_c[0] = cb
+        return 1
+    size = 2**depth + 1
+    t, p, c = np.empty(size), np.empty((size, 3)), np.empty(size)
+    nt, np_, nc = np.empty(size), np.empty((size, 3)), np.empty(size)
+    t[0], t[1], c[0], c[1] = 0.0, 1.0, ca, cb
+    p[0, :] = a
+    p[1, :] = b
+    n = 2
     for level in range(depth + 1):
-        rad = np.minimum(clr, cap)
-        step = np.diff(pts, axis=0)
-        gap = np.sqrt(np.einsum("ij,ij->i", step, step))
-        bad = gap > rad[:-1] + rad[1:] - 2.0 * r_min
-        if not bad.any():
-            return list(zip(pts[1:], clr[1:].tolist()))
-        if level == depth:
-            return None
-        mid_t = (t[:-1][bad] + t[1:][bad]) / 2.0
-        mid_p = (pts[:-1][bad] + pts[1:][bad]) / 2.0
-        cm = np.full(len(mid_t), np.nan)
-        for i, m in enumerate(mid_t.tolist()):
-            if m in known:
-                mid_p[i], cm[i] = known[m]
-        ask = np.isnan(cm)
-        if ask.any():
-            cm[ask] = probe(mid_p[ask])
-        if not np.all(cm > r_min):
-            return None
-        order = np.argsort(np.concatenate([t, mid_t]), kind="stable")
-        t, pts = np.concatenate([t, mid_t])[order], np.concatenate([pts, mid_p])[order]
-        clr = np.concatenate([clr, cm])[order]
-    return None
+        m, bad = 0, False
+        for i in range(n - 1):
+            nt[m], np_[m, :], nc[m] = t[i], p[i], c[i]
+            m += 1
+            if _overlap(p[i], c[i], p[i + 1], c[i + 1], r_min, r_max):
+                continue
+            bad = True
+            if level == depth:
+                return 0
+            mt = (t[i] + t[i + 1]) / 2.0
+            found = -1
+            for k in range(known_t.shape[0]):
+                if known_t[k] == mt:
+                    found = k
+            if found >= 0:
+                np_[m, :], nc[m] = known_p[found], known_c[found]
+            else:
+                np_[m, :] = (p[i] + p[i + 1]) / 2.0
+                nc[m] = point_clearance(tables, np_[m, 0], np_[m, 1], np_[m, 2])
+                queries[0] += 1
+            if not nc[m] > r_min:
+                return 0
+            nt[m] = mt
+            m += 1
+        if not bad:
+            out_p[: n - 1, :] = p[1:n]
+            out_c[: n - 1] = c[1:n]
+            return n - 1
+        nt[m], np_[m, :], nc[m] = t[n - 1], p[n - 1], c[n - 1]
+        n = m + 1
+        t, nt = nt, t
+        p, np_ = np_, p
+        c, nc = nc, c
+    return 0
+
+
+def certify_chain(world: World, r_min: float, r_max: float, a: Array, ca: float, b: Array, cb: float,
+                  depth: int) -> list[tuple[Array, float]] | None:
+    """`chain_balls` from Python: the balls (centre, clearance) after a, ending with b, or None."""
+    out_p, out_c = np.empty((2**depth, 3)), np.empty(2**depth)
+    none = np.empty(0)
+    n = chain_balls(world.clearance_tables, r_min, r_max, np.asarray(a, float), float(ca), np.asarray(b, float),
+                    float(cb), depth, none, np.empty((0, 3)), none, out_p, out_c, np.zeros(1, dtype=np.int64))
+    return [(out_p[i].copy(), float(out_c[i])) for i in range(n)] or None

@@ -4,22 +4,24 @@ The composite cost of an edge p -> x whose parent edge is pp -> p is
     w_L |x - p| / d_ref  +  w_A A_e,   A_e = |a|^2 dt,   a = v_ref (u_out - u_in) / dt,
 with u_in, u_out the unit directions of pp -> p and p -> x (eq:uin_def, eq:uout_def).
 A node's cost J is the sum over the edges from the root (eq:total_cost_taes), so the
-turning term of an edge depends on the parent of its parent.
+turning term of an edge depends on the parent of its parent. `edge_increment` is the one
+compiled formula; the search kernel and the checks both call it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from cable_lift_common.so3 import Array
 
 from .vec import row_norms, row_units
 
 
-@dataclass(frozen=True)
-class CostModel:
+class CostModel(NamedTuple):
     """Weights of eq:total_cost_taes; w_a = 0 gives the plain length cost of Tube-RRT*."""
 
     w_l: float
@@ -29,28 +31,39 @@ class CostModel:
     dt: float
 
     def turn_energy(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
-        """A_e of eq:turn_accel_energy for edges p -> x (rows, broadcast), zero where p has no parent."""
-        out = np.atleast_2d(x - p)
-        return self._turn(np.atleast_2d(p - pp), out, row_norms(out), has_pp)
-
-    def _turn(self, inc: Array, out: Array, out_norm: Array, has_pp: Array) -> Array:
-        """A_e from the incoming and outgoing edge vectors (rows) and the outgoing lengths.
-
-        a = v_ref (u_out - u_in) / dt (eq:turn_accel2) with unit u_in, u_out, so
-        A_e = |a|^2 dt = v_ref^2 |u_out - u_in|^2 / dt and |u_out - u_in|^2 = 2 - 2 cos(theta).
-        """
-        denom = row_norms(inc) * out_norm
-        cos = np.divide(np.einsum("ij,ij->i", inc, out), denom, out=np.ones_like(denom), where=denom > 0.0)
-        return np.where(has_pp, (self.v_ref**2 / self.dt) * (2.0 - 2.0 * cos), 0.0)
+        """A_e of eq:turn_accel_energy for rows of edges p -> x, zero where p has no parent."""
+        return self._rows(turn_energy, pp, p, x, has_pp)
 
     def edge_cost(self, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
-        """Cost increment of edges p -> x (rows of (M, 3) arrays or broadcast 3-vectors), eq:total_cost_taes."""
-        out = np.atleast_2d(x - p)
-        length = row_norms(out)
-        cost = self.w_l * length / self.d_ref
-        if self.w_a > 0.0:
-            cost = cost + self.w_a * self._turn(np.atleast_2d(p - pp), out, length, has_pp)
-        return cost
+        """Cost increment of edges p -> x (rows of (M, 3) arrays, broadcast), eq:total_cost_taes."""
+        return self._rows(edge_increment, pp, p, x, has_pp)
+
+    def _rows(self, fn, pp: Array, p: Array, x: Array, has_pp: Array) -> Array:
+        rows = np.broadcast_arrays(np.atleast_2d(pp), np.atleast_2d(p), np.atleast_2d(x))
+        flags = np.broadcast_to(has_pp, rows[0].shape[:1])
+        return np.array([fn(self, bool(h), a, b, c) for h, a, b, c in zip(flags, *rows)])
+
+
+@njit(cache=True)
+def turn_energy(w: CostModel, has_pp: bool, pp: Array, p: Array, x: Array) -> float:
+    """A_e = |a|^2 dt with a = v_ref (u_out - u_in) / dt (eq:turn_accel2), i.e. v_ref^2 (2 - 2 cos theta) / dt."""
+    if not has_pp:
+        return 0.0
+    ix, iy, iz = p[0] - pp[0], p[1] - pp[1], p[2] - pp[2]
+    ox, oy, oz = x[0] - p[0], x[1] - p[1], x[2] - p[2]
+    denom = math.sqrt(ix * ix + iy * iy + iz * iz) * math.sqrt(ox * ox + oy * oy + oz * oz)
+    cos = (ix * ox + iy * oy + iz * oz) / denom if denom > 0.0 else 1.0
+    return (w.v_ref * w.v_ref / w.dt) * (2.0 - 2.0 * cos)
+
+
+@njit(cache=True)
+def edge_increment(w: CostModel, has_pp: bool, pp: Array, p: Array, x: Array) -> float:
+    """w_L |x - p| / d_ref + w_A A_e for the edge p -> x with parent edge pp -> p (eq:total_cost_taes)."""
+    ox, oy, oz = x[0] - p[0], x[1] - p[1], x[2] - p[2]
+    cost = w.w_l * math.sqrt(ox * ox + oy * oy + oz * oz) / w.d_ref
+    if w.w_a > 0.0:
+        cost += w.w_a * turn_energy(w, has_pp, pp, p, x)
+    return cost
 
 
 def path_length(points: Array) -> float:

@@ -3,21 +3,22 @@
 The forces are evaluated at the standard RRT* tentative point xi_s = xi_near + eps_0 u_rand
 (eq:standard_rrt_expand): at xi_near itself the line term would vanish identically,
 since v = xi_near - xi_p is parallel to l (eq:previous_direction). docs/design.md explains.
+Everything here is compiled (numba) because the search kernel calls it every iteration;
+the scalar pieces are plain functions Python can call too.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from cable_lift_common.so3 import Array
 
-from .vec import norm3, unit3
 
-
-@dataclass(frozen=True)
-class Superquadric:
+class Superquadric(NamedTuple):
     """Superquadric repulsive potential U = A exp(-eta C) / C of every box, in the box's own frame.
 
     The scaling functions are constant, f_i = h_i + r_min (the box half-size grown by the
@@ -32,66 +33,149 @@ class Superquadric:
     a: float
     b: float
     c_floor: float
-    axis_aligned: bool = False  # all rotations are the identity: skip the frame changes
+    axis_aligned: bool  # all rotations are the identity: skip the frame changes
+    inv_scales: Array  # (N, 3) 1 / f_i, so the hot loop multiplies instead of dividing
+
+    @classmethod
+    def of(cls, centers: Array, rotations: Array, scales: Array, amplitude: float, eta: float, a: float, b: float,
+           c_floor: float, axis_aligned: bool = False) -> Superquadric:
+        """The potential of boxes with these scaling functions (the inverse scales are derived)."""
+        scales = np.asarray(scales, float)
+        return cls(np.asarray(centers, float), np.asarray(rotations, float), scales, float(amplitude), float(eta),
+                   float(a), float(b), float(c_floor), bool(axis_aligned), 1.0 / scales)
 
     def implicit(self, x: Array) -> tuple[Array, Array]:
         """C(xi) of every box and its gradient in world coordinates, (N,), (N, 3)."""
-        local = x - self.centers
-        if not self.axis_aligned:
-            local = np.einsum("nji,nj->ni", self.rotations, local)  # R^T (x - c)
-        u = np.abs(local) / self.scales
-        a, b = self.a, self.b
-        s = u[:, 0] ** (2 * b) + u[:, 1] ** (2 * b)
-        c = s ** (a / b) + u[:, 2] ** (2 * a) - 1.0
-        s_pow = np.where(s > 0.0, s ** (a / b - 1.0), 0.0) if a < b else s ** (a / b - 1.0)
-        g = np.empty_like(local)
-        g[:, :2] = 2 * a * s_pow[:, None] * u[:, :2] ** (2 * b - 1)
-        g[:, 2] = 2 * a * u[:, 2] ** (2 * a - 1)
-        g *= np.sign(local) / self.scales
-        return c, g if self.axis_aligned else np.einsum("nij,nj->ni", self.rotations, g)
+        return superquadric_implicit(self, np.asarray(x, float))
 
     def potential(self, x: Array) -> float:
         """Sum over boxes of U(xi), with C floored at c_floor."""
-        c, _ = self.implicit(x)
-        c = np.maximum(c, self.c_floor)
-        return float(np.sum(self.amplitude * np.exp(-self.eta * c) / c))
+        return superquadric_potential(self, np.asarray(x, float))
 
     def gradient(self, x: Array) -> Array:
-        """Analytic grad U summed over boxes; dU/dC = -A exp(-eta C) (eta C + 1) / C^2.
-
-        Where C < c_floor, dU/dC is taken at the floor, so the push still points outwards.
-        """
-        c, dc = self.implicit(x)
-        c = np.maximum(c, self.c_floor)
-        du = -self.amplitude * np.exp(-self.eta * c) * (self.eta * c + 1.0) / c**2
-        return (du[:, None] * dc).sum(axis=0)
+        """Analytic grad U summed over boxes (see `superquadric_gradient`)."""
+        return superquadric_gradient(self, np.asarray(x, float))
 
 
+EXP_UNDERFLOW = 746.0  # exp(-t) is exactly 0.0 in IEEE double beyond t = 745.2
+
+
+@njit(cache=True)
+def _box_local(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float]:
+    """x in the frame of box n: R^T (x - c)."""
+    dx, dy, dz = x[0] - sq.centers[n, 0], x[1] - sq.centers[n, 1], x[2] - sq.centers[n, 2]
+    if sq.axis_aligned:
+        return dx, dy, dz
+    r = sq.rotations[n]
+    return (r[0, 0] * dx + r[1, 0] * dy + r[2, 0] * dz, r[0, 1] * dx + r[1, 1] * dy + r[2, 1] * dz,
+            r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz)
+
+
+@njit(cache=True)
+def box_implicit(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float, float]:
+    """C of box n at x and its world gradient (gx, gy, gz):
+    C = (u1^(2b) + u2^(2b))^(a/b) + u3^(2a) - 1 with u = |R^T (x - c)| / f.
+
+    The default shape a = b = 2 is C = u1^4 + u2^4 + u3^4 - 1 with gradient 4 u_i^3 / f_i
+    (signed u): written with products, it costs a few nanoseconds instead of eight pow calls.
+    """
+    lx, ly, lz = _box_local(sq, n, x)
+    ix, iy, iz = sq.inv_scales[n, 0], sq.inv_scales[n, 1], sq.inv_scales[n, 2]
+    a, b = sq.a, sq.b
+    if a == 2.0 and b == 2.0:
+        ux, uy, uz = lx * ix, ly * iy, lz * iz
+        ux2, uy2, uz2 = ux * ux, uy * uy, uz * uz
+        c = (ux2 * ux2 + uy2 * uy2) + uz2 * uz2 - 1.0
+        gx, gy, gz = 4.0 * ux2 * ux * ix, 4.0 * uy2 * uy * iy, 4.0 * uz2 * uz * iz
+    else:
+        ux, uy, uz = abs(lx) * ix, abs(ly) * iy, abs(lz) * iz
+        s = ux ** (2 * b) + uy ** (2 * b)
+        c = s ** (a / b) + uz ** (2 * a) - 1.0
+        s_pow = s ** (a / b - 1.0) if (s > 0.0 or a >= b) else 0.0
+        gx = 2 * a * s_pow * ux ** (2 * b - 1) * np.sign(lx) * ix
+        gy = 2 * a * s_pow * uy ** (2 * b - 1) * np.sign(ly) * iy
+        gz = 2 * a * uz ** (2 * a - 1) * np.sign(lz) * iz
+    if sq.axis_aligned:
+        return c, gx, gy, gz
+    r = sq.rotations[n]
+    return (c, r[0, 0] * gx + r[0, 1] * gy + r[0, 2] * gz, r[1, 0] * gx + r[1, 1] * gy + r[1, 2] * gz,
+            r[2, 0] * gx + r[2, 1] * gy + r[2, 2] * gz)
+
+
+@njit(cache=True)
+def superquadric_implicit(sq: Superquadric, x: Array) -> tuple[Array, Array]:
+    """C of every box and its world gradient, (N,), (N, 3)."""
+    n = sq.centers.shape[0]
+    c, g = np.empty(n), np.empty((n, 3))
+    for i in range(n):
+        c[i], g[i, 0], g[i, 1], g[i, 2] = box_implicit(sq, i, x)
+    return c, g
+
+
+@njit(cache=True)
+def superquadric_potential(sq: Superquadric, x: Array) -> float:
+    """Sum over boxes of A exp(-eta C) / C with C floored at c_floor."""
+    total = 0.0
+    for i in range(sq.centers.shape[0]):
+        c = max(box_implicit(sq, i, x)[0], sq.c_floor)
+        total += sq.amplitude * math.exp(-sq.eta * c) / c
+    return total
+
+
+@njit(cache=True)
+def superquadric_gradient(sq: Superquadric, x: Array) -> Array:
+    """grad U summed over boxes; dU/dC = -A exp(-eta C) (eta C + 1) / C^2.
+
+    Where C < c_floor, dU/dC is taken at the floor, so the push still points outwards. A box with
+    eta C > EXP_UNDERFLOW adds exactly zero (exp underflows), so it is skipped without changing a bit;
+    since C >= max_i u_i^(2a) - 1 for every shape, most far boxes are skipped before C is formed.
+    """
+    g = np.zeros(3)
+    u_skip = (EXP_UNDERFLOW / sq.eta + 1.0) ** (1.0 / (2.0 * sq.a))
+    for i in range(sq.centers.shape[0]):
+        lx, ly, lz = _box_local(sq, i, x)
+        u_max = max(abs(lx) * sq.inv_scales[i, 0], max(abs(ly) * sq.inv_scales[i, 1], abs(lz) * sq.inv_scales[i, 2]))
+        if u_max > u_skip:
+            continue
+        c, gx, gy, gz = box_implicit(sq, i, x)
+        c = max(c, sq.c_floor)
+        if sq.eta * c > EXP_UNDERFLOW:
+            continue
+        du = -sq.amplitude * math.exp(-sq.eta * c) * (sq.eta * c + 1.0) / (c * c)
+        g[0] += du * gx
+        g[1] += du * gy
+        g[2] += du * gz
+    return g
+
+
+@njit(cache=True)
 def adaptive_weight(d_obs: float, d0: float, f_norm: float, f0: float) -> float:
     """alpha(xi) = alpha_obs alpha_F of eq:alpha, clipped to [0, 1]."""
     alpha_obs = min(max((d0 - d_obs) / d0, 0.0), 1.0)
     return alpha_obs * f_norm / (f_norm + f0)
 
 
+@njit(cache=True)
 def turn_step(eps0: float, tau: float, beta: float, angle: float) -> float:
     """epsilon_1 = eps0 (tau + (1 - tau) exp(-beta theta / pi)), the turn-angle candidate step."""
-    return eps0 * (tau + (1.0 - tau) * np.exp(-beta * angle / np.pi))
+    return eps0 * (tau + (1.0 - tau) * math.exp(-beta * angle / math.pi))
 
 
+@njit(cache=True)
 def density_step(eps0: float, k_lambda: float, s_max: float, rho_mean: float, rho_k: float) -> float:
     """epsilon_2 of eq:eps_proj_Slambda: eps0 (1 + Pi_[-S_max, S_max](S_lambda_k))."""
     s = k_lambda * (rho_mean - rho_k) / (1.0 - rho_mean) if rho_mean < 1.0 else -s_max
-    return eps0 * (1.0 + float(np.clip(s, -s_max, s_max)))  # the projection onto an interval is a clip
+    return eps0 * (1.0 + min(max(s, -s_max), s_max))  # the projection onto an interval is a clip
 
 
+@njit(cache=True)
 def softmin(x1: float, x2: float, alpha: float) -> float:
     """softmin_alpha(x1, x2) = m - log(exp(-alpha (x1 - m)) + exp(-alpha (x2 - m))) / alpha, m = min."""
     m = min(x1, x2)
-    return m - np.log(np.exp(-alpha * (x1 - m)) + np.exp(-alpha * (x2 - m))) / alpha
+    return m - math.log(math.exp(-alpha * (x1 - m)) + math.exp(-alpha * (x2 - m))) / alpha
 
 
-@dataclass(frozen=True)
-class ExtensionParams:
+class ExtensionParams(NamedTuple):
     """Constants of Algorithm alg:adaptive_expand."""
 
     eps0: float
@@ -108,45 +192,49 @@ class ExtensionParams:
     s_lambda_max: float
 
 
-class AdaptiveExtender:
-    """Algorithm alg:adaptive_expand: xi_new = xi_near + eps d (eq:tree_expand)."""
+@njit(cache=True)
+def _dot(u: Array, v: Array) -> float:
+    """u . v for 3-vectors (numba's @ would call BLAS)."""
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
 
-    def __init__(self, field: Superquadric | None, goal: Array, p: ExtensionParams, rng: np.random.Generator) -> None:
-        self.field = field
-        self.goal = np.asarray(goal, float)
-        self.p = p
-        self.rng = rng
 
-    def force(self, x: Array, parent: Array | None, near: Array) -> Array:
-        """F_tot = F_att + F_rep + F_line at x (eq:total_force)."""
-        p = self.p
-        f = p.k_att * (self.goal - x)
-        if self.field is not None:
-            f = f - p.k_rep * self.field.gradient(x)
-        if parent is not None:
-            ell = unit3(near - parent)  # eq:previous_direction
-            v = x - parent
-            f = f - p.k_line * (v - (v @ ell) * ell)
-        return f
+@njit(cache=True)
+def _unit(v: Array) -> Array:
+    """v / |v|; the zero vector stays zero."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return v / n if n > 0.0 else v.copy()
 
-    def extend(self, near: Array, parent: Array | None, d_obs: float, rand: Array,
-               rho_mean: float, rho_k: float) -> Array:
-        """The new point from the nearest node `near` (its parent and obstacle distance) toward `rand`."""
-        p = self.p
-        u_rand = unit3(rand - near)  # eq:rand_direction
-        fused = u_rand  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
-        if d_obs < p.d0:
-            f = self.force(near + p.eps0 * u_rand, parent, near)
-            f_norm = norm3(f)
-            u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
-            alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
-            fused = unit3(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
-            if not np.any(fused):
-                fused = u_rand
-        d = u_rand if self.rng.uniform() <= p.p_e else fused  # eq:fallback_cn
-        angle = 0.0
-        if parent is not None:
-            angle = float(np.arccos(np.clip(unit3(near - parent) @ d, -1.0, 1.0)))
-        eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
-        eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
-        return near + softmin(eps1, eps2, p.softmin_alpha) * d  # eq:tree_expand
+
+@njit(cache=True)
+def total_force(p: ExtensionParams, field: Superquadric, goal: Array, x: Array, has_parent: bool, parent: Array,
+                near: Array) -> Array:
+    """F_tot = F_att + F_rep + F_line at x (eq:total_force); F_line only when the near node has a parent."""
+    f = p.k_att * (goal - x) - p.k_rep * superquadric_gradient(field, x)
+    if has_parent:
+        ell = _unit(near - parent)  # eq:previous_direction
+        v = x - parent
+        f -= p.k_line * (v - _dot(v, ell) * ell)
+    return f
+
+
+@njit(cache=True)
+def extend(p: ExtensionParams, field: Superquadric, goal: Array, rng: np.random.Generator, near: Array,
+           has_parent: bool, parent: Array, d_obs: float, rand: Array, rho_mean: float, rho_k: float) -> Array:
+    """The new point xi_near + eps d (eq:tree_expand) from the nearest node toward `rand`."""
+    u_rand = _unit(rand - near)  # eq:rand_direction
+    fused = u_rand  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
+    if d_obs < p.d0:
+        f = total_force(p, field, goal, near + p.eps0 * u_rand, has_parent, parent, near)
+        f_norm = math.sqrt(_dot(f, f))
+        u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
+        alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
+        fused = _unit(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
+        if not np.any(fused):
+            fused = u_rand
+    d = u_rand if rng.random() <= p.p_e else fused  # eq:fallback_cn
+    angle = 0.0
+    if has_parent:
+        angle = math.acos(min(max(_dot(_unit(near - parent), d), -1.0), 1.0))
+    eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
+    eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
+    return near + softmin(eps1, eps2, p.softmin_alpha) * d  # eq:tree_expand

@@ -3,19 +3,33 @@
 `Regions` is the Voronoi partition of the workspace into K subregions X_k. The generators
 form a regular lattice (cell centres of an n_x x n_y x n_z grid), so each Voronoi cell is
 exactly one grid box: uniform sampling inside X_k (eq:sampling) needs no rejection.
-`ActiveSampler` is Algorithm alg:bass_srrtstar_cn (Beta priors, Thompson sampling, the
-mixture eq:sampling_mixture_cn and the posterior update eq:beta_update);
-`UniformSampler` is Tube-RRT*'s uniform sampling with goal bias.
+`draw_sample` and `update_posterior` are Algorithm alg:bass_srrtstar_cn (Beta priors, Thompson
+sampling, the mixture eq:sampling_mixture_cn and the posterior update eq:beta_update) or, with
+`mixed` false, Tube-RRT*'s uniform sampling with goal bias; they are compiled because the
+search kernel draws every sample through them. `ActiveSampler` / `UniformSampler` call them
+from Python.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from cable_lift_common.so3 import Array
+
+
+@njit(cache=True)
+def region_index(lower: Array, cell: Array, counts: Array, x: Array) -> int:
+    """k of the subregion X_k holding x (nearest lattice generator; ties to the lower cell)."""
+    idx = 0
+    for a in range(3):
+        i = min(max(int(math.floor((x[a] - lower[a]) / cell[a])), 0), counts[a] - 1)
+        idx = idx * counts[a] + i
+    return idx
 
 
 class Regions:
@@ -38,13 +52,13 @@ class Regions:
 
     def index_of(self, x: Array) -> int:
         """k of the subregion X_k holding point x (nearest generator; ties to the lower cell)."""
-        n = self.counts
-        i, j, k = (min(max(int((x[a] - self.lower[a]) // self.cell[a]), 0), int(n[a]) - 1) for a in range(3))
-        return int((i * n[1] + j) * n[2] + k)
+        return region_index(self.lower, self.cell, self.counts, np.asarray(x, float))
 
     def sample_in(self, k: int, rng: np.random.Generator) -> Array:
         """A uniform point of X_k (eq:sampling)."""
-        return self.cell_lower[k] + rng.uniform(size=3) * self.cell
+        out = np.empty(3)
+        _uniform_in(self.cell_lower[k], self.cell, rng, out)
+        return out
 
     def estimate_density(self, blocked: Callable[[Array], Array], samples: int, rng: np.random.Generator) -> Array:
         """Monte Carlo rho_k^obs: the fraction of uniform points of X_k where `blocked` is true."""
@@ -72,52 +86,141 @@ def beta_prior(density: Array, kappa_p: float) -> tuple[Array, Array]:
     return 1.0 + kappa_p * (1.0 - density), 1.0 + kappa_p * density
 
 
-class ActiveSampler:
+@njit(cache=True)
+def tsang_constants(shape):  # noqa: ANN001, ANN201 - compiled for floats and for arrays
+    """d = shape - 1/3 and c = 1 / sqrt(9 d) of Marsaglia and Tsang's gamma sampler (floats or arrays)."""
+    d = shape - 1.0 / 3.0
+    return d, 1.0 / np.sqrt(9.0 * d)
+
+
+def tsang_table(alpha: Array, beta: Array) -> Array:
+    """(K, 4) constants for the Beta(alpha_k, beta_k) draws."""
+    return np.column_stack(tsang_constants(alpha) + tsang_constants(beta))
+
+
+@njit(cache=True)
+def _standard_gamma(rng: np.random.Generator, shape: float, d: float, c: float) -> float:
+    """A Gamma(shape, 1) variate for shape >= 1 (the Beta posteriors never go below 1).
+
+    NumPy's own algorithm (the exponential at shape 1, else Marsaglia and Tsang's squeeze and
+    rejection), so rng.beta(a, b) == x / (x + y) draw for draw; d and c come precomputed.
+    """
+    if shape == 1.0:
+        return rng.standard_exponential()
+    while True:
+        v = -1.0
+        while v <= 0.0:
+            x = rng.standard_normal()
+            v = 1.0 + c * x
+        v = v * v * v
+        u = rng.random()
+        if u < 1.0 - 0.0331 * (x * x) * (x * x):
+            return d * v
+        if math.log(u) < 0.5 * x * x + d * (1.0 - v + math.log(v)):
+            return d * v
+
+
+class SamplerState(NamedTuple):
+    """What a draw needs; `alpha`, `beta` are the posteriors, updated in place."""
+
+    lower: Array
+    upper: Array
+    cell_lower: Array  # (K, 3)
+    cell: Array
+    goal: Array
+    alpha: Array  # (K,)
+    beta: Array  # (K,)
+    tsang: Array  # (K, 4): Marsaglia-Tsang constants (d, c) of alpha_k and of beta_k, kept with them
+    epsilon_u: float  # mixed only
+    p_goal: float
+    mixed: bool  # Algorithm alg:bass_srrtstar_cn; else uniform + goal bias
+
+
+@njit(cache=True)
+def _uniform_in(lower: Array, size: Array, rng: np.random.Generator, out: Array) -> None:
+    """A uniform point of the box lower + [0, size] into out."""
+    for a in range(3):
+        out[a] = lower[a] + rng.random() * size[a]
+
+
+@njit(cache=True)
+def draw_sample(s: SamplerState, rng: np.random.Generator, out: Array) -> int:
+    """Write xi_rand into out; returns the Thompson-chosen subregion, or -1 (uniform or goal sample)."""
+    if s.mixed and rng.random() < s.epsilon_u:
+        _uniform_in(s.lower, s.upper - s.lower, rng, out)
+        return -1
+    if rng.random() < s.p_goal:
+        out[:] = s.goal
+        return -1
+    if not s.mixed:
+        _uniform_in(s.lower, s.upper - s.lower, rng, out)
+        return -1
+    best, best_theta = 0, -1.0
+    for k in range(s.alpha.shape[0]):
+        x = _standard_gamma(rng, s.alpha[k], s.tsang[k, 0], s.tsang[k, 1])
+        theta = x / (x + _standard_gamma(rng, s.beta[k], s.tsang[k, 2], s.tsang[k, 3]))  # eq:beta_sample
+        if theta > best_theta:
+            best, best_theta = k, theta  # eq:best_region
+    _uniform_in(s.cell_lower[best], s.cell, rng, out)  # eq:sampling
+    return best
+
+
+@njit(cache=True)
+def update_posterior(s: SamplerState, region: int, success: bool) -> None:
+    """eq:beta_update for the chosen subregion (skipped for uniform and goal samples, region -1)."""
+    if region < 0:
+        return
+    if success:
+        s.alpha[region] += 1.0
+        s.tsang[region, 0], s.tsang[region, 1] = tsang_constants(s.alpha[region])
+    else:
+        s.beta[region] += 1.0
+        s.tsang[region, 2], s.tsang[region, 3] = tsang_constants(s.beta[region])
+
+
+class _Sampler:
+    """Python access to `draw_sample` / `update_posterior` (the search kernel takes `state`)."""
+
+    def __init__(self, state: SamplerState, rng: np.random.Generator) -> None:
+        self.state = state
+        self.rng = rng
+
+    @property
+    def alpha(self) -> Array:
+        return self.state.alpha
+
+    @property
+    def beta(self) -> Array:
+        return self.state.beta
+
+    def sample(self) -> Sample:
+        """Draw xi_rand."""
+        out = np.empty(3)
+        k = draw_sample(self.state, self.rng, out)
+        return Sample(out, None if k < 0 else int(k))
+
+    def update(self, sample: Sample, success: bool) -> None:
+        """The posterior update for the sample's subregion."""
+        update_posterior(self.state, -1 if sample.region is None else sample.region, success)
+
+
+class ActiveSampler(_Sampler):
     """Algorithm alg:bass_srrtstar_cn: eps_u global uniform, else goal (p_g) or a Thompson-chosen subregion."""
 
     def __init__(self, regions: Regions, goal: Array, epsilon_u: float, p_goal: float, kappa_p: float,
                  rng: np.random.Generator) -> None:
-        self.regions = regions
-        self.goal = np.asarray(goal, float)
-        self.epsilon_u = epsilon_u
-        self.p_goal = p_goal
-        self.rng = rng
-        self.alpha, self.beta = beta_prior(regions.density, kappa_p)
-
-    def sample(self) -> Sample:
-        """Draw xi_rand from the mixture eq:sampling_mixture_cn."""
-        rng = self.rng
-        if rng.uniform() < self.epsilon_u:
-            return Sample(rng.uniform(self.regions.lower, self.regions.upper), None)
-        if rng.uniform() < self.p_goal:
-            return Sample(self.goal.copy(), None)
-        theta = rng.beta(self.alpha, self.beta)  # eq:beta_sample
-        k = int(np.argmax(theta))  # eq:best_region
-        return Sample(self.regions.sample_in(k, rng), k)
-
-    def update(self, sample: Sample, success: bool) -> None:
-        """eq:beta_update for the chosen subregion (skipped for uniform and goal samples)."""
-        if sample.region is None:
-            return
-        y = 1.0 if success else 0.0
-        self.alpha[sample.region] += y
-        self.beta[sample.region] += 1.0 - y
+        alpha, beta = beta_prior(regions.density, kappa_p)
+        super().__init__(SamplerState(regions.lower, regions.upper, regions.cell_lower, regions.cell,
+                                      np.asarray(goal, float), alpha, beta, tsang_table(alpha, beta),
+                                      float(epsilon_u), float(p_goal), True),
+                         rng)
 
 
-class UniformSampler:
+class UniformSampler(_Sampler):
     """Tube-RRT*'s sampling: the goal with probability p_g, else uniform over the workspace."""
 
     def __init__(self, lower: Array, upper: Array, goal: Array, p_goal: float, rng: np.random.Generator) -> None:
-        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
-        self.goal = np.asarray(goal, float)
-        self.p_goal = p_goal
-        self.rng = rng
-
-    def sample(self) -> Sample:
-        """Draw xi_rand."""
-        if self.rng.uniform() < self.p_goal:
-            return Sample(self.goal.copy(), None)
-        return Sample(self.rng.uniform(self.lower, self.upper), None)
-
-    def update(self, sample: Sample, success: bool) -> None:
-        """Uniform sampling learns nothing."""
+        lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+        ones = np.ones(1)
+        super().__init__(SamplerState(lower, upper, lower[None, :], upper - lower, np.asarray(goal, float),
+                                      ones, ones.copy(), tsang_table(ones, ones), 0.0, float(p_goal), False), rng)

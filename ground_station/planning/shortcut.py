@@ -20,7 +20,6 @@ from cable_lift_common.world import World
 from ..farthest_reach import greedy_walk
 from .certify import certify_chain
 from .cost import path_length, turning_angle_sum
-from .probe import ClearanceProbe
 from .result import PlanResult
 
 
@@ -33,16 +32,15 @@ def shortcut_path(world: World, waypoints: Array, r_min: float, r_max: float,
     next waypoint is an edge of the input chain and is kept as planned when this depth does not
     re-certify it.
     """
-    probe = ClearanceProbe(world)
-    clear = probe(waypoints)
+    clear = world.clearance(waypoints)
     count = len(waypoints)
 
     chains: dict[tuple[int, int], list[tuple[Array, float]] | None] = {}
 
     def chain(i: int, j: int) -> list[tuple[Array, float]] | None:
         if (i, j) not in chains:
-            chains[(i, j)] = certify_chain(probe, r_min, r_max, waypoints[i], float(clear[i]), waypoints[j],
-                                           float(clear[j]), depth, {})
+            chains[(i, j)] = certify_chain(world, r_min, r_max, waypoints[i], float(clear[i]), waypoints[j],
+                                           float(clear[j]), depth)
         return chains[(i, j)]
 
     kept = greedy_walk(count, lambda i, j: chain(i, j) is not None)

@@ -1,90 +1,163 @@
 """The search tree of Tube-RRT*: nodes are balls (centre, tube radius) with parent links and costs.
 
-Storage is a set of preallocated numpy arrays (grown by doubling) so nearest-neighbour
-and radius queries are one vectorized pass over the node positions. Costs follow
-eq:total_cost_taes, whose turning term needs each node's grandparent: when a node is
-re-parented, `reparent` recomputes the costs of its whole subtree so every stored cost
-equals the cost recomputed from the root.
+Storage is preallocated numpy arrays (`TreeArrays`, grown by the Python side when full) that
+the compiled search edits in place; children are linked lists (first child, next sibling).
+Costs follow eq:total_cost_taes, whose turning term needs each node's grandparent: when a
+node is re-parented, `reparent` recomputes its whole subtree so every stored cost equals the
+cost recomputed from the root.
 """
 
 from __future__ import annotations
 
+import math
+from typing import NamedTuple
+
 import numpy as np
+from numba import njit
 
 from cable_lift_common.so3 import Array
 
-from .cost import CostModel
-from .vec import row_norms
+from .cost import CostModel, edge_increment
 
 NO_PARENT = -1
 
 
+class TreeArrays(NamedTuple):
+    """Node storage; `size[0]` nodes are in use."""
+
+    pos: Array  # (cap, 3) centres
+    radius: Array  # (cap,) tube radius: clearance capped at r_max
+    clearance: Array  # (cap,)
+    parent: Array  # (cap,) int64, NO_PARENT at the root
+    cost: Array  # (cap,) J from the root
+    first_child: Array  # (cap,) int64, -1 when none
+    next_sibling: Array  # (cap,) int64, -1 when last
+    size: Array  # (1,) int64
+
+
+def empty_tree(capacity: int) -> TreeArrays:
+    """Storage for `capacity` nodes, none in use."""
+    links = np.full(capacity, -1, dtype=np.int64)
+    return TreeArrays(np.zeros((capacity, 3)), np.zeros(capacity), np.zeros(capacity), links.copy(),
+                      np.zeros(capacity), links.copy(), links.copy(), np.zeros(1, dtype=np.int64))
+
+
+def grown(t: TreeArrays, capacity: int) -> TreeArrays:
+    """A copy of t with room for `capacity` nodes."""
+    out = empty_tree(capacity)
+    n = int(t.size[0])
+    for old, new in zip(t[:-1], out[:-1]):
+        new[:n] = old[:n]
+    out.size[0] = n
+    return out
+
+
+@njit(cache=True)
+def edge_cost_from(w: CostModel, t: TreeArrays, i: int, x: Array) -> float:
+    """Cost increment of the edge node i -> x (its turning term uses i's parent)."""
+    pp = t.parent[i]
+    return edge_increment(w, pp != NO_PARENT, t.pos[max(pp, 0)], t.pos[i], x)
+
+
+@njit(cache=True)
+def add_node(t: TreeArrays, x: Array, r: float, c: float, parent: int, cost: float) -> int:
+    """Append a node (the caller keeps capacity) and link it under `parent`; returns its index."""
+    i = t.size[0]
+    t.pos[i, :] = x
+    t.radius[i], t.clearance[i], t.parent[i], t.cost[i] = r, c, parent, cost
+    t.first_child[i] = -1
+    t.next_sibling[i] = -1
+    if parent != NO_PARENT:
+        t.next_sibling[i] = t.first_child[parent]
+        t.first_child[parent] = i
+    t.size[0] = i + 1
+    return i
+
+
+@njit(cache=True)
+def nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
+    """Index of the node nearest to x and its distance."""
+    best, best_d2 = 0, np.inf
+    for i in range(t.size[0]):
+        dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < best_d2:
+            best, best_d2 = i, d2
+    return best, math.sqrt(best_d2)
+
+
+@njit(cache=True)
+def is_ancestor(t: TreeArrays, a: int, i: int) -> bool:
+    """True when node a lies on the root path of node i (or is i)."""
+    while i != NO_PARENT:
+        if i == a:
+            return True
+        i = t.parent[i]
+    return False
+
+
+@njit(cache=True)
+def reparent(w: CostModel, t: TreeArrays, j: int, new_parent: int, stack: Array) -> None:
+    """Make new_parent the parent of j and recompute the costs of j's subtree (parents before children)."""
+    old = t.parent[j]
+    if t.first_child[old] == j:
+        t.first_child[old] = t.next_sibling[j]
+    else:
+        k = t.first_child[old]
+        while t.next_sibling[k] != j:
+            k = t.next_sibling[k]
+        t.next_sibling[k] = t.next_sibling[j]
+    t.parent[j] = new_parent
+    t.next_sibling[j] = t.first_child[new_parent]
+    t.first_child[new_parent] = j
+    top = 0
+    stack[0] = j
+    while top >= 0:
+        n = stack[top]
+        top -= 1
+        p = t.parent[n]
+        t.cost[n] = t.cost[p] + edge_cost_from(w, t, p, t.pos[n])
+        c = t.first_child[n]
+        while c != -1:
+            top += 1
+            stack[top] = c
+            c = t.next_sibling[c]
+
+
 class Tree:
-    """Ball tree rooted at the start: positions, radii, clearances, parents, children and costs."""
+    """The planner's tree: `TreeArrays` plus growth, root paths and an independent cost check."""
 
     def __init__(self, root: Array, radius: float, clearance: float, cost: CostModel, capacity: int = 1024) -> None:
         self.cost_model = cost
-        self.pos = np.zeros((capacity, 3))
-        self.radius = np.zeros(capacity)
-        self.clearance = np.zeros(capacity)
-        self.parent = np.full(capacity, NO_PARENT, dtype=np.int64)
-        self.cost = np.zeros(capacity)
-        self.children: list[list[int]] = []
-        self.size = 0
-        self.add(root, radius, clearance, NO_PARENT, 0.0)
+        self.arrays = empty_tree(capacity)
+        add_node(self.arrays, np.asarray(root, float), radius, clearance, NO_PARENT, 0.0)
 
-    # ----------------------------------------------------------- building
-    def add(self, pos: Array, radius: float, clearance: float, parent: int, cost: float) -> int:
-        """Append a node and link it to its parent; returns its index."""
-        if self.size == len(self.radius):
-            self._grow()
-        i = self.size
-        self.pos[i] = pos
-        self.radius[i] = radius
-        self.clearance[i] = clearance
-        self.parent[i] = parent
-        self.cost[i] = cost
-        self.children.append([])
-        if parent != NO_PARENT:
-            self.children[parent].append(i)
-        self.size += 1
-        return i
+    @property
+    def size(self) -> int:
+        """Nodes in use."""
+        return int(self.arrays.size[0])
 
-    def _grow(self) -> None:
-        n = 2 * len(self.radius)
-        for name in ("pos", "radius", "clearance", "cost"):
-            old = getattr(self, name)
-            new = np.zeros((n,) + old.shape[1:])
-            new[: self.size] = old[: self.size]
-            setattr(self, name, new)
-        parent = np.full(n, NO_PARENT, dtype=np.int64)
-        parent[: self.size] = self.parent[: self.size]
-        self.parent = parent
+    @property
+    def pos(self) -> Array:
+        return self.arrays.pos
 
-    # ------------------------------------------------------------ queries
-    def nearest(self, x: Array) -> int:
-        """Index of the node nearest to x (one vectorized pass)."""
-        d = self.pos[: self.size] - x
-        return int(np.argmin(np.einsum("ij,ij->i", d, d)))
+    @property
+    def radius(self) -> Array:
+        return self.arrays.radius
 
-    def within(self, x: Array, r: float) -> tuple[Array, Array]:
-        """Indices of nodes within distance r of x, and their distances."""
-        d = row_norms(self.pos[: self.size] - x)
-        idx = np.nonzero(d <= r)[0]
-        return idx, d[idx]
+    @property
+    def parent(self) -> Array:
+        return self.arrays.parent
 
-    def costs_via(self, parents: Array, x: Array) -> Array:
-        """Cost of x if attached to each candidate parent (eq:total_cost_taes, incremental)."""
-        pp = self.parent[parents]
-        has_pp = pp != NO_PARENT
-        pp_pos = self.pos[np.where(has_pp, pp, 0)]
-        return self.cost[parents] + self.cost_model.edge_cost(pp_pos, self.pos[parents], x, has_pp)
+    @property
+    def cost(self) -> Array:
+        return self.arrays.cost
 
-    def costs_to(self, i: int, targets: Array) -> Array:
-        """Cost each target node would have with node i as its parent."""
-        pp = self.parent[i]
-        pp_pos = self.pos[pp if pp != NO_PARENT else 0]
-        return self.cost[i] + self.cost_model.edge_cost(pp_pos, self.pos[i], self.pos[targets], pp != NO_PARENT)
+    def reserve(self, room: int) -> None:
+        """Make room for `room` more nodes (doubling)."""
+        cap = len(self.arrays.radius)
+        if self.size + room > cap:
+            self.arrays = grown(self.arrays, max(2 * cap, self.size + room))
 
     def path_to_root(self, i: int) -> list[int]:
         """Node indices from the root to node i."""
@@ -93,42 +166,15 @@ class Tree:
             out.append(int(self.parent[out[-1]]))
         return out[::-1]
 
-    def is_ancestor(self, a: int, i: int) -> bool:
-        """True when node a lies on the root path of node i (or is i)."""
-        while i != NO_PARENT:
-            if i == a:
-                return True
-            i = int(self.parent[i])
-        return False
-
-    # ------------------------------------------------------------- rewire
-    def reparent(self, j: int, new_parent: int) -> None:
-        """Make new_parent the parent of j and recompute the costs of j's subtree, level by level."""
-        old = int(self.parent[j])
-        if old != NO_PARENT:
-            self.children[old].remove(j)
-        self.parent[j] = new_parent
-        self.children[new_parent].append(j)
-        level = np.array([j])
-        while level.size:
-            p = self.parent[level]
-            self.cost[level] = self._edge_costs(p, level) + self.cost[p]
-            level = np.array([c for i in level for c in self.children[i]], dtype=np.int64)
-
-    def _edge_costs(self, p: Array, nodes: Array) -> Array:
-        """Cost increments of edges parent -> node for arrays of (non-root) nodes."""
-        pp = self.parent[p]
-        has_pp = pp != NO_PARENT
-        return self.cost_model.edge_cost(self.pos[np.where(has_pp, pp, 0)], self.pos[p], self.pos[nodes], has_pp)
-
     def recomputed_costs(self) -> Array:
-        """Every node's cost recomputed from the root along its parent chain (for checks)."""
-        out = np.zeros(self.size)
-        level = np.array([0])
-        while level.size:
-            nxt = np.array([c for i in level for c in self.children[i]], dtype=np.int64)
-            if nxt.size:
-                p = self.parent[nxt]
-                out[nxt] = out[p] + self._edge_costs(p, nxt)
-            level = nxt
+        """Every node's cost recomputed from the root along its parent pointers (for checks)."""
+        out = np.full(self.size, np.nan)
+        out[0] = 0.0
+        for i in range(1, self.size):
+            chain = [i]
+            while np.isnan(out[chain[-1]]):
+                chain.append(int(self.parent[chain[-1]]))
+            for c in reversed(chain[:-1]):
+                p = int(self.parent[c])
+                out[c] = out[p] + edge_cost_from(self.cost_model, self.arrays, p, self.pos[c])
         return out

@@ -9,6 +9,9 @@ its clearance capped at r_max, kept only if the radius exceeds r_min (Remark 2).
 nodes may be joined only if their centres are d <= r_i + r_j - 2 r_min apart: every point
 of the segment then has clearance >= (r_i + r_j - d) / 2 >= r_min (clearance is
 1-Lipschitz), so the edge is certified with no further check.
+
+This class sets the problem up and keeps the clock; the iterations run compiled in
+`search.search`, in chunks of `CHUNK` between which the time cap and progress are checked.
 """
 
 from __future__ import annotations
@@ -24,14 +27,12 @@ from cable_lift_common.params.planner import PlannerParams
 from cable_lift_common.so3 import Array
 from cable_lift_common.world import World
 
-from .certify import certify_chain
 from .cost import CostModel, path_length, turning_angle_sum
-from .extension import AdaptiveExtender, ExtensionParams, Superquadric
-from .probe import ClearanceProbe
+from .extension import ExtensionParams, Superquadric
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
+from . import search as kernel
 from .tree import NO_PARENT, Tree
-from .vec import norm3, unit3
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ VARIANT_PARTS: dict[str, Parts] = {
 }
 
 Progress = Callable[[int, int], None]  # (iterations done, budget)
-DUPLICATE_TOLERANCE_M = 1e-9  # a new centre this close to a node repeats it
+CHUNK = 100  # iterations per compiled call: the time cap and progress are checked between calls
 
 
 class StartGoalError(ValueError):
@@ -71,28 +72,27 @@ class TubeRRTStar:
         self.variant = variant or params.variant
         self.parts = VARIANT_PARTS[self.variant]
         self.seed = params.seed if seed is None else int(seed)
+        # One-time work outside T_first, shared with any other planner on this world or process:
+        # the clearance tables (the OMPL peers query them too) and loading the compiled kernel.
+        world.prepare_queries()
+        warm_up()
         setup_start = time.perf_counter()
         ss = np.random.SeedSequence(self.seed)
         search_seq, density_seq = ss.spawn(2)
         self.rng = np.random.default_rng(search_seq)
-        self.probe = ClearanceProbe(world)
-        for name, p in (("start", self.start), ("goal", self.goal)):
-            c = world.clearance_at(p)
+        clear = [world.clearance_at(self.start), world.clearance_at(self.goal)]
+        for name, p, c in (("start", self.start, clear[0]), ("goal", self.goal, clear[1])):
             if not c > self.r_min:
                 raise StartGoalError(f"{name} {p.tolist()} has clearance {c:.3f} m, not above the system radius "
                                      f"r_min = {self.r_min:.3f} m: move it away from obstacles and walls")
         # Setup: the partition and its Monte Carlo densities (queries counted apart, time counted in T_first).
         self.regions = Regions(world.lower, world.upper, params.regions)
-        setup = ClearanceProbe(world)
-        self.regions.estimate_density(lambda x: setup(x) <= 0.0, params.density_samples,
+        self.regions.estimate_density(lambda x: world.clearance(x) <= 0.0, params.density_samples,
                                       np.random.default_rng(density_seq))
-        self.setup_queries = setup.queries
+        self.setup_queries = self.regions.k * params.density_samples
         self.cost_model = CostModel(w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
                                     d_ref=params.d_ref, v_ref=params.v_ref, dt=params.dt)
-        c0 = self.probe.at(self.start)
-        self.tree = Tree(self.start, min(c0, params.r_max), c0, self.cost_model)
-        cg = self.probe.at(self.goal)
-        self.goal_radius, self.goal_clearance = min(cg, params.r_max), cg
+        self.tree = Tree(self.start, min(clear[0], params.r_max), clear[0], self.cost_model)
         if self.parts.mixed_sampling:
             self.sampler: ActiveSampler | UniformSampler = ActiveSampler(
                 self.regions, self.goal, params.epsilon_u, params.p_goal, params.kappa_p, self.rng)
@@ -100,197 +100,80 @@ class TubeRRTStar:
         else:
             self.sampler = UniformSampler(world.lower, world.upper, self.goal, params.p_goal, self.rng)
             uniform_weight = 1.0 - params.p_goal
-        self.rho_mean = self.regions.mean_density
-        free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - self.rho_mean)
-        self.rho = uniform_weight * params.p_l / max(free_volume, 1e-9)  # eq:rho_lower
-        self.extender: AdaptiveExtender | None = None
-        if self.parts.adaptive_extension:
-            field = Superquadric(world.centers, world.rotations, world.half_sizes + self.r_min, params.sq_a,
-                                 params.sq_eta, params.sq_shape_a, params.sq_shape_b, params.sq_c_floor,
-                                 world.axis_aligned) \
-                if world.num_obstacles else None
-            ep = ExtensionParams(eps0=params.step, tau=params.turn_tau, beta=params.turn_beta,
-                                 softmin_alpha=params.softmin_alpha, d0=params.d0, p_e=params.p_e,
-                                 k_rep=params.k_rep, k_att=params.k_att, k_line=params.k_line, f0=params.f0,
-                                 k_lambda=params.k_lambda, s_lambda_max=params.s_lambda_max)
-            self.extender = AdaptiveExtender(field, self.goal, ep, self.rng)
-        self.goal_index: int | None = None
-        self.rewires = 0
-        self._near_cache = (0, 0.0)
+        rho_mean = self.regions.mean_density
+        free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - rho_mean)
+        self.constants = kernel.SearchConstants(
+            r_min=self.r_min, r_max=params.r_max, step=params.step, gamma=params.gamma,
+            rho=uniform_weight * params.p_l / max(free_volume, 1e-9),  # eq:rho_lower
+            rho_mean=rho_mean, min_step_fraction=params.min_step_fraction, pullback_tries=params.pullback_tries,
+            certify_depth=params.certify_depth, adaptive=self.parts.adaptive_extension, goal=self.goal,
+            goal_radius=min(clear[1], params.r_max), goal_clearance=clear[1])
+        self.field = kernel.Field(
+            ExtensionParams(eps0=params.step, tau=params.turn_tau, beta=params.turn_beta,
+                            softmin_alpha=params.softmin_alpha, d0=params.d0, p_e=params.p_e, k_rep=params.k_rep,
+                            k_att=params.k_att, k_line=params.k_line, f0=params.f0, k_lambda=params.k_lambda,
+                            s_lambda_max=params.s_lambda_max),
+            Superquadric.of(world.centers, world.rotations, world.half_sizes + self.r_min, params.sq_a, params.sq_eta,
+                         params.sq_shape_a, params.sq_shape_b, params.sq_c_floor, world.axis_aligned),
+            self.regions.lower, self.regions.cell, self.regions.counts, self.regions.density)
+        self.counters = np.zeros(kernel.COUNTERS, dtype=np.int64)
+        self.counters[[kernel.GOAL, kernel.FIRST_ITERATION]] = -1
+        self.counters[kernel.QUERIES] = 2  # start and goal
         self.setup_s = time.perf_counter() - setup_start  # counted in T_first
 
-    # ------------------------------------------------------------ pieces
-    def near_radius(self) -> float:
-        """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0)."""
-        n = self.tree.size
-        if n != self._near_cache[0]:
-            r = (self.params.gamma * math.log(n) / (self.rho * n)) ** (1.0 / 3.0) if n > 1 else 0.0
-            self._near_cache = (n, min(r, 3.0 * self.params.step))
-        return self._near_cache[1]
+    @property
+    def goal_index(self) -> int | None:
+        """The goal's node, once it has joined the tree."""
+        g = int(self.counters[kernel.GOAL])
+        return None if g == NO_PARENT else g
 
-    def steer(self, i_near: int, target: Array) -> Array:
-        """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
-        tree, p = self.tree, self.params
-        near = tree.pos[i_near]
-        dist = norm3(target - near)
-        if self.extender is None:
-            return near + min(p.step, dist) * unit3(target - near)
-        parent = tree.parent[i_near]
-        x = self.extender.extend(near, tree.pos[parent] if parent != NO_PARENT else None,
-                                 max(tree.clearance[i_near] - self.r_min, 0.0), target,
-                                 self.rho_mean, float(self.regions.density[self.regions.index_of(near)]))
-        step = norm3(x - near)
-        return near + min(step, dist) * unit3(x - near) if step > dist else x
-
-    def admit(self, i_near: int, x: Array) -> list[tuple[Array, float]] | None:
-        """Tube core: the chain of balls (centre, clearance) from node i_near to x, or None.
-
-        The new centre needs r > r_min (Remark 2). A centre that is blocked, or whose segment
-        cannot be certified, is pulled halfway back toward node i_near, at most
-        `pullback_tries` times and never below min_step_fraction * eps_0. All candidate
-        centres of the ray are queried in one vectorized call (each point counts); the
-        shorter candidates then serve as the first links of the farther ones' ball chains.
-        """
-        tree, p = self.tree, self.params
-        near = tree.pos[i_near]
-        length = norm3(x - near)
-        if length == 0.0:
-            return None
-        shortest = p.min_step_fraction * p.step
-        halvings = [k for k in range(p.pullback_tries + 1) if k == 0 or length / 2.0**k >= shortest]
-        lengths = length / 2.0 ** np.array(halvings)
-        ray = near + lengths[:, None] * ((x - near) / length)
-        clr = self.probe(ray)
-        free = clr > self.r_min
-        blocked = np.nonzero(~free)[0]
-        first = int(blocked.max()) + 1 if blocked.size else 0  # candidates beyond a blocked point are refuted
-        for k in range(first, len(ray)):
-            # the shorter candidates sit at fractions 2^-(j - k) of this ray: bisection reuses them
-            known = {2.0 ** (k - j): (ray[j], float(clr[j])) for j in range(k + 1, len(ray))}
-            chain = self.certify(near, float(tree.clearance[i_near]), ray[k], float(clr[k]), p.certify_depth, known)
-            if chain is not None:
-                return chain
-        return None
-
-    def certify(self, a: Array, ca: float, b: Array, cb: float, depth: int,
-                known: dict[float, tuple[Array, float]]) -> list[tuple[Array, float]] | None:
-        """The ball chain from a to b by the edge rule (see `certify_chain`), or None."""
-        return certify_chain(self.probe, self.r_min, self.params.r_max, a, ca, b, cb, depth, known)
-
-    def certified_neighbours(self, x: Array, r: float) -> Array:
-        """Tree nodes whose balls overlap the ball (x, r) by the edge rule (within the near radius r_n)."""
-        tree = self.tree
-        reach = min(r, self.params.r_max) + self.params.r_max - 2.0 * self.r_min
-        rn = self.near_radius()
-        idx, dist = tree.within(x, min(rn, reach) if rn > 0.0 else reach)
-        return idx[dist <= tree.radius[idx] + r - 2.0 * self.r_min]
-
-    def repeats_a_node(self, chain: list[tuple[Array, float]]) -> bool:
-        """True when a chain centre coincides with a tree node: a repeated sample (the goal bias draws the
-        same point again) steers from the same node to the same centre, which would add a zero-length edge."""
-        tree = self.tree
-        return any(norm3(x - tree.pos[tree.nearest(x)]) < DUPLICATE_TOLERANCE_M for x, _ in chain)
-
-    def insert(self, x: Array, r: float, c: float, idx: Array) -> int:
-        """ChooseParent among the certified neighbours idx, add the node, Rewire (Algorithm alg:tube_rrtstar_cn)."""
-        tree = self.tree
-        costs = tree.costs_via(idx, x)
-        best = int(np.argmin(costs))
-        new = tree.add(x, r, c, int(idx[best]), float(costs[best]))
-        self.rewire(new, idx[idx != idx[best]])
-        return new
-
-    def rewire(self, new: int, candidates: Array) -> None:
-        """Re-parent candidates through `new` where that lowers their cost; subtree costs are recomputed."""
-        tree = self.tree
-        if candidates.size == 0:
-            return
-        via = tree.costs_to(new, candidates)
-        better = np.nonzero(via < tree.cost[candidates])[0]
-        for k, pos in enumerate(better):
-            j = int(candidates[pos])
-            if k > 0 and not via[pos] < tree.cost[j]:  # an earlier rewire may have lowered cost[j]
-                continue
-            if not tree.is_ancestor(j, new):
-                tree.reparent(j, new)
-                self.rewires += 1
-
-    def connect_goal(self, new: int) -> None:
-        """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
-        tree = self.tree
-        d = norm3(tree.pos[new] - self.goal)
-        if d < 1e-9:
-            self.goal_index = new
-            return
-        r = self.goal_radius
-        if d > tree.radius[new] + r - 2.0 * self.r_min:
-            return
-        idx = self.certified_neighbours(self.goal, r)
-        self.goal_index = self.insert(self.goal, r, self.goal_clearance, idx if new in idx else np.append(idx, new))
+    @property
+    def rewires(self) -> int:
+        """Re-parentings so far."""
+        return int(self.counters[kernel.REWIRES])
 
     # --------------------------------------------------------------- run
     def run(self, budget: int | None = None, progress: Progress | None = None) -> PlanResult:
         """Iterate to the budget (or the first solution when stop_at_first); returns the best path."""
         p = self.params
         budget = p.max_iterations if budget is None else int(budget)
-        tree = self.tree
+        c = self.counters
         t0 = time.perf_counter()
         first: dict[str, float] = {}
-        added = samples_added = iterations = 0
-        for iterations in range(1, budget + 1):
-            if time.perf_counter() - t0 > p.time_limit_s:
-                iterations -= 1
-                break
-            sample = self.sampler.sample()
-            i_near = tree.nearest(sample.point)
-            ok = False
-            if norm3(sample.point - tree.pos[i_near]) > 0.0:
-                chain = self.admit(i_near, self.steer(i_near, sample.point))
-                if chain is not None and self.repeats_a_node(chain):
-                    chain = None
-                if chain is not None:
-                    prev = i_near
-                    for k, (x, c) in enumerate(chain):
-                        r = min(c, self.params.r_max)
-                        if k < len(chain) - 1:  # certification balls hang on the chain
-                            prev = tree.add(x, r, c, prev, float(tree.costs_via(np.array([prev]), x)[0]))
-                        else:  # the new node: NearConnect, ChooseParent, Rewire
-                            idx = self.certified_neighbours(x, r)
-                            prev = self.insert(x, r, c, idx if prev in idx else np.append(idx, prev))
-                        added += 1
-                        if self.goal_index is None:
-                            self.connect_goal(prev)
-                            if self.goal_index is not None:
-                                first = self._first_solution(self.setup_s + time.perf_counter() - t0,
-                                                             iterations)
-                    ok = True
-                    samples_added += 1
-            self.sampler.update(sample, ok)
-            if progress is not None and iterations % 100 == 0:
-                progress(iterations, budget)
-            if first and p.stop_at_first:
-                break
-        elapsed = time.perf_counter() - t0
-        return self._result(iterations, added, samples_added, elapsed, first)
+        while c[kernel.ITERATIONS] < budget and time.perf_counter() - t0 <= p.time_limit_s:
+            done = int(c[kernel.ITERATIONS])
+            status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
+                                   self.sampler.state, self.rng, self.tree.arrays, c, min(CHUNK, budget - done))
+            if status == kernel.NEED_ROOM:
+                self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
+            elif status == kernel.FOUND_GOAL:
+                first = self._first_solution(self.setup_s + time.perf_counter() - t0)
+                if p.stop_at_first:
+                    break
+            if progress is not None and c[kernel.ITERATIONS] // CHUNK > done // CHUNK:
+                progress(int(c[kernel.ITERATIONS]), budget)
+        return self._result(time.perf_counter() - t0, first)
 
-    def _first_solution(self, t: float, iteration: int) -> dict[str, float]:
+    def _first_solution(self, t: float) -> dict[str, float]:
         pts = self.tree.pos[self.tree.path_to_root(self.goal_index)]
-        return {"t_first_s": t, "iteration_first": iteration, "first_path_length_m": path_length(pts),
-                "first_turning_angle_sum_rad": turning_angle_sum(pts),
+        return {"t_first_s": t, "iteration_first": int(self.counters[kernel.FIRST_ITERATION]),
+                "first_path_length_m": path_length(pts), "first_turning_angle_sum_rad": turning_angle_sum(pts),
                 "first_cost": float(self.tree.cost[self.goal_index])}
 
-    def _result(self, iterations: int, added: int, samples_added: int, elapsed: float, first: dict[str, float]) -> PlanResult:
-        tree = self.tree
+    def _result(self, elapsed: float, first: dict[str, float]) -> PlanResult:
+        tree, c = self.tree, self.counters
         n = tree.size
+        iterations, samples_added = int(c[kernel.ITERATIONS]), int(c[kernel.SAMPLES_ADDED])
         snapshot = TreeSnapshot(tree.pos[:n].copy(), tree.radius[:n].copy(), tree.parent[:n].copy())
-        straight = norm3(self.goal - self.start)
+        straight = float(np.linalg.norm(self.goal - self.start))
         metrics: dict[str, object] = {
             "variant": self.variant, "seed": self.seed, "success": self.goal_index is not None,
-            "iterations": iterations, "samples": iterations, "collision_checks": self.probe.queries,
+            "iterations": iterations, "samples": iterations, "collision_checks": int(c[kernel.QUERIES]),
             "setup_collision_checks": self.setup_queries, "nodes": n,
-            "rewires": self.rewires, "nodes_added": added, "samples_added": samples_added,
+            "rewires": self.rewires, "nodes_added": int(c[kernel.ADDED]), "samples_added": samples_added,
             "effective_sampling_ratio": samples_added / iterations if iterations else 0.0,
-            "time_s": elapsed, "setup_s": self.setup_s, "iterations_per_s": iterations / elapsed if elapsed > 0 else 0.0,
+            "time_s": elapsed, "setup_s": self.setup_s,
+            "iterations_per_s": iterations / elapsed if elapsed > 0 else 0.0,
             "straight_line_m": straight, "r_min_m": self.r_min,
             "t_first_s": None, "iteration_first": None, "first_path_length_m": None,
             "first_turning_angle_sum_rad": None, "first_cost": None,
@@ -306,3 +189,22 @@ class TubeRRTStar:
                         "turning_angle_sum_rad": turning_angle_sum(pts),
                         "final_cost": float(tree.cost[self.goal_index])})
         return PlanResult(self.variant, self.seed, True, pts, tree.radius[nodes].copy(), snapshot, metrics)
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the search kernel once per process, on a two-box world.
+
+    So T_first measures planning, not compilation, as OMPL's measures planning, not its C++ build.
+    """
+    global _warm
+    if _warm:
+        return
+    _warm = True
+    from cable_lift_common.world import Box
+
+    world = World([0, 0, 0], [10, 10, 10], [Box(np.array([5.0, 5.0, 5.0]), np.ones(3))])
+    TubeRRTStar(world, np.array([2.0, 2.0, 5.0]), np.array([8.0, 8.0, 5.0]), 0.5, PlannerParams(),
+                variant="enhanced").run(budget=50)

@@ -1,0 +1,266 @@
+"""The compiled iteration of Algorithm alg:tube_rrtstar_cn: sample, steer, admit, NearConnect, ChooseParent, Rewire.
+
+`search` runs up to n iterations in place on the tree, the sampler posteriors and the
+counters, and returns early when the goal first joins the tree or the tree needs room; the
+Python side (`tube_rrt.TubeRRTStar`) keeps the clock, the budget and the progress display.
+Every piece it calls is the one implementation of its equation (sampling.py, extension.py,
+certify.py, cost.py, tree.py); this module only sequences them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
+from cable_lift_common.so3 import Array
+
+from .certify import chain_balls
+from .cost import CostModel
+from .extension import ExtensionParams, Superquadric, extend
+from .sampling import SamplerState, draw_sample, region_index, update_posterior
+from .tree import NO_PARENT, TreeArrays, add_node, edge_cost_from, is_ancestor, nearest, reparent
+
+DUPLICATE_TOLERANCE_M = 1e-9  # a new centre this close to a node repeats it
+
+# indices into the int64 counters array
+QUERIES, REWIRES, ADDED, SAMPLES_ADDED, GOAL, ITERATIONS, FIRST_ITERATION = range(7)
+COUNTERS = 7
+
+# return codes of `search`
+DONE, FOUND_GOAL, NEED_ROOM = 0, 1, 2
+
+
+class SearchConstants(NamedTuple):
+    """Tube core and NearConnect constants, and the goal ball."""
+
+    r_min: float
+    r_max: float
+    step: float  # eps_0
+    gamma: float
+    rho: float  # eq:rho_lower
+    rho_mean: float  # mean subregion obstacle density
+    min_step_fraction: float
+    pullback_tries: int
+    certify_depth: int
+    adaptive: bool  # Algorithm alg:adaptive_expand, else eq:standard_rrt_expand
+    goal: Array
+    goal_radius: float
+    goal_clearance: float
+
+
+class Field(NamedTuple):
+    """What steering needs beyond the tree: the extension constants, the potential and the density lattice."""
+
+    params: ExtensionParams
+    potential: Superquadric
+    region_lower: Array
+    region_cell: Array
+    region_counts: Array
+    density: Array
+
+
+@njit(cache=True)
+def room_per_iteration(depth: int) -> int:
+    """Most nodes one iteration adds: a chain of 2^depth balls and the goal."""
+    return 2**depth + 1
+
+
+@njit(cache=True)
+def _dist(a: Array, b: Array) -> float:
+    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True)
+def near_radius(k: SearchConstants, n: int) -> float:
+    """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0); 0 for a one-node tree."""
+    if n <= 1:
+        return 0.0
+    return min((k.gamma * math.log(n) / (k.rho * n)) ** (1.0 / 3.0), 3.0 * k.step)
+
+
+@njit(cache=True)
+def steer(k: SearchConstants, f: Field, t: TreeArrays, rng: np.random.Generator, i_near: int,
+          target: Array) -> Array:
+    """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
+    near = t.pos[i_near]
+    dist = _dist(target, near)
+    if not k.adaptive:
+        return near + min(k.step, dist) * (target - near) / dist
+    parent = t.parent[i_near]
+    rho_k = f.density[region_index(f.region_lower, f.region_cell, f.region_counts, near)]
+    x = extend(f.params, f.potential, k.goal, rng, near, parent != NO_PARENT, t.pos[max(parent, 0)],
+               max(t.clearance[i_near] - k.r_min, 0.0), target, k.rho_mean, rho_k)
+    step = _dist(x, near)
+    return near + dist * (x - near) / step if step > dist else x
+
+
+@njit(cache=True)
+def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: int, x: Array, chain_p: Array,
+          chain_c: Array, counters: Array) -> int:
+    """Tube core: the chain of balls from node i_near to x into chain_p / chain_c; returns its length, 0 if none.
+
+    The new centre needs r > r_min (Remark 2). A centre that is blocked, or whose segment
+    cannot be certified, is pulled halfway back toward node i_near, at most `pullback_tries`
+    times and never below min_step_fraction * eps_0. All candidate centres of the ray are
+    queried; the shorter ones then serve as the first links of the farther ones' ball chains
+    (they sit at fractions 2^-(j - i) of candidate i's ray, exactly where bisection looks).
+    """
+    near = t.pos[i_near]
+    length = _dist(x, near)
+    if length == 0.0:
+        return 0
+    shortest = k.min_step_fraction * k.step
+    n_ray = 1
+    while n_ray <= k.pullback_tries and length / 2.0**n_ray >= shortest:
+        n_ray += 1
+    ray, clr = np.empty((n_ray, 3)), np.empty(n_ray)
+    first = 0
+    for j in range(n_ray):
+        ray[j] = near + (length / 2.0**j) * ((x - near) / length)
+        clr[j] = point_clearance(tables, ray[j, 0], ray[j, 1], ray[j, 2])
+        if not clr[j] > k.r_min:
+            first = j + 1  # candidates beyond a blocked point are refuted
+    counters[QUERIES] += n_ray
+    for i in range(first, n_ray):
+        known_t = np.empty(n_ray - 1 - i)
+        for j in range(i + 1, n_ray):
+            known_t[j - i - 1] = 2.0 ** (i - j)
+        n = chain_balls(tables, k.r_min, k.r_max, near, t.clearance[i_near], ray[i], clr[i], k.certify_depth,
+                        known_t, ray[i + 1:], clr[i + 1:], chain_p, chain_c, counters[QUERIES:QUERIES + 1])
+        if n > 0:
+            return n
+    return 0
+
+
+@njit(cache=True)
+def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, out: Array) -> int:
+    """Nodes whose balls overlap the ball (x, r) by the edge rule, within the near radius r_n; returns the count."""
+    reach = min(r, k.r_max) + k.r_max - 2.0 * k.r_min
+    rn = near_radius(k, t.size[0])
+    limit = min(rn, reach) if rn > 0.0 else reach
+    limit2 = limit * limit
+    m = 0
+    for i in range(t.size[0]):
+        dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 <= limit2:  # the square root only for the few nodes inside the near ball
+            d = math.sqrt(d2)
+            if d <= limit and d <= t.radius[i] + r - 2.0 * k.r_min:
+                out[m] = i
+                m += 1
+    return m
+
+
+@njit(cache=True)
+def _with(idx: Array, m: int, node: int) -> int:
+    """Append node to idx[:m] unless present; returns the new count."""
+    for q in range(m):
+        if idx[q] == node:
+            return m
+    idx[m] = node
+    return m + 1
+
+
+@njit(cache=True)
+def rewire(w: CostModel, t: TreeArrays, new: int, cand: Array, skip: int, stack: Array, counters: Array) -> None:
+    """Re-parent each candidate (but `skip`) through `new` where that lowers its cost; subtrees are recomputed."""
+    m = cand.shape[0]
+    via, was = np.empty(m), np.empty(m)
+    for q in range(m):
+        via[q] = t.cost[new] + edge_cost_from(w, t, new, t.pos[cand[q]])
+        was[q] = t.cost[cand[q]]
+    for q in range(m):
+        j = cand[q]
+        # cheaper than before any rewire, and still cheaper now (an earlier rewire may have changed cost[j])
+        if j == skip or not via[q] < was[q] or not via[q] < t.cost[j]:
+            continue
+        if not is_ancestor(t, j, new):
+            reparent(w, t, j, new, stack)
+            counters[REWIRES] += 1
+
+
+@njit(cache=True)
+def insert(k: SearchConstants, w: CostModel, t: TreeArrays, x: Array, r: float, c: float, idx: Array,
+           stack: Array, counters: Array) -> int:
+    """ChooseParent among the certified neighbours idx, add the node, Rewire (Algorithm alg:tube_rrtstar_cn)."""
+    best, best_cost = -1, np.inf
+    for q in range(idx.shape[0]):
+        cost = t.cost[idx[q]] + edge_cost_from(w, t, idx[q], x)
+        if cost < best_cost:
+            best, best_cost = idx[q], cost
+    new = add_node(t, x, r, c, best, best_cost)
+    rewire(w, t, new, idx, best, stack, counters)
+    return new
+
+
+@njit(cache=True)
+def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, new: int, idx: Array, stack: Array,
+                 counters: Array) -> None:
+    """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
+    d = _dist(t.pos[new], k.goal)
+    if d < DUPLICATE_TOLERANCE_M:
+        counters[GOAL] = new
+        return
+    if d > t.radius[new] + k.goal_radius - 2.0 * k.r_min:
+        return
+    m = _with(idx, certified_neighbours(k, t, k.goal, k.goal_radius, idx), new)
+    counters[GOAL] = insert(k, w, t, k.goal, k.goal_radius, k.goal_clearance, idx[:m], stack, counters)
+
+
+@njit(cache=True)
+def _repeats_a_node(t: TreeArrays, chain_p: Array, n: int) -> bool:
+    """True when a chain centre coincides with a tree node: a repeated sample (the goal bias draws the same
+    point again) steers from the same node to the same centre, which would add a zero-length edge."""
+    tol2 = DUPLICATE_TOLERANCE_M * DUPLICATE_TOLERANCE_M
+    for i in range(t.size[0]):  # one pass over the nodes for all chain centres
+        for q in range(n):
+            dx, dy, dz = t.pos[i, 0] - chain_p[q, 0], t.pos[i, 1] - chain_p[q, 1], t.pos[i, 2] - chain_p[q, 2]
+            if dx * dx + dy * dy + dz * dz < tol2:
+                return True
+    return False
+
+
+@njit(cache=True)
+def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, s: SamplerState,
+           rng: np.random.Generator, t: TreeArrays, counters: Array, n: int) -> int:
+    """Run up to n iterations; FOUND_GOAL right after the goal first joins, NEED_ROOM before the tree fills."""
+    cap = t.radius.shape[0]
+    room = room_per_iteration(k.certify_depth)
+    idx, stack = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    chain_p, chain_c = np.empty((2**k.certify_depth, 3)), np.empty(2**k.certify_depth)
+    sample = np.empty(3)
+    for _ in range(n):
+        if t.size[0] + room > cap:
+            return NEED_ROOM
+        counters[ITERATIONS] += 1
+        region = draw_sample(s, rng, sample)
+        i_near, gap = nearest(t, sample)
+        ok = False
+        if gap > 0.0:
+            m = admit(k, tables, t, i_near, steer(k, f, t, rng, i_near, sample), chain_p, chain_c, counters)
+            if m > 0 and not _repeats_a_node(t, chain_p, m):
+                prev = i_near
+                for q in range(m):
+                    x, c = chain_p[q], chain_c[q]
+                    r = min(c, k.r_max)
+                    if q < m - 1:  # certification balls hang on the chain
+                        prev = add_node(t, x, r, c, prev, t.cost[prev] + edge_cost_from(w, t, prev, x))
+                    else:  # the new node: NearConnect, ChooseParent, Rewire
+                        cnt = _with(idx, certified_neighbours(k, t, x, r, idx), prev)
+                        prev = insert(k, w, t, x, r, c, idx[:cnt], stack, counters)
+                    counters[ADDED] += 1
+                    if counters[GOAL] == NO_PARENT:
+                        connect_goal(k, w, t, prev, idx, stack, counters)
+                        if counters[GOAL] != NO_PARENT:
+                            counters[FIRST_ITERATION] = counters[ITERATIONS]
+                ok = True
+                counters[SAMPLES_ADDED] += 1
+        update_posterior(s, region, ok)
+        if counters[FIRST_ITERATION] == counters[ITERATIONS]:
+            return FOUND_GOAL
+    return DONE
