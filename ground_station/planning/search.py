@@ -22,9 +22,10 @@ from .certify import chain_balls
 from .cost import CostModel
 from .extension import ExtensionParams, Superquadric, extend
 from .sampling import SamplerState, draw_sample, region_index, update_posterior
-from .tree import NO_PARENT, TreeArrays, add_node, edge_cost_from, is_ancestor, nearest, reparent
+from .node_grid import NodeGrid, grid_insert, grid_nearest, grid_within
+from .tree import NO_PARENT, TreeArrays, add_node, edge_cost_from, is_ancestor, reparent
 
-DUPLICATE_TOLERANCE_M = 1e-9  # a new centre this close to a node repeats it
+DUPLICATE_TOLERANCE_M = 1e-9  # a new centre within this distance of a node repeats it
 
 # indices into the int64 counters array
 QUERIES, REWIRES, ADDED, SAMPLES_ADDED, GOAL, ITERATIONS, FIRST_ITERATION = range(7)
@@ -139,7 +140,9 @@ def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: in
 
 @njit(cache=True)
 def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, out: Array) -> int:
-    """Nodes whose balls overlap the ball (x, r) by the edge rule, within the near radius r_n; returns the count."""
+    """Nodes whose balls overlap the ball (x, r) by the edge rule, within the near radius r_n, in index
+    order; returns the count. A scan: the ball is a sizeable part of the workspace, so grid cells would
+    visit about as many nodes."""
     reach = min(r, k.r_max) + k.r_max - 2.0 * k.r_min
     rn = near_radius(k, t.size[0])
     limit = min(rn, reach) if rn > 0.0 else reach
@@ -148,12 +151,20 @@ def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, 
     for i in range(t.size[0]):
         dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
         d2 = dx * dx + dy * dy + dz * dz
-        if d2 <= limit2:  # the square root only for the few nodes inside the near ball
+        if d2 <= limit2:  # the square root only for the nodes inside the near ball
             d = math.sqrt(d2)
             if d <= limit and d <= t.radius[i] + r - 2.0 * k.r_min:
                 out[m] = i
                 m += 1
     return m
+
+
+@njit(cache=True)
+def _add(t: TreeArrays, g: NodeGrid, x: Array, r: float, c: float, parent: int, cost: float) -> int:
+    """add_node, filed in the node grid."""
+    i = add_node(t, x, r, c, parent, cost)
+    grid_insert(g, t, i)
+    return i
 
 
 @njit(cache=True)
@@ -185,22 +196,22 @@ def rewire(w: CostModel, t: TreeArrays, new: int, cand: Array, skip: int, stack:
 
 
 @njit(cache=True)
-def insert(k: SearchConstants, w: CostModel, t: TreeArrays, x: Array, r: float, c: float, idx: Array,
-           stack: Array, counters: Array) -> int:
+def insert(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, x: Array, r: float, c: float,
+           idx: Array, stack: Array, counters: Array) -> int:
     """ChooseParent among the certified neighbours idx, add the node, Rewire (Algorithm alg:tube_rrtstar_cn)."""
     best, best_cost = -1, np.inf
     for q in range(idx.shape[0]):
         cost = t.cost[idx[q]] + edge_cost_from(w, t, idx[q], x)
         if cost < best_cost:
             best, best_cost = idx[q], cost
-    new = add_node(t, x, r, c, best, best_cost)
+    new = _add(t, g, x, r, c, best, best_cost)
     rewire(w, t, new, idx, best, stack, counters)
     return new
 
 
 @njit(cache=True)
-def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, new: int, idx: Array, stack: Array,
-                 counters: Array) -> None:
+def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, new: int, idx: Array,
+                 stack: Array, counters: Array) -> None:
     """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
     d = _dist(t.pos[new], k.goal)
     if d < DUPLICATE_TOLERANCE_M:
@@ -209,25 +220,22 @@ def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, new: int, idx:
     if d > t.radius[new] + k.goal_radius - 2.0 * k.r_min:
         return
     m = _with(idx, certified_neighbours(k, t, k.goal, k.goal_radius, idx), new)
-    counters[GOAL] = insert(k, w, t, k.goal, k.goal_radius, k.goal_clearance, idx[:m], stack, counters)
+    counters[GOAL] = insert(k, w, t, g, k.goal, k.goal_radius, k.goal_clearance, idx[:m], stack, counters)
 
 
 @njit(cache=True)
-def _repeats_a_node(t: TreeArrays, chain_p: Array, n: int) -> bool:
+def _repeats_a_node(t: TreeArrays, g: NodeGrid, chain_p: Array, n: int, buf: Array) -> bool:
     """True when a chain centre coincides with a tree node: a repeated sample (the goal bias draws the same
     point again) steers from the same node to the same centre, which would add a zero-length edge."""
-    tol2 = DUPLICATE_TOLERANCE_M * DUPLICATE_TOLERANCE_M
-    for i in range(t.size[0]):  # one pass over the nodes for all chain centres
-        for q in range(n):
-            dx, dy, dz = t.pos[i, 0] - chain_p[q, 0], t.pos[i, 1] - chain_p[q, 1], t.pos[i, 2] - chain_p[q, 2]
-            if dx * dx + dy * dy + dz * dz < tol2:
-                return True
+    for q in range(n):
+        if grid_within(g, t, chain_p[q], DUPLICATE_TOLERANCE_M, buf) > 0:
+            return True
     return False
 
 
 @njit(cache=True)
 def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, s: SamplerState,
-           rng: np.random.Generator, t: TreeArrays, counters: Array, n: int) -> int:
+           rng: np.random.Generator, t: TreeArrays, g: NodeGrid, counters: Array, n: int) -> int:
     """Run up to n iterations; FOUND_GOAL right after the goal first joins, NEED_ROOM before the tree fills."""
     cap = t.radius.shape[0]
     room = room_per_iteration(k.certify_depth)
@@ -239,23 +247,23 @@ def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, 
             return NEED_ROOM
         counters[ITERATIONS] += 1
         region = draw_sample(s, rng, sample)
-        i_near, gap = nearest(t, sample)
+        i_near, gap = grid_nearest(g, t, sample)
         ok = False
         if gap > 0.0:
             m = admit(k, tables, t, i_near, steer(k, f, t, rng, i_near, sample), chain_p, chain_c, counters)
-            if m > 0 and not _repeats_a_node(t, chain_p, m):
+            if m > 0 and not _repeats_a_node(t, g, chain_p, m, idx):
                 prev = i_near
                 for q in range(m):
                     x, c = chain_p[q], chain_c[q]
                     r = min(c, k.r_max)
                     if q < m - 1:  # certification balls hang on the chain
-                        prev = add_node(t, x, r, c, prev, t.cost[prev] + edge_cost_from(w, t, prev, x))
+                        prev = _add(t, g, x, r, c, prev, t.cost[prev] + edge_cost_from(w, t, prev, x))
                     else:  # the new node: NearConnect, ChooseParent, Rewire
                         cnt = _with(idx, certified_neighbours(k, t, x, r, idx), prev)
-                        prev = insert(k, w, t, x, r, c, idx[:cnt], stack, counters)
+                        prev = insert(k, w, t, g, x, r, c, idx[:cnt], stack, counters)
                     counters[ADDED] += 1
                     if counters[GOAL] == NO_PARENT:
-                        connect_goal(k, w, t, prev, idx, stack, counters)
+                        connect_goal(k, w, t, g, prev, idx, stack, counters)
                         if counters[GOAL] != NO_PARENT:
                             counters[FIRST_ITERATION] = counters[ITERATIONS]
                 ok = True

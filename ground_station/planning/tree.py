@@ -9,7 +9,6 @@ cost recomputed from the root.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -18,6 +17,7 @@ from numba import njit
 from cable_lift_common.so3 import Array
 
 from .cost import CostModel, edge_increment
+from .node_grid import grid_insert, node_grid, with_capacity
 
 NO_PARENT = -1
 
@@ -75,18 +75,6 @@ def add_node(t: TreeArrays, x: Array, r: float, c: float, parent: int, cost: flo
 
 
 @njit(cache=True)
-def nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
-    """Index of the node nearest to x and its distance."""
-    best, best_d2 = 0, np.inf
-    for i in range(t.size[0]):
-        dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
-        d2 = dx * dx + dy * dy + dz * dz
-        if d2 < best_d2:
-            best, best_d2 = i, d2
-    return best, math.sqrt(best_d2)
-
-
-@njit(cache=True)
 def is_ancestor(t: TreeArrays, a: int, i: int) -> bool:
     """True when node a lies on the root path of node i (or is i)."""
     while i != NO_PARENT:
@@ -125,12 +113,15 @@ def reparent(w: CostModel, t: TreeArrays, j: int, new_parent: int, stack: Array)
 
 
 class Tree:
-    """The planner's tree: `TreeArrays` plus growth, root paths and an independent cost check."""
+    """The planner's tree: `TreeArrays` and its node grid, plus growth, root paths and an independent cost check."""
 
-    def __init__(self, root: Array, radius: float, clearance: float, cost: CostModel, capacity: int = 1024) -> None:
+    def __init__(self, root: Array, radius: float, clearance: float, cost: CostModel, lower: Array, upper: Array,
+                 cell: float, capacity: int = 1024) -> None:
         self.cost_model = cost
         self.arrays = empty_tree(capacity)
-        add_node(self.arrays, np.asarray(root, float), radius, clearance, NO_PARENT, 0.0)
+        self.grid = node_grid(lower, upper, cell, capacity)
+        grid_insert(self.grid, self.arrays, add_node(self.arrays, np.asarray(root, float), radius, clearance,
+                                                      NO_PARENT, 0.0))
 
     @property
     def size(self) -> int:
@@ -158,6 +149,7 @@ class Tree:
         cap = len(self.arrays.radius)
         if self.size + room > cap:
             self.arrays = grown(self.arrays, max(2 * cap, self.size + room))
+            self.grid = with_capacity(self.grid, len(self.arrays.radius))
 
     def path_to_root(self, i: int) -> list[int]:
         """Node indices from the root to node i."""

@@ -16,7 +16,6 @@ This class sets the problem up and keeps the clock; the iterations run compiled 
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -27,11 +26,11 @@ from cable_lift_common.params.planner import PlannerParams
 from cable_lift_common.so3 import Array
 from cable_lift_common.world import World
 
+from . import search as kernel
 from .cost import CostModel, path_length, turning_angle_sum
 from .extension import ExtensionParams, Superquadric
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
-from . import search as kernel
 from .tree import NO_PARENT, Tree
 
 
@@ -92,7 +91,8 @@ class TubeRRTStar:
         self.setup_queries = self.regions.k * params.density_samples
         self.cost_model = CostModel(w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
                                     d_ref=params.d_ref, v_ref=params.v_ref, dt=params.dt)
-        self.tree = Tree(self.start, min(clear[0], params.r_max), clear[0], self.cost_model)
+        self.tree = Tree(self.start, min(clear[0], params.r_max), clear[0], self.cost_model, world.lower, world.upper,
+                         cell=params.step)
         if self.parts.mixed_sampling:
             self.sampler: ActiveSampler | UniformSampler = ActiveSampler(
                 self.regions, self.goal, params.epsilon_u, params.p_goal, params.kappa_p, self.rng)
@@ -143,7 +143,8 @@ class TubeRRTStar:
         while c[kernel.ITERATIONS] < budget and time.perf_counter() - t0 <= p.time_limit_s:
             done = int(c[kernel.ITERATIONS])
             status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
-                                   self.sampler.state, self.rng, self.tree.arrays, c, min(CHUNK, budget - done))
+                                   self.sampler.state, self.rng, self.tree.arrays, self.tree.grid, c,
+                                   min(CHUNK, budget - done))
             if status == kernel.NEED_ROOM:
                 self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
             elif status == kernel.FOUND_GOAL:

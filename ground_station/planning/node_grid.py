@@ -1,0 +1,132 @@
+"""A uniform bucket grid over the tree's nodes, for exact nearest-node and radius queries.
+
+Each cell keeps a linked list of the nodes whose centres lie in it (`head` per cell, `next`
+per node). Queries return exactly what a scan of every node returns, ties included (the
+lowest node index wins, radius results come sorted by index), so the search is the same
+draw for draw; they only visit the cells that can hold an answer. Small trees are scanned.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from numba import njit
+
+from cable_lift_common.so3 import Array
+
+if TYPE_CHECKING:  # tree.py builds its grid from this module
+    from .tree import TreeArrays
+
+SCAN_BELOW = 256  # nodes: below this a plain scan is as fast
+
+
+class NodeGrid(NamedTuple):
+    """Buckets of node indices over the workspace."""
+
+    lower: Array  # (3,)
+    cell: float
+    shape: Array  # (3,) int64
+    head: Array  # (cells,) int64: first node of each cell, -1 when empty
+    next: Array  # (node capacity,) int64: next node in the same cell, -1 at the end
+
+
+def node_grid(lower: Array, upper: Array, cell: float, capacity: int) -> NodeGrid:
+    """An empty grid of cubic cells of side `cell` covering [lower, upper]."""
+    shape = np.maximum(np.ceil((np.asarray(upper) - np.asarray(lower)) / cell).astype(np.int64), 1)
+    return NodeGrid(np.asarray(lower, float), float(cell), shape, np.full(int(np.prod(shape)), -1, dtype=np.int64),
+                    np.full(capacity, -1, dtype=np.int64))
+
+
+def with_capacity(g: NodeGrid, capacity: int) -> NodeGrid:
+    """g with room for `capacity` nodes."""
+    nxt = np.full(capacity, -1, dtype=np.int64)
+    nxt[: len(g.next)] = g.next
+    return g._replace(next=nxt)
+
+
+@njit(cache=True)
+def _cell_of(g: NodeGrid, x: float, axis: int) -> int:
+    """Cell index of coordinate x along an axis, clamped to the grid."""
+    return min(max(int(math.floor((x - g.lower[axis]) / g.cell)), 0), g.shape[axis] - 1)
+
+
+@njit(cache=True)
+def _flat(g: NodeGrid, i: int, j: int, k: int) -> int:
+    return (i * g.shape[1] + j) * g.shape[2] + k
+
+
+@njit(cache=True)
+def grid_insert(g: NodeGrid, t: TreeArrays, node: int) -> None:
+    """File node into the cell of its centre."""
+    c = _flat(g, _cell_of(g, t.pos[node, 0], 0), _cell_of(g, t.pos[node, 1], 1), _cell_of(g, t.pos[node, 2], 2))
+    g.next[node] = g.head[c]
+    g.head[c] = node
+
+
+@njit(cache=True)
+def _d2(t: TreeArrays, i: int, x: Array) -> float:
+    dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(cache=True)
+def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
+    """The node nearest to x (lowest index among equals) and its distance.
+
+    Cells are visited in shells of growing Chebyshev radius s around x's cell; every node
+    beyond shell s is at least s * cell away, so the search stops once the best distance
+    is within that bound. Points outside the grid are clamped to it for the shells only.
+    """
+    n = t.size[0]
+    best, best_d2 = 0, np.inf
+    if n < SCAN_BELOW:
+        for i in range(n):
+            d2 = _d2(t, i, x)
+            if d2 < best_d2:
+                best, best_d2 = i, d2
+        return best, math.sqrt(best_d2)
+    ci, cj, ck = _cell_of(g, x[0], 0), _cell_of(g, x[1], 1), _cell_of(g, x[2], 2)
+    inside = True
+    for a in range(3):
+        if x[a] < g.lower[a] or x[a] > g.lower[a] + g.shape[a] * g.cell:
+            inside = False
+    s_max = max(g.shape[0], max(g.shape[1], g.shape[2]))
+    for s in range(s_max + 1):
+        for i in range(max(ci - s, 0), min(ci + s, g.shape[0] - 1) + 1):
+            for j in range(max(cj - s, 0), min(cj + s, g.shape[1] - 1) + 1):
+                edge = abs(i - ci) == s or abs(j - cj) == s
+                k = max(ck - s, 0)
+                while k <= min(ck + s, g.shape[2] - 1):
+                    node = g.head[_flat(g, i, j, k)]
+                    while node != -1:
+                        d2 = _d2(t, node, x)
+                        if d2 < best_d2 or (d2 == best_d2 and node < best):
+                            best, best_d2 = node, d2
+                        node = g.next[node]
+                    # inside the shell only its two k faces are new
+                    k = k + 1 if edge or k == ck + s else max(ck + s, k + 1)
+        if inside and best_d2 < (s * g.cell) ** 2:  # strict: an unvisited node cannot even tie
+            break
+    return best, math.sqrt(best_d2)
+
+
+@njit(cache=True)
+def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array) -> int:
+    """Nodes within `radius` of x into out, sorted by index; returns the count."""
+    m = 0
+    r2 = radius * radius
+    lo = [_cell_of(g, x[a] - radius, a) for a in range(3)]
+    hi = [_cell_of(g, x[a] + radius, a) for a in range(3)]
+    for i in range(lo[0], hi[0] + 1):
+        for j in range(lo[1], hi[1] + 1):
+            for k in range(lo[2], hi[2] + 1):
+                node = g.head[_flat(g, i, j, k)]
+                while node != -1:
+                    if _d2(t, node, x) <= r2:
+                        out[m] = node
+                        m += 1
+                    node = g.next[node]
+    out[:m].sort()
+    return m
