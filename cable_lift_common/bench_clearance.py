@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
         table.add_row(name, str(n), f"{t * 1e6:.1f} us", f"{n / t:,.0f}")
     Console().print(table)
     t = w.clearance_tables
-    print(f"candidate grid: {t.shape.tolist()} cells, {t.counts.mean():.1f} boxes per cell on average")
+    print(f"candidate grid: {t.shape.tolist()} cells, {t.candidates.size / (t.starts.size - 1):.1f} boxes per cell on average")
     return 0
 
 

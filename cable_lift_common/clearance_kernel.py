@@ -25,8 +25,8 @@ class ClearanceTables(NamedTuple):
     upper: Array  # (3,) workspace upper corner
     cell: Array  # (3,) grid cell size; the grid spans the workspace
     shape: Array  # (3,) int64 cells per axis
-    candidates: Array  # (cells, width) int64 box indices per cell, first counts[c] valid
-    counts: Array  # (cells,) int64
+    starts: Array  # (cells + 1,) int64: cell c's candidates are candidates[starts[c]:starts[c + 1]]
+    candidates: Array  # (total,) int32 box indices, cell after cell (compact: the table stays in cache)
     centers: Array  # (N, 3)
     half_sizes: Array  # (N, 3)
     rotations: Array  # (N, 3, 3) box -> world
@@ -71,8 +71,8 @@ def obstacle_distance(t: ClearanceTables, x: float, y: float, z: float) -> float
     best = np.inf
     if 0 <= i < t.shape[0] and 0 <= j < t.shape[1] and 0 <= k < t.shape[2]:
         c = (int(i) * t.shape[1] + int(j)) * t.shape[2] + int(k)
-        for m in range(t.counts[c]):
-            best = min(best, box_distance(t, t.candidates[c, m], x, y, z))
+        for m in range(t.starts[c], t.starts[c + 1]):
+            best = min(best, box_distance(t, t.candidates[m], x, y, z))
     else:
         for b in range(t.centers.shape[0]):
             best = min(best, box_distance(t, b, x, y, z))
@@ -108,30 +108,27 @@ def points_clearance(t: ClearanceTables, points: Array, boundary: bool) -> Array
 
 @njit(cache=True)
 def grid_candidates(t: ClearanceTables, centres: Array, slack: float) -> tuple[Array, Array]:
-    """Per cell centre, the boxes within `slack` of the nearest one (candidates padded with -1, counts).
+    """Per cell centre, the boxes within `slack` of the nearest one, as (starts, candidates) (see ClearanceTables).
 
     With slack = twice the cell's half-diagonal the lists are exact: the signed distance to a box
     is 1-Lipschitz, so a box farther than that at the centre is beaten everywhere in the cell.
     """
     n_cells, n_boxes = centres.shape[0], t.centers.shape[0]
     dist = np.empty(n_boxes)
-    counts = np.zeros(n_cells, dtype=np.int64)
-    if n_boxes == 0:
-        return np.full((n_cells, 1), -1, dtype=np.int64), counts
+    starts = np.zeros(n_cells + 1, dtype=np.int64)
     keep = np.zeros((n_cells, n_boxes), dtype=np.bool_)
     for c in range(n_cells):
         for b in range(n_boxes):
             dist[b] = box_distance(t, b, centres[c, 0], centres[c, 1], centres[c, 2])
-        limit = dist.min() + slack
+        limit = dist.min() + slack if n_boxes else 0.0
         for b in range(n_boxes):
-            if dist[b] <= limit:
-                keep[c, b] = True
-                counts[c] += 1
-    candidates = np.full((n_cells, max(counts.max(), 1)), -1, dtype=np.int64)
+            keep[c, b] = dist[b] <= limit
+        starts[c + 1] = starts[c] + keep[c].sum()
+    candidates = np.empty(starts[-1], dtype=np.int32)
+    m = 0
     for c in range(n_cells):
-        m = 0
         for b in range(n_boxes):
             if keep[c, b]:
-                candidates[c, m] = b
+                candidates[m] = b
                 m += 1
-    return candidates, counts
+    return starts, candidates

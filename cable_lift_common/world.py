@@ -231,7 +231,7 @@ def build_tables(world: World) -> ClearanceTables:
     """The world as `ClearanceTables`: one cell listing every box, or (many boxes) the exact candidate grid."""
     n = world.num_obstacles
     one_cell = ClearanceTables(world.lower, world.upper, world.upper - world.lower, np.ones(3, dtype=np.int64),
-                               np.arange(max(n, 1), dtype=np.int64)[None, :], np.array([n], dtype=np.int64),
+                               np.array([0, n], dtype=np.int64), np.arange(n, dtype=np.int32),
                                world.centers, world.half_sizes, world.rotations, world.axis_aligned)
     if n <= _GRID_MIN_BOXES:
         return one_cell
@@ -239,5 +239,5 @@ def build_tables(world: World) -> ClearanceTables:
     cell = (world.upper - world.lower) / shape
     axes = [world.lower[i] + (np.arange(shape[i]) + 0.5) * cell[i] for i in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    candidates, counts = grid_candidates(one_cell, centres, float(np.linalg.norm(cell)))  # 2 x half-diagonal
-    return one_cell._replace(cell=cell, shape=shape, candidates=candidates, counts=counts)
+    starts, candidates = grid_candidates(one_cell, centres, float(np.linalg.norm(cell)))  # 2 x half-diagonal
+    return one_cell._replace(cell=cell, shape=shape, starts=starts, candidates=candidates)

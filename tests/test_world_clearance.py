@@ -127,7 +127,7 @@ def test_candidate_grid_is_exact(oriented):
     """After the grid is built, vector and scalar clearance equal the brute-force minimum."""
     world = random_world(11, n=60, oriented=oriented)
     rng = np.random.default_rng(3)
-    assert world.clearance_tables.counts.size > 1  # the candidate grid, not one cell
+    assert world.clearance_tables.starts.size > 2  # the candidate grid, not one cell
     pts = np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
                           np.round(rng.uniform(0, 20, (500, 3)))])  # on cell and box borders
     brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
@@ -142,7 +142,7 @@ def test_candidate_grid_is_exact_where_the_nearest_box_changes_inside_a_cell():
     boxes = [Box(rng.uniform(1, 9, 3), rng.uniform(0.1, 0.4, 3), exp_so3(rng.normal(size=3))) for _ in range(80)]
     world = World([0, 0, 0], [10, 10, 10], boxes)
     grid = world.clearance_tables
-    assert grid.counts.size > 1
+    assert grid.starts.size > 2
     corners = np.stack(np.meshgrid(*[np.arange(n + 1) * c for n, c in zip(grid.shape, grid.cell)],
                                    indexing="ij"), axis=-1).reshape(-1, 3)
     lattice = rng.uniform(0, 10, (20000, 3))
@@ -168,7 +168,7 @@ def test_prepare_queries_builds_the_tables_the_queries_use(paper_mission):
     assert fresh._tables is None
     fresh.prepare_queries()
     tables = fresh._tables
-    assert tables is not None and tables.counts.size > 1
+    assert tables is not None and tables.starts.size > 2
     pts = np.random.default_rng(9).uniform(fresh.lower, fresh.upper, (300, 3))
     brute = np.minimum(fresh.obstacle_distances(pts).min(axis=1), fresh.boundary_clearance(pts))
     assert np.allclose(fresh.clearance(pts), brute, rtol=0.0, atol=1e-12)
