@@ -45,6 +45,8 @@ def main(argv: list[str] | None = None) -> int:
         ("brute force, all boxes", 1, brute, rng.uniform(w.lower, w.upper, (1, 3))),
         ("brute force, all boxes", 1000, brute, rng.uniform(w.lower, w.upper, (1000, 3))),
         ("clearance_at (float)", 1, w.clearance_at, rng.uniform(w.lower, w.upper)),
+        ("point_query() (3 floats, OMPL's path)", 1, lambda p, q=w.point_query(): q(*p),
+         tuple(rng.uniform(w.lower, w.upper).tolist())),
         ("clearance (vector)", 1, w.clearance, rng.uniform(w.lower, w.upper, (1, 3))),
         ("clearance (vector)", 1000, w.clearance, rng.uniform(w.lower, w.upper, (1000, 3))),
         ("segment_clearance (exact)", 1, lambda ab: w.segment_clearance(*ab), rng.uniform(w.lower, w.upper, (2, 3))),
