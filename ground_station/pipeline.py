@@ -22,7 +22,7 @@ from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
 
-from .planning import PlanResult, plan_path
+from .planning import PlanResult, plan_path, warm_up
 from .planning.plot import save_top_view
 from .planning.shortcut import shortcut_result
 
@@ -47,6 +47,8 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     if anytime:
         params = dataclasses.replace(params, stop_at_first=False)
     budget = budget if budget is not None else params.max_iterations
+    with console.status("Loading the compiled planner (the first run on a machine compiles it, about 20 s)"):
+        warm_up()
     with Progress(console=console, transient=True) as bar:
         task = bar.add_task(f"Stage I ({params.variant})", total=budget)
         result = plan_path(mission, params, seed=seed, budget=budget,

@@ -16,7 +16,7 @@ from typing import Any, Callable
 from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
 
-from ..planning import make_planner
+from ..planning import make_planner, warm_up
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,7 @@ def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) ->
 
     OMPL is imported only inside the workers, so each forked worker seeds a pristine OMPL.
     """
+    warm_up()  # compile or load the search kernel once; the forked workers inherit it
     ctx = mp.get_context("fork")
     runs: list[dict[str, Any]] = []
     with ctx.Pool(spec.workers, maxtasksperchild=1) as pool:

@@ -12,9 +12,9 @@ from cable_lift_common.mission import Mission
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 
 from .result import PlanResult, TreeSnapshot
-from .tube_rrt import VARIANT_PARTS, Progress, StartGoalError, TubeRRTStar
+from .tube_rrt import VARIANT_PARTS, Progress, StartGoalError, TubeRRTStar, warm_up
 
-__all__ = ["VARIANTS", "VARIANT_PARTS", "PlanResult", "TreeSnapshot", "TubeRRTStar", "plan_path", "make_planner"]
+__all__ = ["VARIANTS", "VARIANT_PARTS", "PlanResult", "TreeSnapshot", "TubeRRTStar", "plan_path", "make_planner", "warm_up"]
 
 
 def make_planner(mission: Mission, params: PlannerParams | None = None, seed: int | None = None,
