@@ -195,3 +195,20 @@ def test_shortcut_keeps_a_certified_chain_and_straightens_the_path(paper_mission
         >= paper_mission.r_min - 1e-9
     assert path_length(pts) < path_length(raw.waypoints)
     assert turning_angle_sum(pts) < 0.5 * turning_angle_sum(raw.waypoints)
+
+
+def test_time_cap_stops_the_search_between_chunks(paper_mission: Mission) -> None:
+    from ground_station.planning.tube_rrt import CHUNK
+
+    params = dataclasses.replace(paper_mission.spec.planner, time_limit_s=1e-6, stop_at_first=False)
+    result = make_planner(paper_mission, params, seed=0).run(20000)
+    assert CHUNK <= result.metrics["iterations"] <= 2 * CHUNK  # one chunk runs, then the cap is seen
+    assert not result.success
+
+
+def test_progress_reports_every_chunk_up_to_the_budget(quick_mission: Mission) -> None:
+    params = dataclasses.replace(quick_mission.spec.planner, stop_at_first=False)
+    seen: list[tuple[int, int]] = []
+    result = make_planner(quick_mission, params, seed=1).run(450, lambda done, total: seen.append((done, total)))
+    assert [d for d, _ in seen] == [100, 200, 300, 400] and {t for _, t in seen} == {450}
+    assert result.metrics["iterations"] == 450

@@ -144,14 +144,14 @@ class TubeRRTStar:
             done = int(c[kernel.ITERATIONS])
             status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
                                    self.sampler.state, self.rng, self.tree.arrays, self.tree.grid, c,
-                                   min(CHUNK, budget - done))
+                                   min(CHUNK - done % CHUNK, budget - done))  # chunks end on multiples of CHUNK
             if status == kernel.NEED_ROOM:
                 self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
             elif status == kernel.FOUND_GOAL:
                 first = self._first_solution(self.setup_s + time.perf_counter() - t0)
                 if p.stop_at_first:
                     break
-            if progress is not None and c[kernel.ITERATIONS] // CHUNK > done // CHUNK:
+            if progress is not None and c[kernel.ITERATIONS] % CHUNK == 0 and c[kernel.ITERATIONS] > done:
                 progress(int(c[kernel.ITERATIONS]), budget)
         return self._result(time.perf_counter() - t0, first)
 
