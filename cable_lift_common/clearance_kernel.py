@@ -13,8 +13,8 @@ import math
 from typing import Callable, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from .compiled import njit
 from .so3 import Array
 
 
@@ -107,28 +107,33 @@ def points_clearance(t: ClearanceTables, points: Array, boundary: bool) -> Array
 
 
 @njit(cache=True)
+def _cell_keeps(t: ClearanceTables, centre: Array, slack: float, dist: Array) -> float:
+    """Distances from a cell centre to every box into dist; returns the keep limit (nearest + slack)."""
+    for b in range(t.centers.shape[0]):
+        dist[b] = box_distance(t, b, centre[0], centre[1], centre[2])
+    return dist.min() + slack if dist.size else 0.0
+
+
+@njit(cache=True)
 def grid_candidates(t: ClearanceTables, centres: Array, slack: float) -> tuple[Array, Array]:
     """Per cell centre, the boxes within `slack` of the nearest one, as (starts, candidates) (see ClearanceTables).
 
     With slack = twice the cell's half-diagonal the lists are exact: the signed distance to a box
     is 1-Lipschitz, so a box farther than that at the centre is beaten everywhere in the cell.
+    Two passes (count, then fill) keep the memory at one row of distances.
     """
-    n_cells, n_boxes = centres.shape[0], t.centers.shape[0]
-    dist = np.empty(n_boxes)
+    n_cells = centres.shape[0]
+    dist = np.empty(t.centers.shape[0])
     starts = np.zeros(n_cells + 1, dtype=np.int64)
-    keep = np.zeros((n_cells, n_boxes), dtype=np.bool_)
     for c in range(n_cells):
-        for b in range(n_boxes):
-            dist[b] = box_distance(t, b, centres[c, 0], centres[c, 1], centres[c, 2])
-        limit = dist.min() + slack if n_boxes else 0.0
-        for b in range(n_boxes):
-            keep[c, b] = dist[b] <= limit
-        starts[c + 1] = starts[c] + keep[c].sum()
+        limit = _cell_keeps(t, centres[c], slack, dist)
+        starts[c + 1] = starts[c] + np.count_nonzero(dist <= limit)
     candidates = np.empty(starts[-1], dtype=np.int32)
-    m = 0
     for c in range(n_cells):
-        for b in range(n_boxes):
-            if keep[c, b]:
+        limit = _cell_keeps(t, centres[c], slack, dist)
+        m = starts[c]
+        for b in range(dist.size):
+            if dist[b] <= limit:
                 candidates[m] = b
                 m += 1
     return starts, candidates

@@ -13,8 +13,8 @@ ignores rates). The collective thrust is passed through; the dynamics saturate i
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 from cable_lift_common.vec_kernels import cross3, mat_vec3
 

@@ -34,3 +34,12 @@ def test_nearest_and_within_equal_a_full_scan(cell: float) -> None:
         for radius in (1e-9, 2.5, 7.0):
             m = grid_within(g, t, x, radius, out)
             assert out[:m].tolist() == np.nonzero(d * d <= radius * radius)[0].tolist()
+
+
+def test_cell_size_keeps_the_grid_bounded_for_tiny_steps() -> None:
+    from ground_station.planning.node_grid import MAX_CELLS, node_cell_size
+
+    lower, upper = np.zeros(3), np.array([50.0, 50.0, 15.0])
+    assert node_cell_size(lower, upper, 3.0) == 3.0  # the step when that is coarse enough
+    cell = node_cell_size(lower, upper, 0.1)
+    assert np.prod(np.ceil((upper - lower) / cell)) <= 1.1 * MAX_CELLS

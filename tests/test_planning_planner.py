@@ -212,3 +212,13 @@ def test_progress_reports_every_chunk_up_to_the_budget(quick_mission: Mission) -
     result = make_planner(quick_mission, params, seed=1).run(450, lambda done, total: seen.append((done, total)))
     assert [d for d, _ in seen] == [100, 200, 300, 400] and {t for _, t in seen} == {450}
     assert result.metrics["iterations"] == 450
+
+
+def test_integer_parameters_and_no_uniform_component_run(quick_mission: Mission) -> None:
+    """r_max = 5 (an int, as Python callers may pass) and epsilon_u = 0 (rho = 0 in eq:rho_lower)."""
+    params = dataclasses.replace(quick_mission.spec.planner, r_max=5, step=3, epsilon_u=0.0, stop_at_first=True)
+    result = make_planner(quick_mission, params, seed=2).run(4000)
+    assert result.success
+    from ground_station.planning import search
+
+    assert len(search.search.signatures) == 1, "an int parameter must not compile a second kernel"

@@ -16,10 +16,10 @@ import statistics
 import time
 
 import numpy as np
-from numba import njit
 from rich.console import Console
 from rich.table import Table
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 from cable_lift_common.world import World
 

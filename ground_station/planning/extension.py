@@ -13,8 +13,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 
 

@@ -12,14 +12,22 @@ import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 
 if TYPE_CHECKING:  # tree.py builds its grid from this module
     from .tree import TreeArrays
 
 SCAN_BELOW = 256  # nodes: below this a plain scan is as fast
+MAX_CELLS = 32_768  # the grid never has more cells than this, whatever the step
+
+
+def node_cell_size(lower: Array, upper: Array, step: float) -> float:
+    """Cell side: the extension step eps_0 (about the node spacing), but at least the side that keeps
+    the grid within MAX_CELLS cells (a tiny step would otherwise make millions of empty cells)."""
+    volume = float(np.prod(np.asarray(upper, float) - np.asarray(lower, float)))
+    return max(float(step), (volume / MAX_CELLS) ** (1.0 / 3.0))
 
 
 class NodeGrid(NamedTuple):
@@ -72,33 +80,45 @@ def _d2(t: TreeArrays, i: int, x: Array) -> float:
 
 
 @njit(cache=True)
+def _scan_nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
+    """The nearest node by a scan of all nodes (lowest index among equals)."""
+    best, best_d2 = 0, np.inf
+    for i in range(t.size[0]):
+        d2 = _d2(t, i, x)
+        if d2 < best_d2:
+            best, best_d2 = i, d2
+    return best, math.sqrt(best_d2)
+
+
+@njit(cache=True)
 def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
     """The node nearest to x (lowest index among equals) and its distance.
 
     Cells are visited in shells of growing Chebyshev radius s around x's cell; every node
     beyond shell s is at least s * cell away, so the search stops once the best distance
-    is within that bound. Points outside the grid are clamped to it for the shells only.
+    is within that bound. Points outside the grid are clamped to it for the shells only. Once
+    the shells have visited more cells than there are nodes, a scan finishes the query.
     """
     n = t.size[0]
-    best, best_d2 = 0, np.inf
     if n < SCAN_BELOW:
-        for i in range(n):
-            d2 = _d2(t, i, x)
-            if d2 < best_d2:
-                best, best_d2 = i, d2
-        return best, math.sqrt(best_d2)
+        return _scan_nearest(t, x)
+    best, best_d2 = 0, np.inf
     ci, cj, ck = _cell_of(g, x[0], 0), _cell_of(g, x[1], 1), _cell_of(g, x[2], 2)
     inside = True
     for a in range(3):
         if x[a] < g.lower[a] or x[a] > g.lower[a] + g.shape[a] * g.cell:
             inside = False
     s_max = max(g.shape[0], max(g.shape[1], g.shape[2]))
+    visited = 0
     for s in range(s_max + 1):
+        if visited > n:  # the shells cost more than a scan would (a query far from a sparse tree)
+            return _scan_nearest(t, x)
         for i in range(max(ci - s, 0), min(ci + s, g.shape[0] - 1) + 1):
             for j in range(max(cj - s, 0), min(cj + s, g.shape[1] - 1) + 1):
                 edge = abs(i - ci) == s or abs(j - cj) == s
                 k = max(ck - s, 0)
                 while k <= min(ck + s, g.shape[2] - 1):
+                    visited += 1
                     node = g.head[_flat(g, i, j, k)]
                     while node != -1:
                         d2 = _d2(t, node, x)
@@ -117,11 +137,9 @@ def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array)
     """Nodes within `radius` of x into out, sorted by index; returns the count."""
     m = 0
     r2 = radius * radius
-    lo = [_cell_of(g, x[a] - radius, a) for a in range(3)]
-    hi = [_cell_of(g, x[a] + radius, a) for a in range(3)]
-    for i in range(lo[0], hi[0] + 1):
-        for j in range(lo[1], hi[1] + 1):
-            for k in range(lo[2], hi[2] + 1):
+    for i in range(_cell_of(g, x[0] - radius, 0), _cell_of(g, x[0] + radius, 0) + 1):
+        for j in range(_cell_of(g, x[1] - radius, 1), _cell_of(g, x[1] + radius, 1) + 1):
+            for k in range(_cell_of(g, x[2] - radius, 2), _cell_of(g, x[2] + radius, 2) + 1):
                 node = g.head[_flat(g, i, j, k)]
                 while node != -1:
                     if _d2(t, node, x) <= r2:

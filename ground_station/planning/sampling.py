@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from typing import Callable, NamedTuple
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 
 

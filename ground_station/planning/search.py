@@ -13,16 +13,16 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 
 from .certify import chain_balls
 from .cost import CostModel
 from .extension import ExtensionParams, Superquadric, extend
-from .sampling import SamplerState, draw_sample, region_index, update_posterior
 from .node_grid import NodeGrid, grid_insert, grid_nearest, grid_within
+from .sampling import SamplerState, draw_sample, region_index, update_posterior
 from .tree import NO_PARENT, TreeArrays, add_node, edge_cost_from, is_ancestor, reparent
 
 DUPLICATE_TOLERANCE_M = 1e-9  # a new centre within this distance of a node repeats it
@@ -64,6 +64,16 @@ class Field(NamedTuple):
     density: Array
 
 
+_SCALARS = {"float": float, "int": int, "bool": bool}
+
+
+def typed(cls: type, **fields: object) -> tuple:
+    """cls(**fields) with its float / int / bool fields converted, so the kernel always sees one signature
+    (an int where a float belongs, e.g. r_max = 5 set from Python, would recompile it inside the clock)."""
+    kinds = {k: getattr(a, "__forward_arg__", a) for k, a in cls.__annotations__.items()}  # NamedTuple keeps ForwardRefs
+    return cls(**{k: _SCALARS[kinds[k]](v) if kinds[k] in _SCALARS else v for k, v in fields.items()})
+
+
 @njit(cache=True)
 def room_per_iteration(depth: int) -> int:
     """Most nodes one iteration adds: a chain of 2^depth balls and the goal."""
@@ -81,6 +91,8 @@ def near_radius(k: SearchConstants, n: int) -> float:
     """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0); 0 for a one-node tree."""
     if n <= 1:
         return 0.0
+    if k.rho <= 0.0:  # no uniform component (epsilon_u = 0 or p_g = 1): eq:rn_cn's radius is unbounded
+        return 3.0 * k.step
     return min((k.gamma * math.log(n) / (k.rho * n)) ** (1.0 / 3.0), 3.0 * k.step)
 
 

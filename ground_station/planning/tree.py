@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 
 from .cost import CostModel, edge_increment

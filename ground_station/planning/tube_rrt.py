@@ -31,6 +31,7 @@ from .cost import CostModel, path_length, turning_angle_sum
 from .extension import ExtensionParams, Superquadric
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
+from .node_grid import node_cell_size
 from .tree import NO_PARENT, Tree
 
 
@@ -89,10 +90,10 @@ class TubeRRTStar:
         self.regions.estimate_density(lambda x: world.clearance(x) <= 0.0, params.density_samples,
                                       np.random.default_rng(density_seq))
         self.setup_queries = self.regions.k * params.density_samples
-        self.cost_model = CostModel(w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
-                                    d_ref=params.d_ref, v_ref=params.v_ref, dt=params.dt)
-        self.tree = Tree(self.start, min(clear[0], params.r_max), clear[0], self.cost_model, world.lower, world.upper,
-                         cell=params.step)
+        self.cost_model = kernel.typed(CostModel, w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
+                                       d_ref=params.d_ref, v_ref=params.v_ref, dt=params.dt)
+        self.tree = Tree(self.start, float(min(clear[0], params.r_max)), clear[0], self.cost_model, world.lower,
+                         world.upper, cell=node_cell_size(world.lower, world.upper, params.step))
         if self.parts.mixed_sampling:
             self.sampler: ActiveSampler | UniformSampler = ActiveSampler(
                 self.regions, self.goal, params.epsilon_u, params.p_goal, params.kappa_p, self.rng)
@@ -102,19 +103,19 @@ class TubeRRTStar:
             uniform_weight = 1.0 - params.p_goal
         rho_mean = self.regions.mean_density
         free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - rho_mean)
-        self.constants = kernel.SearchConstants(
-            r_min=self.r_min, r_max=params.r_max, step=params.step, gamma=params.gamma,
+        self.constants = kernel.typed(
+            kernel.SearchConstants, r_min=self.r_min, r_max=params.r_max, step=params.step, gamma=params.gamma,
             rho=uniform_weight * params.p_l / max(free_volume, 1e-9),  # eq:rho_lower
             rho_mean=rho_mean, min_step_fraction=params.min_step_fraction, pullback_tries=params.pullback_tries,
             certify_depth=params.certify_depth, adaptive=self.parts.adaptive_extension, goal=self.goal,
             goal_radius=min(clear[1], params.r_max), goal_clearance=clear[1])
         self.field = kernel.Field(
-            ExtensionParams(eps0=params.step, tau=params.turn_tau, beta=params.turn_beta,
-                            softmin_alpha=params.softmin_alpha, d0=params.d0, p_e=params.p_e, k_rep=params.k_rep,
-                            k_att=params.k_att, k_line=params.k_line, f0=params.f0, k_lambda=params.k_lambda,
-                            s_lambda_max=params.s_lambda_max),
+            kernel.typed(ExtensionParams, eps0=params.step, tau=params.turn_tau, beta=params.turn_beta,
+                         softmin_alpha=params.softmin_alpha, d0=params.d0, p_e=params.p_e, k_rep=params.k_rep,
+                         k_att=params.k_att, k_line=params.k_line, f0=params.f0, k_lambda=params.k_lambda,
+                         s_lambda_max=params.s_lambda_max),
             Superquadric.of(world.centers, world.rotations, world.half_sizes + self.r_min, params.sq_a, params.sq_eta,
-                         params.sq_shape_a, params.sq_shape_b, params.sq_c_floor, world.axis_aligned),
+                            params.sq_shape_a, params.sq_shape_b, params.sq_c_floor, world.axis_aligned),
             self.regions.lower, self.regions.cell, self.regions.counts, self.regions.density)
         self.counters = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.counters[[kernel.GOAL, kernel.FIRST_ITERATION]] = -1
@@ -140,7 +141,7 @@ class TubeRRTStar:
         c = self.counters
         t0 = time.perf_counter()
         first: dict[str, float] = {}
-        while c[kernel.ITERATIONS] < budget and time.perf_counter() - t0 <= p.time_limit_s:
+        while c[kernel.ITERATIONS] < budget:
             done = int(c[kernel.ITERATIONS])
             status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
                                    self.sampler.state, self.rng, self.tree.arrays, self.tree.grid, c,
@@ -149,10 +150,10 @@ class TubeRRTStar:
                 self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
             elif status == kernel.FOUND_GOAL:
                 first = self._first_solution(self.setup_s + time.perf_counter() - t0)
-                if p.stop_at_first:
-                    break
             if progress is not None and c[kernel.ITERATIONS] % CHUNK == 0 and c[kernel.ITERATIONS] > done:
                 progress(int(c[kernel.ITERATIONS]), budget)
+            if (first and p.stop_at_first) or time.perf_counter() - t0 > p.time_limit_s:
+                break  # the cap is checked after each chunk, so at least one chunk runs
         return self._result(time.perf_counter() - t0, first)
 
     def _first_solution(self, t: float) -> dict[str, float]:

@@ -6,8 +6,8 @@ Same equations and order as documented in geometric.py; arrays in, arrays out.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.vec_kernels import cross3
 
 

@@ -10,7 +10,8 @@ Inputs (thrust, moments, disturbances) are held constant over each call (zero-or
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from cable_lift_common.compiled import njit
 
 from .layout import CABLE_SIZE, PAYLOAD_SIZE
 from .model import derivative

@@ -24,7 +24,8 @@ equations of motion of section II (unlabelled there) with our signs.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from cable_lift_common.compiled import njit
 
 from .layout import CABLE_SIZE, PAYLOAD_SIZE
 

@@ -1,0 +1,51 @@
+"""numba's `njit`, with its on-disk cache keyed by every compiled source: import njit from here.
+
+numba checks a cached function only against its own file, so a kernel that inlines functions
+from other modules (Stage I's search calls cost, certify, extension, sampling, the node grid and
+the clearance) would keep running their old code after they change, e.g. after a git checkout.
+Here the cache directory is named by a hash of all modules that use `njit`, so any change to
+compiled code starts a fresh cache (one compile, about 20 s). A NUMBA_CACHE_DIR set by the user
+wins. Caches live in `.numba_cache/` at the repository root (git-ignored), else in the temp dir.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numba
+from numba import njit
+
+__all__ = ["njit", "sources_digest"]
+
+PACKAGES = ("cable_lift_common", "ground_station", "onboard", "sim_bridge", "closed_loop")
+
+
+def sources_digest(root: Path) -> str:
+    """Hash of the path and text of every module under PACKAGES that uses njit."""
+    digest = hashlib.sha256()
+    for package in PACKAGES:
+        for path in sorted((root / package).rglob("*.py")):
+            text = path.read_bytes()
+            if b"njit" in text:
+                digest.update(path.relative_to(root).as_posix().encode() + b"\0" + text)
+    return digest.hexdigest()[:16]
+
+
+def _configure_cache() -> None:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    root = Path(__file__).resolve().parents[1]
+    for base in (root / ".numba_cache", Path(tempfile.gettempdir()) / "cable-lift-numba-cache"):
+        try:
+            base.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(base, os.W_OK):
+            numba.config.CACHE_DIR = str(base / sources_digest(root))
+            return
+
+
+_configure_cache()
