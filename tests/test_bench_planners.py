@@ -51,4 +51,8 @@ def test_short_bench_run_end_to_end(tmp_path: Path) -> None:
     assert sorted((r["planner"], r["seed"]) for r in runs) == sorted((n, s) for n in names for s in range(2))
     table = (out / "table.md").read_text()
     assert all(f"| {n} |" in table for n in names)
+    rrt = doc["planners"]["RRTstar"]["t_first_median_s"]
+    ratio = doc["planners"]["enhanced"]["t_first_median_vs_RRTstar"]
+    assert ratio == pytest.approx(doc["planners"]["enhanced"]["t_first_median_s"] / rrt)
+    assert f"enhanced {ratio:.2f} x" in table
     assert (out / "box_plots.png").stat().st_size > 10_000 and (out / "top_views.png").stat().st_size > 10_000

@@ -16,6 +16,9 @@ from cable_lift_common.mission import Mission  # noqa: E402
 from ..planning.plot import draw_top_view  # noqa: E402
 
 
+REFERENCE = "RRTstar"  # the peer whose median T_first the goal names
+
+
 def penalized_median(values: list[float | None]) -> float | None:
     """Median of m~_s: a failed run (None) counts 1.1 x the largest successful value (the paper's rule)."""
     ok = [v for v in values if v is not None]
@@ -58,6 +61,10 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "collision_checks_mean": _mean(checks),
             "iterations_per_s_median": _median([r["iterations_per_s"] for r in rs if r.get("iterations_per_s")]),
         }
+    reference = out.get(REFERENCE, {}).get("t_first_median_s")
+    for stats in out.values():  # the issue's goal compares medians measured in the same run
+        mine = stats["t_first_median_s"]
+        stats[f"t_first_median_vs_{REFERENCE}"] = mine / reference if mine is not None and reference else None
     return out
 
 
@@ -81,6 +88,10 @@ def markdown_table(summary: dict[str, dict[str, Any]], straight: float) -> str:
                     f"| {_fmt(ratio, 3)} | {_fmt(s['turning_angle_sum_mean'])} "
                     f"| {_fmt(s['turning_angle_sum_penalized_median'])} | {_fmt(s['collision_checks_median'], 0)} "
                     f"| {_fmt(s['iterations_per_s_median'], 0)} |")
+    ratios = [f"{name} {s[f't_first_median_vs_{REFERENCE}']:.2f} x" for name, s in summary.items()
+              if s.get(f"t_first_median_vs_{REFERENCE}") is not None and name != REFERENCE]
+    if ratios:
+        rows += ["", f"Median T_first relative to {REFERENCE}'s in this run: " + ", ".join(ratios) + "."]
     return "\n".join(rows) + "\n"
 
 

@@ -15,7 +15,7 @@ from cable_lift_common.params.planner import VARIANTS
 from cable_lift_common.run_output import default_run_dir, write_json
 
 from ..benchmark.ompl_peers import PEERS
-from ..benchmark.report import markdown_table, runs_json, save_box_plots, save_top_views, summarize
+from ..benchmark.report import REFERENCE, markdown_table, runs_json, save_box_plots, save_top_views, summarize
 from ..benchmark.study import StudySpec, run_study
 
 
@@ -74,13 +74,16 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, doc)
     t = Table(title=f"bench planners: {mission.name}, {spec.seeds} seeds, budget {spec.budget}")
-    for col in ("planner", "success", "T_first med (s)", "path mean (m)", "turning mean (rad)", "checks med",
-                "eff. ratio"):
+    for col in ("planner", "success", "T_first med (s)", f"vs {REFERENCE}", "path mean (m)", "turning mean (rad)",
+                "checks med", "eff. ratio"):
         t.add_column(col)
     for name, s in summary.items():
+        vs = s[f"t_first_median_vs_{REFERENCE}"]
         t.add_row(name, f"{100 * s['success_rate']:.0f} %",
+                  f"{s['t_first_median_s']:.3f}" if s["t_first_median_s"] is not None else "n/a",
+                  f"{vs:.2f} x" if vs is not None else "n/a",
                   *(f"{v:.3f}" if isinstance(v, float) else "n/a" for v in
-                    (s["t_first_median_s"], s["path_length_m_mean"], s["turning_angle_sum_mean"])),
+                    (s["path_length_m_mean"], s["turning_angle_sum_mean"])),
                   f"{s['collision_checks_median']:.0f}",
                   f"{s['effective_sampling_ratio']:.3f}" if s["effective_sampling_ratio"] is not None else "n/a")
     console.print(t)
