@@ -15,7 +15,6 @@ from cable_lift_common.mission import Mission  # noqa: E402
 
 from ..planning.plot import draw_top_view  # noqa: E402
 
-
 REFERENCE = "RRTstar"  # the peer whose median T_first the goal names
 
 

@@ -29,9 +29,9 @@ from cable_lift_common.world import World
 from . import search as kernel
 from .cost import CostModel, path_length, turning_angle_sum
 from .extension import ExtensionParams, Superquadric
+from .node_grid import node_cell_size
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
-from .node_grid import node_cell_size
 from .tree import NO_PARENT, Tree
 
 
