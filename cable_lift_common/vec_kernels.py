@@ -2,9 +2,30 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .compiled import njit
+
+
+@njit(cache=True)
+def dot3(u, v):
+    """u . v for 3-vectors."""
+    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+
+
+@njit(cache=True)
+def dist2_3(a, b):
+    """|a - b|^2 for 3-vectors."""
+    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit(cache=True)
+def dist3(a, b):
+    """|a - b| for 3-vectors."""
+    return math.sqrt(dist2_3(a, b))
 
 
 @njit(cache=True)

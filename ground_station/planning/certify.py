@@ -7,21 +7,19 @@ section 2: every point of the segment then has clearance >= (r_p + r_q - d) / 2 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
 from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
+from cable_lift_common.vec_kernels import dist3
 from cable_lift_common.world import World
 
 
 @njit(cache=True)
 def _overlap(p: Array, cp: float, q: Array, cq: float, r_min: float, r_max: float) -> bool:
     """The edge rule for balls (p, cp) and (q, cq): |q - p| <= min(cp, r_max) + min(cq, r_max) - 2 r_min."""
-    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
-    return math.sqrt(dx * dx + dy * dy + dz * dz) <= min(cp, r_max) + min(cq, r_max) - 2.0 * r_min
+    return dist3(p, q) <= min(cp, r_max) + min(cq, r_max) - 2.0 * r_min
 
 
 @njit(cache=True)

@@ -16,6 +16,7 @@ import numpy as np
 
 from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
+from cable_lift_common.vec_kernels import dot3
 
 
 class Superquadric(NamedTuple):
@@ -74,12 +75,18 @@ def _box_local(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float]
 @njit(cache=True)
 def box_implicit(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float, float]:
     """C of box n at x and its world gradient (gx, gy, gz):
-    C = (u1^(2b) + u2^(2b))^(a/b) + u3^(2a) - 1 with u = |R^T (x - c)| / f.
+    C = (u1^(2b) + u2^(2b))^(a/b) + u3^(2a) - 1 with u = |R^T (x - c)| / f."""
+    lx, ly, lz = _box_local(sq, n, x)
+    return _implicit_local(sq, n, lx, ly, lz)
+
+
+@njit(cache=True)
+def _implicit_local(sq: Superquadric, n: int, lx: float, ly: float, lz: float) -> tuple[float, float, float, float]:
+    """`box_implicit` from x already in box n's frame (lx, ly, lz).
 
     The default shape a = b = 2 is C = u1^4 + u2^4 + u3^4 - 1 with gradient 4 u_i^3 / f_i
     (signed u): written with products, it costs a few nanoseconds instead of eight pow calls.
     """
-    lx, ly, lz = _box_local(sq, n, x)
     ix, iy, iz = sq.inv_scales[n, 0], sq.inv_scales[n, 1], sq.inv_scales[n, 2]
     a, b = sq.a, sq.b
     if a == 2.0 and b == 2.0:
@@ -137,7 +144,7 @@ def superquadric_gradient(sq: Superquadric, x: Array) -> Array:
         u_max = max(abs(lx) * sq.inv_scales[i, 0], max(abs(ly) * sq.inv_scales[i, 1], abs(lz) * sq.inv_scales[i, 2]))
         if u_max > u_skip:
             continue
-        c, gx, gy, gz = box_implicit(sq, i, x)
+        c, gx, gy, gz = _implicit_local(sq, i, lx, ly, lz)
         c = max(c, sq.c_floor)
         if sq.eta * c > EXP_UNDERFLOW:
             continue
@@ -193,12 +200,6 @@ class ExtensionParams(NamedTuple):
 
 
 @njit(cache=True)
-def _dot(u: Array, v: Array) -> float:
-    """u . v for 3-vectors (numba's @ would call BLAS)."""
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-
-@njit(cache=True)
 def _unit(v: Array) -> Array:
     """v / |v|; the zero vector stays zero."""
     n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
@@ -213,7 +214,7 @@ def total_force(p: ExtensionParams, field: Superquadric, goal: Array, x: Array, 
     if has_parent:
         ell = _unit(near - parent)  # eq:previous_direction
         v = x - parent
-        f -= p.k_line * (v - _dot(v, ell) * ell)
+        f -= p.k_line * (v - dot3(v, ell) * ell)
     return f
 
 
@@ -225,7 +226,7 @@ def extend(p: ExtensionParams, field: Superquadric, goal: Array, rng: np.random.
     fused = u_rand  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
     if d_obs < p.d0:
         f = total_force(p, field, goal, near + p.eps0 * u_rand, has_parent, parent, near)
-        f_norm = math.sqrt(_dot(f, f))
+        f_norm = math.sqrt(dot3(f, f))
         u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
         alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
         fused = _unit(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
@@ -234,7 +235,7 @@ def extend(p: ExtensionParams, field: Superquadric, goal: Array, rng: np.random.
     d = u_rand if rng.random() <= p.p_e else fused  # eq:fallback_cn
     angle = 0.0
     if has_parent:
-        angle = math.acos(min(max(_dot(_unit(near - parent), d), -1.0), 1.0))
+        angle = math.acos(min(max(dot3(_unit(near - parent), d), -1.0), 1.0))
     eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
     eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
     return near + softmin(eps1, eps2, p.softmin_alpha) * d  # eq:tree_expand

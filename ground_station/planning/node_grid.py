@@ -15,6 +15,7 @@ import numpy as np
 
 from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
+from cable_lift_common.vec_kernels import dist2_3
 
 if TYPE_CHECKING:  # tree.py builds its grid from this module
     from .tree import TreeArrays
@@ -74,17 +75,11 @@ def grid_insert(g: NodeGrid, t: TreeArrays, node: int) -> None:
 
 
 @njit(cache=True)
-def _d2(t: TreeArrays, i: int, x: Array) -> float:
-    dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
-    return dx * dx + dy * dy + dz * dz
-
-
-@njit(cache=True)
 def _scan_nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
     """The nearest node by a scan of all nodes (lowest index among equals)."""
     best, best_d2 = 0, np.inf
     for i in range(t.size[0]):
-        d2 = _d2(t, i, x)
+        d2 = dist2_3(t.pos[i], x)
         if d2 < best_d2:
             best, best_d2 = i, d2
     return best, math.sqrt(best_d2)
@@ -121,7 +116,7 @@ def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
                     visited += 1
                     node = g.head[_flat(g, i, j, k)]
                     while node != -1:
-                        d2 = _d2(t, node, x)
+                        d2 = dist2_3(t.pos[node], x)
                         if d2 < best_d2 or (d2 == best_d2 and node < best):
                             best, best_d2 = node, d2
                         node = g.next[node]
@@ -142,7 +137,7 @@ def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array)
             for k in range(_cell_of(g, x[2] - radius, 2), _cell_of(g, x[2] + radius, 2) + 1):
                 node = g.head[_flat(g, i, j, k)]
                 while node != -1:
-                    if _d2(t, node, x) <= r2:
+                    if dist2_3(t.pos[node], x) <= r2:
                         out[m] = node
                         m += 1
                     node = g.next[node]

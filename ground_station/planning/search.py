@@ -17,6 +17,7 @@ import numpy as np
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
 from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
+from cable_lift_common.vec_kernels import dist2_3, dist3
 
 from .certify import chain_balls
 from .cost import CostModel
@@ -81,12 +82,6 @@ def room_per_iteration(depth: int) -> int:
 
 
 @njit(cache=True)
-def _dist(a: Array, b: Array) -> float:
-    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
-    return math.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@njit(cache=True)
 def near_radius(k: SearchConstants, n: int) -> float:
     """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0); 0 for a one-node tree."""
     if n <= 1:
@@ -101,14 +96,14 @@ def steer(k: SearchConstants, f: Field, t: TreeArrays, rng: np.random.Generator,
           target: Array) -> Array:
     """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
     near = t.pos[i_near]
-    dist = _dist(target, near)
+    dist = dist3(target, near)
     if not k.adaptive:
         return near + min(k.step, dist) * (target - near) / dist
     parent = t.parent[i_near]
     rho_k = f.density[region_index(f.region_lower, f.region_cell, f.region_counts, near)]
     x = extend(f.params, f.potential, k.goal, rng, near, parent != NO_PARENT, t.pos[max(parent, 0)],
                max(t.clearance[i_near] - k.r_min, 0.0), target, k.rho_mean, rho_k)
-    step = _dist(x, near)
+    step = dist3(x, near)
     return near + dist * (x - near) / step if step > dist else x
 
 
@@ -124,7 +119,7 @@ def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: in
     (they sit at fractions 2^-(j - i) of candidate i's ray, exactly where bisection looks).
     """
     near = t.pos[i_near]
-    length = _dist(x, near)
+    length = dist3(x, near)
     if length == 0.0:
         return 0
     shortest = k.min_step_fraction * k.step
@@ -161,8 +156,7 @@ def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, 
     limit2 = limit * limit
     m = 0
     for i in range(t.size[0]):
-        dx, dy, dz = t.pos[i, 0] - x[0], t.pos[i, 1] - x[1], t.pos[i, 2] - x[2]
-        d2 = dx * dx + dy * dy + dz * dz
+        d2 = dist2_3(t.pos[i], x)
         if d2 <= limit2:  # the square root only for the nodes inside the near ball
             d = math.sqrt(d2)
             if d <= limit and d <= t.radius[i] + r - 2.0 * k.r_min:
@@ -225,7 +219,7 @@ def insert(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, x: Arra
 def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, new: int, idx: Array,
                  stack: Array, counters: Array) -> None:
     """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
-    d = _dist(t.pos[new], k.goal)
+    d = dist3(t.pos[new], k.goal)
     if d < DUPLICATE_TOLERANCE_M:
         counters[GOAL] = new
         return
