@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 from cable_lift_common.compiled import sources_digest
+
+from conftest import MISSIONS, REPO
 
 
 def test_digest_follows_compiled_sources_only(tmp_path: Path) -> None:
@@ -18,3 +22,33 @@ def test_digest_follows_compiled_sources_only(tmp_path: Path) -> None:
     assert sources_digest(tmp_path) == before  # a module without njit does not invalidate the cache
     kernel.write_text(kernel.read_text().replace("return x", "return 2 * x"))
     assert sources_digest(tmp_path) != before  # a callee inlined elsewhere changed: new cache
+
+
+WARM_THEN_PLAN = """
+import sys
+from numba.core.dispatcher import Dispatcher
+from cable_lift_common.mission import load_mission
+from ground_station.planning import make_planner, warm_up
+
+def overloads():
+    return {(name, f): len(obj.overloads) for name, mod in list(sys.modules.items())
+            if name.startswith(("ground_station", "cable_lift_common"))
+            for f, obj in vars(mod).items() if isinstance(obj, Dispatcher)}
+
+mission = load_mission(sys.argv[1])
+mission.world.prepare_queries()
+warm_up()
+before = overloads()
+result = make_planner(mission, mission.spec.planner, seed=0).run()
+assert result.tree.positions.shape[0] > 1024, "the tree must outgrow its first capacity"
+after = overloads()
+print(sorted(k for k in after if after[k] != before.get(k, 0)))
+"""
+
+
+def test_warm_up_leaves_nothing_to_compile_inside_the_clock() -> None:
+    """After warm_up, a whole planning run (tree growth included) compiles or loads no compiled function:
+    a load inside the clock cost ~6 ms of T_first in every fresh study worker (found in the 50-seed study)."""
+    out = subprocess.run([sys.executable, "-c", WARM_THEN_PLAN, str(MISSIONS / "paper_dense_cubes.toml")],
+                         capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout

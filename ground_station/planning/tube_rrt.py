@@ -210,3 +210,4 @@ def warm_up() -> None:
     world = World([0, 0, 0], [10, 10, 10], [Box(np.array([5.0, 5.0, 5.0]), np.ones(3))])
     TubeRRTStar(world, np.array([2.0, 2.0, 5.0]), np.array([8.0, 8.0, 5.0]), 0.5, PlannerParams(),
                 variant="enhanced").run(budget=50)
+    kernel.room_per_iteration(0)  # run() calls it from Python when the tree fills, which these 50 iterations never do
