@@ -6,9 +6,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cable_lift_common.compiled import sources_digest
-
 from conftest import MISSIONS, REPO
+
+from cable_lift_common.compiled import sources_digest
 
 
 def test_digest_follows_compiled_sources_only(tmp_path: Path) -> None:
