@@ -10,6 +10,7 @@ import pytest
 from cable_lift_common.so3 import rot_z
 from ground_station.planning.cost import CostModel, path_length, turning_angle_sum
 from ground_station.planning.extension import Superquadric, adaptive_weight, density_step, softmin, turn_step
+from ground_station.planning.pcg64 import new_stream
 from ground_station.planning.sampling import ActiveSampler, Regions, beta_prior
 
 
@@ -46,7 +47,7 @@ def test_beta_prior_and_update() -> None:
     regions = Regions(np.zeros(3), np.ones(3) * 2, (2, 1, 1))
     regions.density = np.array([0.3, 0.0])
     sampler = ActiveSampler(regions, np.ones(3), epsilon_u=0.0, p_goal=0.0, kappa_p=10.0,
-                            rng=np.random.default_rng(0))
+                            stream=new_stream(0))
     s = sampler.sample()
     assert s.region is not None and regions.index_of(s.point) == s.region
     k = s.region
@@ -61,13 +62,13 @@ def test_beta_prior_and_update() -> None:
 def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
     regions = Regions(np.zeros(3), np.ones(3), (1, 1, 1))
     goal = np.array([0.5, 0.5, 0.5])
-    all_goal = ActiveSampler(regions, goal, epsilon_u=0.0, p_goal=1.0, kappa_p=1.0, rng=np.random.default_rng(1))
+    all_goal = ActiveSampler(regions, goal, epsilon_u=0.0, p_goal=1.0, kappa_p=1.0, stream=new_stream(1))
     s = all_goal.sample()
     assert s.region is None and np.array_equal(s.point, goal)
     before = all_goal.alpha.copy()
     all_goal.update(s, True)
     assert np.array_equal(all_goal.alpha, before)
-    uniform = ActiveSampler(regions, goal, epsilon_u=1.0, p_goal=1.0, kappa_p=1.0, rng=np.random.default_rng(1))
+    uniform = ActiveSampler(regions, goal, epsilon_u=1.0, p_goal=1.0, kappa_p=1.0, stream=new_stream(1))
     assert all(uniform.sample().region is None for _ in range(20))
 
 
@@ -76,8 +77,8 @@ def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
     pts = np.random.default_rng(2).uniform(regions.lower, regions.upper, size=(500, 3))
     nearest = np.argmin(np.linalg.norm(pts[:, None] - regions.generators[None], axis=2), axis=1)
     assert [regions.index_of(p) for p in pts] == nearest.tolist()
-    rng = np.random.default_rng(3)
-    assert all(regions.index_of(regions.sample_in(k, rng)) == k for k in range(regions.k))
+    stream = new_stream(3)
+    assert all(regions.index_of(regions.sample_in(k, stream)) == k for k in range(regions.k))
 
 
 def _field(a: float, b: float) -> Superquadric:

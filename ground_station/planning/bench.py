@@ -26,15 +26,16 @@ from cable_lift_common.params.planner import VARIANTS
 from . import search as kernel
 from .extension import superquadric_gradient
 from .node_grid import grid_nearest
+from .pcg64 import new_stream
 from .sampling import draw_sample
 from .tube_rrt import TubeRRTStar
 
 
 @njit(cache=True)
-def _draws(s, rng, n):  # noqa: ANN001, ANN202 - numba signatures
+def _draws(s, stream, n):  # noqa: ANN001, ANN202 - numba signatures
     out, acc = np.empty(3), 0
     for _ in range(n):
-        acc += draw_sample(s, rng, out)
+        acc += draw_sample(s, stream, out)
     return acc
 
 
@@ -47,10 +48,10 @@ def _nearest(g, t, pts):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _steer(k, f, g, t, rng, pts):  # noqa: ANN001, ANN202
+def _steer(k, f, g, t, stream, pts):  # noqa: ANN001, ANN202
     acc = 0.0
     for i in range(pts.shape[0]):
-        acc += kernel.steer(k, f, t, rng, grid_nearest(g, t, pts[i])[0], pts[i])[0]
+        acc += kernel.steer(k, f, t, stream, grid_nearest(g, t, pts[i])[0], pts[i])[0]
     return acc
 
 
@@ -63,12 +64,12 @@ def _field(sq, pts):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _admit(k, tables, f, g, t, rng, pts, counters):  # noqa: ANN001, ANN202
+def _admit(k, tables, f, g, t, stream, pts, counters):  # noqa: ANN001, ANN202
     chain_p, chain_c = np.empty((2**k.certify_depth, 3)), np.empty(2**k.certify_depth)
     acc = 0
     for i in range(pts.shape[0]):
         j = grid_nearest(g, t, pts[i])[0]
-        acc += kernel.admit(k, tables, t, j, kernel.steer(k, f, t, rng, j, pts[i]), chain_p, chain_c, counters)
+        acc += kernel.admit(k, tables, t, j, kernel.steer(k, f, t, stream, j, pts[i]), chain_p, chain_c, counters)
     return acc
 
 
@@ -125,12 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     pts = rng.uniform(m.world.lower, m.world.upper, (n, 3))
     near_tree = t.pos[rng.integers(0, t.size[0], n)] + rng.normal(0.0, 1.0, (n, 3))
     k, f, tables = planner.constants, planner.field, m.world.clearance_tables
+    stream = new_stream(1)
     steps = [
-        ("draw_sample (mixture; Thompson over K regions in 64 %)", _draws, (planner.sampler.state, rng, n)),
+        ("draw_sample (mixture; Thompson over K regions in 64 %)", _draws, (planner.sampler.state, stream, n)),
         ("grid_nearest (uniform points)", _nearest, (g, t, pts)),
         ("superquadric_gradient (near the tree)", _field, (f.potential, near_tree)),
-        ("nearest + steer (adaptive extension)", _steer, (k, f, g, t, rng, pts)),
-        ("nearest + steer + admit (tube core)", _admit, (k, tables, f, g, t, rng, pts, planner.counters.copy())),
+        ("nearest + steer (adaptive extension)", _steer, (k, f, g, t, stream, pts)),
+        ("nearest + steer + admit (tube core)", _admit, (k, tables, f, g, t, stream, pts, planner.counters.copy())),
         ("certified_neighbours (r = 2 m, near the tree)", _neighbours, (k, t, near_tree, 2.0)),
     ]
     prices = Table(title=f"compiled steps on the enhanced tree of seed 0 after {iterations_enhanced} iterations "

@@ -18,6 +18,8 @@ from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
 from cable_lift_common.vec_kernels import dot3
 
+from .pcg64 import random
+
 
 class Superquadric(NamedTuple):
     """Superquadric repulsive potential U = A exp(-eta C) / C of every box, in the box's own frame.
@@ -219,7 +221,7 @@ def total_force(p: ExtensionParams, field: Superquadric, goal: Array, x: Array, 
 
 
 @njit(cache=True)
-def extend(p: ExtensionParams, field: Superquadric, goal: Array, rng: np.random.Generator, near: Array,
+def extend(p: ExtensionParams, field: Superquadric, goal: Array, stream: Array, near: Array,
            has_parent: bool, parent: Array, d_obs: float, rand: Array, rho_mean: float, rho_k: float) -> Array:
     """The new point xi_near + eps d (eq:tree_expand) from the nearest node toward `rand`."""
     u_rand = _unit(rand - near)  # eq:rand_direction
@@ -232,7 +234,7 @@ def extend(p: ExtensionParams, field: Superquadric, goal: Array, rng: np.random.
         fused = _unit(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
         if not np.any(fused):
             fused = u_rand
-    d = u_rand if rng.random() <= p.p_e else fused  # eq:fallback_cn
+    d = u_rand if random(stream) <= p.p_e else fused  # eq:fallback_cn
     angle = 0.0
     if has_parent:
         angle = math.acos(min(max(dot3(_unit(near - parent), d), -1.0), 1.0))

@@ -6,8 +6,8 @@ exactly one grid box: uniform sampling inside X_k (eq:sampling) needs no rejecti
 `draw_sample` and `update_posterior` are Algorithm alg:bass_srrtstar_cn (Beta priors, Thompson
 sampling, the mixture eq:sampling_mixture_cn and the posterior update eq:beta_update) or, with
 `mixed` false, Tube-RRT*'s uniform sampling with goal bias; they are compiled because the
-search kernel draws every sample through them. `ActiveSampler` / `UniformSampler` call them
-from Python.
+search kernel draws every sample through them, from the inlined PCG64 stream of pcg64.py.
+`ActiveSampler` / `UniformSampler` call them from Python.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ import numpy as np
 
 from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array
+
+from .pcg64 import exponential, load, normal, store, uniform
 
 
 @njit(cache=True)
@@ -54,10 +56,10 @@ class Regions:
         """k of the subregion X_k holding point x (nearest generator; ties to the lower cell)."""
         return region_index(self.lower, self.cell, self.counts, np.asarray(x, float))
 
-    def sample_in(self, k: int, rng: np.random.Generator) -> Array:
-        """A uniform point of X_k (eq:sampling)."""
+    def sample_in(self, k: int, stream: Array) -> Array:
+        """A uniform point of X_k (eq:sampling), drawn from a pcg64 stream."""
         out = np.empty(3)
-        _uniform_in(self.cell_lower[k], self.cell, rng, out)
+        _sample_box(self.cell_lower[k], self.cell, stream, out)
         return out
 
     def estimate_density(self, blocked: Callable[[Array], Array], samples: int, rng: np.random.Generator) -> Array:
@@ -98,26 +100,27 @@ def tsang_table(alpha: Array, beta: Array) -> Array:
     return np.column_stack(tsang_constants(alpha) + tsang_constants(beta))
 
 
-@njit(cache=True)
-def _standard_gamma(rng: np.random.Generator, shape: float, d: float, c: float) -> float:
-    """A Gamma(shape, 1) variate for shape >= 1 (the Beta posteriors never go below 1).
+@njit(inline="always")
+def _standard_gamma(r: tuple, shape: float, d: float, c: float) -> tuple:
+    """(A Gamma(shape, 1) variate, new stream state) for shape >= 1 (the Beta posteriors never go below 1).
 
     NumPy's own algorithm (the exponential at shape 1, else Marsaglia and Tsang's squeeze and
-    rejection), so rng.beta(a, b) == x / (x + y) draw for draw; d and c come precomputed.
+    rejection), so Generator.beta(a, b) == x / (x + y) draw for draw when max(a, b) > 1 (NumPy
+    switches to Johnk's algorithm when both are <= 1); d and c come precomputed.
     """
     if shape == 1.0:
-        return rng.standard_exponential()
+        return exponential(r)
     while True:
         v = -1.0
         while v <= 0.0:
-            x = rng.standard_normal()
+            x, r = normal(r)
             v = 1.0 + c * x
         v = v * v * v
-        u = rng.random()
+        u, r = uniform(r)
         if u < 1.0 - 0.0331 * (x * x) * (x * x):
-            return d * v
+            return d * v, r
         if math.log(u) < 0.5 * x * x + d * (1.0 - v + math.log(v)):
-            return d * v
+            return d * v, r
 
 
 class SamplerState(NamedTuple):
@@ -136,33 +139,56 @@ class SamplerState(NamedTuple):
     mixed: bool  # Algorithm alg:bass_srrtstar_cn; else uniform + goal bias
 
 
-@njit(cache=True)
-def _uniform_in(lower: Array, size: Array, rng: np.random.Generator, out: Array) -> None:
-    """A uniform point of the box lower + [0, size] into out."""
+@njit(inline="always")
+def _uniform_in(lower: Array, size: Array, r: tuple, out: Array) -> tuple:
+    """A uniform point of the box lower + [0, size] into out; returns the new stream state."""
     for a in range(3):
-        out[a] = lower[a] + rng.random() * size[a]
+        u, r = uniform(r)
+        out[a] = lower[a] + u * size[a]
+    return r
 
 
 @njit(cache=True)
-def draw_sample(s: SamplerState, rng: np.random.Generator, out: Array) -> int:
-    """Write xi_rand into out; returns the Thompson-chosen subregion, or -1 (uniform or goal sample)."""
-    if s.mixed and rng.random() < s.epsilon_u:
-        _uniform_in(s.lower, s.upper - s.lower, rng, out)
-        return -1
-    if rng.random() < s.p_goal:
-        out[:] = s.goal
-        return -1
-    if not s.mixed:
-        _uniform_in(s.lower, s.upper - s.lower, rng, out)
-        return -1
+def _sample_box(lower: Array, size: Array, stream: Array, out: Array) -> None:
+    """`_uniform_in` on a stream in place (for Python callers)."""
+    store(stream, _uniform_in(lower, size, load(stream), out))
+
+
+@njit(cache=True)
+def _thompson(s: SamplerState, r: tuple) -> tuple:
+    """(argmax_k theta_k with theta_k ~ Beta(alpha_k, beta_k), first index on ties; new stream state)."""
     best, best_theta = 0, -1.0
     for k in range(s.alpha.shape[0]):
-        x = _standard_gamma(rng, s.alpha[k], s.tsang[k, 0], s.tsang[k, 1])
-        theta = x / (x + _standard_gamma(rng, s.beta[k], s.tsang[k, 2], s.tsang[k, 3]))  # eq:beta_sample
+        x, r = _standard_gamma(r, s.alpha[k], s.tsang[k, 0], s.tsang[k, 1])
+        y, r = _standard_gamma(r, s.beta[k], s.tsang[k, 2], s.tsang[k, 3])
+        theta = x / (x + y)  # eq:beta_sample
         if theta > best_theta:
             best, best_theta = k, theta  # eq:best_region
-    _uniform_in(s.cell_lower[best], s.cell, rng, out)  # eq:sampling
-    return best
+    return best, r
+
+
+@njit(cache=True)
+def draw_sample(s: SamplerState, stream: Array, out: Array) -> int:
+    """Write xi_rand into out; returns the Thompson-chosen subregion, or -1 (uniform or goal sample)."""
+    r = load(stream)
+    region = -1
+    global_uniform = False
+    if s.mixed:
+        u, r = uniform(r)
+        global_uniform = u < s.epsilon_u
+    if global_uniform:
+        r = _uniform_in(s.lower, s.upper - s.lower, r, out)
+    else:
+        u, r = uniform(r)
+        if u < s.p_goal:
+            out[:] = s.goal
+        elif not s.mixed:
+            r = _uniform_in(s.lower, s.upper - s.lower, r, out)
+        else:
+            region, r = _thompson(s, r)
+            r = _uniform_in(s.cell_lower[region], s.cell, r, out)  # eq:sampling
+    store(stream, r)
+    return region
 
 
 @njit(cache=True)
@@ -181,9 +207,9 @@ def update_posterior(s: SamplerState, region: int, success: bool) -> None:
 class _Sampler:
     """Python access to `draw_sample` / `update_posterior` (the search kernel takes `state`)."""
 
-    def __init__(self, state: SamplerState, rng: np.random.Generator) -> None:
+    def __init__(self, state: SamplerState, stream: Array) -> None:
         self.state = state
-        self.rng = rng
+        self.stream = stream
 
     @property
     def alpha(self) -> Array:
@@ -196,7 +222,7 @@ class _Sampler:
     def sample(self) -> Sample:
         """Draw xi_rand."""
         out = np.empty(3)
-        k = draw_sample(self.state, self.rng, out)
+        k = draw_sample(self.state, self.stream, out)
         return Sample(out, None if k < 0 else int(k))
 
     def update(self, sample: Sample, success: bool) -> None:
@@ -208,19 +234,19 @@ class ActiveSampler(_Sampler):
     """Algorithm alg:bass_srrtstar_cn: eps_u global uniform, else goal (p_g) or a Thompson-chosen subregion."""
 
     def __init__(self, regions: Regions, goal: Array, epsilon_u: float, p_goal: float, kappa_p: float,
-                 rng: np.random.Generator) -> None:
+                 stream: Array) -> None:
         alpha, beta = beta_prior(regions.density, kappa_p)
         super().__init__(SamplerState(regions.lower, regions.upper, regions.cell_lower, regions.cell,
                                       np.asarray(goal, float), alpha, beta, tsang_table(alpha, beta),
                                       float(epsilon_u), float(p_goal), True),
-                         rng)
+                         stream)
 
 
 class UniformSampler(_Sampler):
     """Tube-RRT*'s sampling: the goal with probability p_g, else uniform over the workspace."""
 
-    def __init__(self, lower: Array, upper: Array, goal: Array, p_goal: float, rng: np.random.Generator) -> None:
+    def __init__(self, lower: Array, upper: Array, goal: Array, p_goal: float, stream: Array) -> None:
         lower, upper = np.asarray(lower, float), np.asarray(upper, float)
         ones = np.ones(1)
         super().__init__(SamplerState(lower, upper, lower[None, :], upper - lower, np.asarray(goal, float),
-                                      ones, ones.copy(), tsang_table(ones, ones), 0.0, float(p_goal), False), rng)
+                                      ones, ones.copy(), tsang_table(ones, ones), 0.0, float(p_goal), False), stream)

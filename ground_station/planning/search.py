@@ -92,7 +92,7 @@ def near_radius(k: SearchConstants, n: int) -> float:
 
 
 @njit(cache=True)
-def steer(k: SearchConstants, f: Field, t: TreeArrays, rng: np.random.Generator, i_near: int,
+def steer(k: SearchConstants, f: Field, t: TreeArrays, stream: Array, i_near: int,
           target: Array) -> Array:
     """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
     near = t.pos[i_near]
@@ -101,7 +101,7 @@ def steer(k: SearchConstants, f: Field, t: TreeArrays, rng: np.random.Generator,
         return near + min(k.step, dist) * (target - near) / dist
     parent = t.parent[i_near]
     rho_k = f.density[region_index(f.region_lower, f.region_cell, f.region_counts, near)]
-    x = extend(f.params, f.potential, k.goal, rng, near, parent != NO_PARENT, t.pos[max(parent, 0)],
+    x = extend(f.params, f.potential, k.goal, stream, near, parent != NO_PARENT, t.pos[max(parent, 0)],
                max(t.clearance[i_near] - k.r_min, 0.0), target, k.rho_mean, rho_k)
     step = dist3(x, near)
     return near + dist * (x - near) / step if step > dist else x
@@ -241,7 +241,7 @@ def _repeats_a_node(t: TreeArrays, g: NodeGrid, chain_p: Array, n: int, buf: Arr
 
 @njit(cache=True)
 def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, s: SamplerState,
-           rng: np.random.Generator, t: TreeArrays, g: NodeGrid, counters: Array, n: int) -> int:
+           stream: Array, t: TreeArrays, g: NodeGrid, counters: Array, n: int) -> int:
     """Run up to n iterations; FOUND_GOAL right after the goal first joins, NEED_ROOM before the tree fills."""
     cap = t.radius.shape[0]
     room = room_per_iteration(k.certify_depth)
@@ -252,11 +252,11 @@ def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, 
         if t.size[0] + room > cap:
             return NEED_ROOM
         counters[ITERATIONS] += 1
-        region = draw_sample(s, rng, sample)
+        region = draw_sample(s, stream, sample)
         i_near, gap = grid_nearest(g, t, sample)
         ok = False
         if gap > 0.0:
-            m = admit(k, tables, t, i_near, steer(k, f, t, rng, i_near, sample), chain_p, chain_c, counters)
+            m = admit(k, tables, t, i_near, steer(k, f, t, stream, i_near, sample), chain_p, chain_c, counters)
             if m > 0 and not _repeats_a_node(t, g, chain_p, m, idx):
                 prev = i_near
                 for q in range(m):

@@ -30,6 +30,7 @@ from . import search as kernel
 from .cost import CostModel, path_length, turning_angle_sum
 from .extension import ExtensionParams, Superquadric
 from .node_grid import node_cell_size
+from .pcg64 import new_stream
 from .result import PlanResult, TreeSnapshot
 from .sampling import ActiveSampler, Regions, UniformSampler
 from .tree import NO_PARENT, Tree
@@ -79,7 +80,7 @@ class TubeRRTStar:
         setup_start = time.perf_counter()
         ss = np.random.SeedSequence(self.seed)
         search_seq, density_seq = ss.spawn(2)
-        self.rng = np.random.default_rng(search_seq)
+        self.stream = new_stream(search_seq)  # the search's PCG64, drawn inline by the kernel
         clear = [world.clearance_at(self.start), world.clearance_at(self.goal)]
         for name, p, c in (("start", self.start, clear[0]), ("goal", self.goal, clear[1])):
             if not c > self.r_min:
@@ -96,10 +97,10 @@ class TubeRRTStar:
                          world.upper, cell=node_cell_size(world.lower, world.upper, params.step))
         if self.parts.mixed_sampling:
             self.sampler: ActiveSampler | UniformSampler = ActiveSampler(
-                self.regions, self.goal, params.epsilon_u, params.p_goal, params.kappa_p, self.rng)
+                self.regions, self.goal, params.epsilon_u, params.p_goal, params.kappa_p, self.stream)
             uniform_weight = params.epsilon_u
         else:
-            self.sampler = UniformSampler(world.lower, world.upper, self.goal, params.p_goal, self.rng)
+            self.sampler = UniformSampler(world.lower, world.upper, self.goal, params.p_goal, self.stream)
             uniform_weight = 1.0 - params.p_goal
         rho_mean = self.regions.mean_density
         free_volume = float(np.prod(world.upper - world.lower)) * (1.0 - rho_mean)
@@ -144,7 +145,7 @@ class TubeRRTStar:
         while c[kernel.ITERATIONS] < budget:
             done = int(c[kernel.ITERATIONS])
             status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
-                                   self.sampler.state, self.rng, self.tree.arrays, self.tree.grid, c,
+                                   self.sampler.state, self.stream, self.tree.arrays, self.tree.grid, c,
                                    min(CHUNK - done % CHUNK, budget - done))  # chunks end on multiples of CHUNK
             if status == kernel.NEED_ROOM:
                 self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
