@@ -14,7 +14,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .compiled import njit
+from .compiled import njit, njit_no_arrays
 from .so3 import Array
 
 
@@ -33,7 +33,7 @@ class ClearanceTables(NamedTuple):
     axis_aligned: bool  # all rotations are the identity
 
 
-@njit(cache=True)
+@njit_no_arrays
 def box_distance(t: ClearanceTables, b: int, x: float, y: float, z: float) -> float:
     """Signed distance from (x, y, z) to box b: |max(q, 0)| + min(max_k q_k, 0), q = |R^T (p - c)| - h."""
     dx, dy, dz = x - t.centers[b, 0], y - t.centers[b, 1], z - t.centers[b, 2]
@@ -49,7 +49,7 @@ def box_distance(t: ClearanceTables, b: int, x: float, y: float, z: float) -> fl
     return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def boundary_distance(t: ClearanceTables, x: float, y: float, z: float) -> float:
     """Signed distance to the workspace boundary: positive inside, minus the Euclidean distance outside."""
     inside = min(min(x - t.lower[0], y - t.lower[1]), min(z - t.lower[2], t.upper[0] - x))
@@ -62,7 +62,7 @@ def boundary_distance(t: ClearanceTables, x: float, y: float, z: float) -> float
     return -math.sqrt(ex * ex + ey * ey + ez * ez)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def obstacle_distance(t: ClearanceTables, x: float, y: float, z: float) -> float:
     """Signed distance to the nearest box (+inf without boxes): the cell's candidates, or all boxes off-grid."""
     i = math.floor((x - t.lower[0]) / t.cell[0])
@@ -79,7 +79,7 @@ def obstacle_distance(t: ClearanceTables, x: float, y: float, z: float) -> float
     return best
 
 
-@njit(cache=True)
+@njit_no_arrays
 def point_clearance(t: ClearanceTables, x: float, y: float, z: float) -> float:
     """Signed clearance of one point: min of the obstacle and workspace-boundary distances."""
     return min(obstacle_distance(t, x, y, z), boundary_distance(t, x, y, z))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numba
 from numba import njit
 
-__all__ = ["njit", "sources_digest"]
+__all__ = ["njit", "njit_no_arrays", "sources_digest"]
 
 PACKAGES = ("cable_lift_common", "ground_station", "onboard", "sim_bridge", "closed_loop")
 
@@ -49,3 +49,14 @@ def _configure_cache() -> None:
 
 
 _configure_cache()
+
+
+def njit_no_arrays(fn):  # noqa: ANN001, ANN201 - a decorator
+    """`njit(cache=True)` without numba's reference counting, for functions that create no arrays.
+
+    On every call numba atomically increments and decrements the count of each array reachable from
+    the arguments (nine for a `ClearanceTables`): without them a clearance query takes 73 instead of
+    121 ns. Such counts were 13 % of a Stage I search (perf, 2026-12-12). A function that allocates
+    nothing does not need them, and numba refuses to compile one that allocates without them.
+    """
+    return njit(cache=True, _nrt=False)(fn)

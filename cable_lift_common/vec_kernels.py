@@ -6,23 +6,25 @@ import math
 
 import numpy as np
 
-from .compiled import njit
+from .compiled import njit, njit_no_arrays
 
 
-@njit(cache=True)
-def dot3(u, v):
-    """u . v for 3-vectors."""
-    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
-
-
-@njit(cache=True)
+@njit_no_arrays
 def dist2_3(a, b):
     """|a - b|^2 for 3-vectors."""
     dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
     return dx * dx + dy * dy + dz * dz
 
 
-@njit(cache=True)
+@njit_no_arrays
+def row_dist2(rows, i, x):
+    """|rows[i] - x|^2 for an (N, 3) array, without the row view (numba reference-counts each view
+    atomically, which dominated scans over every tree node)."""
+    dx, dy, dz = rows[i, 0] - x[0], rows[i, 1] - x[1], rows[i, 2] - x[2]
+    return dx * dx + dy * dy + dz * dz
+
+
+@njit_no_arrays
 def dist3(a, b):
     """|a - b| for 3-vectors."""
     return math.sqrt(dist2_3(a, b))

@@ -49,9 +49,10 @@ def _nearest(g, t, pts):  # noqa: ANN001, ANN202
 
 @njit(cache=True)
 def _steer(k, f, g, t, stream, pts):  # noqa: ANN001, ANN202
-    acc = 0.0
+    acc, probe, out = 0.0, np.empty(3), np.empty(3)
     for i in range(pts.shape[0]):
-        acc += kernel.steer(k, f, t, stream, grid_nearest(g, t, pts[i])[0], pts[i])[0]
+        kernel.steer(k, f, t, stream, grid_nearest(g, t, pts[i])[0], pts[i], probe, out)
+        acc += out[0]
     return acc
 
 
@@ -64,12 +65,12 @@ def _field(sq, pts):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _admit(k, tables, f, g, t, stream, pts, counters):  # noqa: ANN001, ANN202
-    chain_p, chain_c = np.empty((2**k.certify_depth, 3)), np.empty(2**k.certify_depth)
-    acc = 0
+def _admit(k, tables, f, g, t, stream, pts, work, counters):  # noqa: ANN001, ANN202
+    acc, probe, x = 0, np.empty(3), np.empty(3)
     for i in range(pts.shape[0]):
         j = grid_nearest(g, t, pts[i])[0]
-        acc += kernel.admit(k, tables, t, j, kernel.steer(k, f, t, stream, j, pts[i]), chain_p, chain_c, counters)
+        kernel.steer(k, f, t, stream, j, pts[i], probe, x)
+        acc += kernel.admit(k, tables, t, j, x, work, counters)
     return acc
 
 
@@ -132,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         ("grid_nearest (uniform points)", _nearest, (g, t, pts)),
         ("superquadric_gradient (near the tree)", _field, (f.potential, near_tree)),
         ("nearest + steer (adaptive extension)", _steer, (k, f, g, t, stream, pts)),
-        ("nearest + steer + admit (tube core)", _admit, (k, tables, f, g, t, stream, pts, planner.counters.copy())),
+        ("nearest + steer + admit (tube core)", _admit, (k, tables, f, g, t, stream, pts, planner.work, planner.counters.copy())),
         ("certified_neighbours (r = 2 m, near the tree)", _neighbours, (k, t, near_tree, 2.0)),
     ]
     prices = Table(title=f"compiled steps on the enhanced tree of seed 0 after {iterations_enhanced} iterations "

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit_no_arrays
 from cable_lift_common.so3 import Array
 
 from .vec import row_norms, row_units
@@ -44,7 +44,7 @@ class CostModel(NamedTuple):
         return np.array([fn(self, bool(h), a, b, c) for h, a, b, c in zip(flags, *rows)])
 
 
-@njit(cache=True)
+@njit_no_arrays
 def turn_energy(w: CostModel, has_pp: bool, pp: Array, p: Array, x: Array) -> float:
     """A_e = |a|^2 dt with a = v_ref (u_out - u_in) / dt (eq:turn_accel2), i.e. v_ref^2 (2 - 2 cos theta) / dt."""
     if not has_pp:
@@ -56,7 +56,7 @@ def turn_energy(w: CostModel, has_pp: bool, pp: Array, p: Array, x: Array) -> fl
     return (w.v_ref * w.v_ref / w.dt) * (2.0 - 2.0 * cos)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def edge_increment(w: CostModel, has_pp: bool, pp: Array, p: Array, x: Array) -> float:
     """w_L |x - p| / d_ref + w_A A_e for the edge p -> x with parent edge pp -> p (eq:total_cost_taes)."""
     ox, oy, oz = x[0] - p[0], x[1] - p[1], x[2] - p[2]

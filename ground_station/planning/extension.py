@@ -14,9 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
-from cable_lift_common.vec_kernels import dot3
 
 from .pcg64 import random
 
@@ -57,13 +56,13 @@ class Superquadric(NamedTuple):
 
     def gradient(self, x: Array) -> Array:
         """Analytic grad U summed over boxes (see `superquadric_gradient`)."""
-        return superquadric_gradient(self, np.asarray(x, float))
+        return np.array(superquadric_gradient(self, np.asarray(x, float)))
 
 
 EXP_UNDERFLOW = 746.0  # exp(-t) is exactly 0.0 in IEEE double beyond t = 745.2
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _box_local(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float]:
     """x in the frame of box n: R^T (x - c)."""
     dx, dy, dz = x[0] - sq.centers[n, 0], x[1] - sq.centers[n, 1], x[2] - sq.centers[n, 2]
@@ -74,7 +73,7 @@ def _box_local(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float]
             r[0, 2] * dx + r[1, 2] * dy + r[2, 2] * dz)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def box_implicit(sq: Superquadric, n: int, x: Array) -> tuple[float, float, float, float]:
     """C of box n at x and its world gradient (gx, gy, gz):
     C = (u1^(2b) + u2^(2b))^(a/b) + u3^(2a) - 1 with u = |R^T (x - c)| / f."""
@@ -82,7 +81,7 @@ def box_implicit(sq: Superquadric, n: int, x: Array) -> tuple[float, float, floa
     return _implicit_local(sq, n, lx, ly, lz)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _implicit_local(sq: Superquadric, n: int, lx: float, ly: float, lz: float) -> tuple[float, float, float, float]:
     """`box_implicit` from x already in box n's frame (lx, ly, lz).
 
@@ -131,15 +130,15 @@ def superquadric_potential(sq: Superquadric, x: Array) -> float:
     return total
 
 
-@njit(cache=True)
-def superquadric_gradient(sq: Superquadric, x: Array) -> Array:
-    """grad U summed over boxes; dU/dC = -A exp(-eta C) (eta C + 1) / C^2.
+@njit_no_arrays
+def superquadric_gradient(sq: Superquadric, x: Array) -> tuple[float, float, float]:
+    """grad U summed over boxes, as (gx, gy, gz); dU/dC = -A exp(-eta C) (eta C + 1) / C^2.
 
     Where C < c_floor, dU/dC is taken at the floor, so the push still points outwards. A box with
     eta C > EXP_UNDERFLOW adds exactly zero (exp underflows), so it is skipped without changing a bit;
     since C >= max_i u_i^(2a) - 1 for every shape, most far boxes are skipped before C is formed.
     """
-    g = np.zeros(3)
+    g0, g1, g2 = 0.0, 0.0, 0.0
     u_skip = (EXP_UNDERFLOW / sq.eta + 1.0) ** (1.0 / (2.0 * sq.a))
     for i in range(sq.centers.shape[0]):
         lx, ly, lz = _box_local(sq, i, x)
@@ -151,33 +150,33 @@ def superquadric_gradient(sq: Superquadric, x: Array) -> Array:
         if sq.eta * c > EXP_UNDERFLOW:
             continue
         du = -sq.amplitude * math.exp(-sq.eta * c) * (sq.eta * c + 1.0) / (c * c)
-        g[0] += du * gx
-        g[1] += du * gy
-        g[2] += du * gz
-    return g
+        g0 += du * gx
+        g1 += du * gy
+        g2 += du * gz
+    return g0, g1, g2
 
 
-@njit(cache=True)
+@njit_no_arrays
 def adaptive_weight(d_obs: float, d0: float, f_norm: float, f0: float) -> float:
     """alpha(xi) = alpha_obs alpha_F of eq:alpha, clipped to [0, 1]."""
     alpha_obs = min(max((d0 - d_obs) / d0, 0.0), 1.0)
     return alpha_obs * f_norm / (f_norm + f0)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def turn_step(eps0: float, tau: float, beta: float, angle: float) -> float:
     """epsilon_1 = eps0 (tau + (1 - tau) exp(-beta theta / pi)), the turn-angle candidate step."""
     return eps0 * (tau + (1.0 - tau) * math.exp(-beta * angle / math.pi))
 
 
-@njit(cache=True)
+@njit_no_arrays
 def density_step(eps0: float, k_lambda: float, s_max: float, rho_mean: float, rho_k: float) -> float:
     """epsilon_2 of eq:eps_proj_Slambda: eps0 (1 + Pi_[-S_max, S_max](S_lambda_k))."""
     s = k_lambda * (rho_mean - rho_k) / (1.0 - rho_mean) if rho_mean < 1.0 else -s_max
     return eps0 * (1.0 + min(max(s, -s_max), s_max))  # the projection onto an interval is a clip
 
 
-@njit(cache=True)
+@njit_no_arrays
 def softmin(x1: float, x2: float, alpha: float) -> float:
     """softmin_alpha(x1, x2) = m - log(exp(-alpha (x1 - m)) + exp(-alpha (x2 - m))) / alpha, m = min."""
     m = min(x1, x2)
@@ -201,43 +200,60 @@ class ExtensionParams(NamedTuple):
     s_lambda_max: float
 
 
-@njit(cache=True)
-def _unit(v: Array) -> Array:
-    """v / |v|; the zero vector stays zero."""
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return v / n if n > 0.0 else v.copy()
+@njit_no_arrays
+def _unit(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """v / |v| for v = (x, y, z); the zero vector stays zero."""
+    n = math.sqrt(x * x + y * y + z * z)
+    return (x / n, y / n, z / n) if n > 0.0 else (x, y, z)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def total_force(p: ExtensionParams, field: Superquadric, goal: Array, x: Array, has_parent: bool, parent: Array,
-                near: Array) -> Array:
+                near: Array) -> tuple[float, float, float]:
     """F_tot = F_att + F_rep + F_line at x (eq:total_force); F_line only when the near node has a parent."""
-    f = p.k_att * (goal - x) - p.k_rep * superquadric_gradient(field, x)
+    g0, g1, g2 = superquadric_gradient(field, x)
+    f0 = p.k_att * (goal[0] - x[0]) - p.k_rep * g0
+    f1 = p.k_att * (goal[1] - x[1]) - p.k_rep * g1
+    f2 = p.k_att * (goal[2] - x[2]) - p.k_rep * g2
     if has_parent:
-        ell = _unit(near - parent)  # eq:previous_direction
-        v = x - parent
-        f -= p.k_line * (v - dot3(v, ell) * ell)
-    return f
+        l0, l1, l2 = _unit(near[0] - parent[0], near[1] - parent[1], near[2] - parent[2])  # eq:previous_direction
+        v0, v1, v2 = x[0] - parent[0], x[1] - parent[1], x[2] - parent[2]
+        along = v0 * l0 + v1 * l1 + v2 * l2
+        f0 -= p.k_line * (v0 - along * l0)
+        f1 -= p.k_line * (v1 - along * l1)
+        f2 -= p.k_line * (v2 - along * l2)
+    return f0, f1, f2
 
 
-@njit(cache=True)
+@njit_no_arrays
 def extend(p: ExtensionParams, field: Superquadric, goal: Array, stream: Array, near: Array,
-           has_parent: bool, parent: Array, d_obs: float, rand: Array, rho_mean: float, rho_k: float) -> Array:
-    """The new point xi_near + eps d (eq:tree_expand) from the nearest node toward `rand`."""
-    u_rand = _unit(rand - near)  # eq:rand_direction
-    fused = u_rand  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
+           has_parent: bool, parent: Array, d_obs: float, rand: Array, rho_mean: float, rho_k: float,
+           probe: Array, out: Array) -> None:
+    """The new point xi_near + eps d (eq:tree_expand) from the nearest node toward `rand`, into out.
+
+    `probe` (3,) is scratch for the tentative point xi_s. Written per component, with no array
+    temporaries (numba would allocate and reference-count each one), in the order of operations
+    of the vector formulas, so the result is the same to the bit.
+    """
+    r0, r1, r2 = _unit(rand[0] - near[0], rand[1] - near[1], rand[2] - near[2])  # eq:rand_direction
+    d0, d1, d2 = r0, r1, r2  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
     if d_obs < p.d0:
-        f = total_force(p, field, goal, near + p.eps0 * u_rand, has_parent, parent, near)
-        f_norm = math.sqrt(dot3(f, f))
-        u_f = f / f_norm if f_norm > 0.0 else u_rand  # eq:potential_direction
+        probe[0], probe[1], probe[2] = near[0] + p.eps0 * r0, near[1] + p.eps0 * r1, near[2] + p.eps0 * r2
+        f0, f1, f2 = total_force(p, field, goal, probe, has_parent, parent, near)
+        f_norm = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        u0, u1, u2 = (f0 / f_norm, f1 / f_norm, f2 / f_norm) if f_norm > 0.0 else (r0, r1, r2)  # eq:potential_direction
         alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
-        fused = _unit(alpha * u_f + (1.0 - alpha) * u_rand)  # eq:adaptive_direction
-        if not np.any(fused):
-            fused = u_rand
-    d = u_rand if random(stream) <= p.p_e else fused  # eq:fallback_cn
+        d0, d1, d2 = _unit(alpha * u0 + (1.0 - alpha) * r0, alpha * u1 + (1.0 - alpha) * r1,
+                           alpha * u2 + (1.0 - alpha) * r2)  # eq:adaptive_direction
+        if not (d0 != 0.0 or d1 != 0.0 or d2 != 0.0):
+            d0, d1, d2 = r0, r1, r2
+    if random(stream) <= p.p_e:  # eq:fallback_cn
+        d0, d1, d2 = r0, r1, r2
     angle = 0.0
     if has_parent:
-        angle = math.acos(min(max(dot3(_unit(near - parent), d), -1.0), 1.0))
+        l0, l1, l2 = _unit(near[0] - parent[0], near[1] - parent[1], near[2] - parent[2])
+        angle = math.acos(min(max(l0 * d0 + l1 * d1 + l2 * d2, -1.0), 1.0))
     eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
     eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
-    return near + softmin(eps1, eps2, p.softmin_alpha) * d  # eq:tree_expand
+    step = softmin(eps1, eps2, p.softmin_alpha)
+    out[0], out[1], out[2] = near[0] + step * d0, near[1] + step * d1, near[2] + step * d2  # eq:tree_expand

@@ -13,9 +13,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
-from cable_lift_common.vec_kernels import dist2_3
+from cable_lift_common.vec_kernels import row_dist2
 
 if TYPE_CHECKING:  # tree.py builds its grid from this module
     from .tree import TreeArrays
@@ -55,18 +55,18 @@ def with_capacity(g: NodeGrid, capacity: int) -> NodeGrid:
     return g._replace(next=nxt)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _cell_of(g: NodeGrid, x: float, axis: int) -> int:
     """Cell index of coordinate x along an axis, clamped to the grid."""
     return min(max(int(math.floor((x - g.lower[axis]) / g.cell)), 0), g.shape[axis] - 1)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _flat(g: NodeGrid, i: int, j: int, k: int) -> int:
     return (i * g.shape[1] + j) * g.shape[2] + k
 
 
-@njit(cache=True)
+@njit_no_arrays
 def grid_insert(g: NodeGrid, t: TreeArrays, node: int) -> None:
     """File node into the cell of its centre."""
     c = _flat(g, _cell_of(g, t.pos[node, 0], 0), _cell_of(g, t.pos[node, 1], 1), _cell_of(g, t.pos[node, 2], 2))
@@ -74,18 +74,18 @@ def grid_insert(g: NodeGrid, t: TreeArrays, node: int) -> None:
     g.head[c] = node
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _scan_nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
     """The nearest node by a scan of all nodes (lowest index among equals)."""
     best, best_d2 = 0, np.inf
     for i in range(t.size[0]):
-        d2 = dist2_3(t.pos[i], x)
+        d2 = row_dist2(t.pos, i, x)
         if d2 < best_d2:
             best, best_d2 = i, d2
     return best, math.sqrt(best_d2)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
     """The node nearest to x (lowest index among equals) and its distance.
 
@@ -116,7 +116,7 @@ def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
                     visited += 1
                     node = g.head[_flat(g, i, j, k)]
                     while node != -1:
-                        d2 = dist2_3(t.pos[node], x)
+                        d2 = row_dist2(t.pos, node, x)
                         if d2 < best_d2 or (d2 == best_d2 and node < best):
                             best, best_d2 = node, d2
                         node = g.next[node]
@@ -137,7 +137,7 @@ def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array)
             for k in range(_cell_of(g, x[2] - radius, 2), _cell_of(g, x[2] + radius, 2) + 1):
                 node = g.head[_flat(g, i, j, k)]
                 while node != -1:
-                    if dist2_3(t.pos[node], x) <= r2:
+                    if row_dist2(t.pos, node, x) <= r2:
                         out[m] = node
                         m += 1
                     node = g.next[node]

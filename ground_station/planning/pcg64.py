@@ -19,7 +19,7 @@ from numba.extending import intrinsic
 from numba.np.random._constants import (fe_double, fi_double, ke_double, ki_double, we_double, wi_double,
                                         ziggurat_exp_r, ziggurat_nor_inv_r, ziggurat_nor_r)
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
 
 # Tables as int64 / float64 module constants (numba freezes global arrays): signed comparisons and
@@ -89,7 +89,7 @@ def uniform(s: tuple) -> tuple:
     return np.int64(r >> _U11) * _TWO_M53, s
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _normal_tail(r, idx, rabs, x, s):  # noqa: ANN001, ANN202 - the ~1 % path, kept out of line
     """NumPy's random_standard_normal after a draw fell outside its ziggurat layer."""
     while True:
@@ -130,7 +130,7 @@ def normal(s: tuple) -> tuple:
     return _normal_tail(r, idx, rabs, x, s)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _exponential_tail(idx, x, s):  # noqa: ANN001, ANN202 - the rare path, kept out of line
     """NumPy's random_standard_exponential after a draw fell outside its ziggurat layer."""
     while True:
@@ -162,7 +162,7 @@ def exponential(s: tuple) -> tuple:
     return _exponential_tail(idx, x, s)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def random(state: Array) -> float:
     """One U[0, 1) draw from the stream in place (for the search's single draws)."""
     u, s = uniform(load(state))

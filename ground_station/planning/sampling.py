@@ -18,13 +18,13 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
 
 from .pcg64 import exponential, load, normal, store, uniform
 
 
-@njit(cache=True)
+@njit_no_arrays
 def region_index(lower: Array, cell: Array, counts: Array, x: Array) -> int:
     """k of the subregion X_k holding x (nearest lattice generator; ties to the lower cell)."""
     idx = 0
@@ -148,13 +148,13 @@ def _uniform_in(lower: Array, size: Array, r: tuple, out: Array) -> tuple:
     return r
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _sample_box(lower: Array, size: Array, stream: Array, out: Array) -> None:
     """`_uniform_in` on a stream in place (for Python callers)."""
     store(stream, _uniform_in(lower, size, load(stream), out))
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _thompson(s: SamplerState, r: tuple) -> tuple:
     """(argmax_k theta_k with theta_k ~ Beta(alpha_k, beta_k), first index on ties; new stream state)."""
     best, best_theta = 0, -1.0
@@ -191,7 +191,7 @@ def draw_sample(s: SamplerState, stream: Array, out: Array) -> int:
     return region
 
 
-@njit(cache=True)
+@njit_no_arrays
 def update_posterior(s: SamplerState, region: int, success: bool) -> None:
     """eq:beta_update for the chosen subregion (skipped for uniform and goal samples, region -1)."""
     if region < 0:

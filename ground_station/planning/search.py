@@ -15,11 +15,11 @@ from typing import NamedTuple
 import numpy as np
 
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
-from cable_lift_common.vec_kernels import dist2_3, dist3
+from cable_lift_common.vec_kernels import dist3, row_dist2
 
-from .certify import chain_balls
+from .certify import ChainWork, chain_balls, chain_work
 from .cost import CostModel
 from .extension import ExtensionParams, Superquadric, extend
 from .node_grid import NodeGrid, grid_insert, grid_nearest, grid_within
@@ -75,13 +75,13 @@ def typed(cls: type, **fields: object) -> tuple:
     return cls(**{k: _SCALARS[kinds[k]](v) if kinds[k] in _SCALARS else v for k, v in fields.items()})
 
 
-@njit(cache=True)
+@njit_no_arrays
 def room_per_iteration(depth: int) -> int:
     """Most nodes one iteration adds: a chain of 2^depth balls and the goal."""
     return 2**depth + 1
 
 
-@njit(cache=True)
+@njit_no_arrays
 def near_radius(k: SearchConstants, n: int) -> float:
     """r_n of eq:rn_cn: min((gamma log n / (rho n))^(1/3), 3 eps_0); 0 for a one-node tree."""
     if n <= 1:
@@ -91,26 +91,50 @@ def near_radius(k: SearchConstants, n: int) -> float:
     return min((k.gamma * math.log(n) / (k.rho * n)) ** (1.0 / 3.0), 3.0 * k.step)
 
 
-@njit(cache=True)
-def steer(k: SearchConstants, f: Field, t: TreeArrays, stream: Array, i_near: int,
-          target: Array) -> Array:
-    """The new point from node i_near toward target (Algorithm alg:adaptive_expand or eq:standard_rrt_expand)."""
+@njit_no_arrays
+def steer(k: SearchConstants, f: Field, t: TreeArrays, stream: Array, i_near: int, target: Array, probe: Array,
+          out: Array) -> None:
+    """The new point from node i_near toward target into out (Algorithm alg:adaptive_expand or
+    eq:standard_rrt_expand); `probe` (3,) is scratch. Never farther than target (standard Steer)."""
     near = t.pos[i_near]
     dist = dist3(target, near)
     if not k.adaptive:
-        return near + min(k.step, dist) * (target - near) / dist
+        step = min(k.step, dist)
+        for a in range(3):
+            out[a] = near[a] + step * (target[a] - near[a]) / dist
+        return
     parent = t.parent[i_near]
     rho_k = f.density[region_index(f.region_lower, f.region_cell, f.region_counts, near)]
-    x = extend(f.params, f.potential, k.goal, stream, near, parent != NO_PARENT, t.pos[max(parent, 0)],
-               max(t.clearance[i_near] - k.r_min, 0.0), target, k.rho_mean, rho_k)
-    step = dist3(x, near)
-    return near + dist * (x - near) / step if step > dist else x
+    extend(f.params, f.potential, k.goal, stream, near, parent != NO_PARENT, t.pos[max(parent, 0)],
+           max(t.clearance[i_near] - k.r_min, 0.0), target, k.rho_mean, rho_k, probe, out)
+    step = dist3(out, near)
+    if step > dist:
+        for a in range(3):
+            out[a] = near[a] + dist * (out[a] - near[a]) / step
 
 
-@njit(cache=True)
-def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: int, x: Array, chain_p: Array,
-          chain_c: Array, counters: Array) -> int:
-    """Tube core: the chain of balls from node i_near to x into chain_p / chain_c; returns its length, 0 if none.
+class Scratch(NamedTuple):
+    """Work arrays of one `search` call, so no iteration allocates: the tube core's ray and the ball chain."""
+
+    ray: Array  # (pullback_tries + 1, 3) candidate centres
+    ray_clearance: Array  # (pullback_tries + 1,)
+    known_t: Array  # (pullback_tries,) ray fractions already queried
+    chain_p: Array  # (2^certify_depth, 3) the chain's centres
+    chain_c: Array  # (2^certify_depth,) their clearances
+    chain: ChainWork
+
+
+def scratch(k: SearchConstants) -> Scratch:
+    """Work arrays for the constants k."""
+    rays, balls = k.pullback_tries + 1, 2**k.certify_depth
+    return Scratch(np.empty((rays, 3)), np.empty(rays), np.empty(rays), np.empty((balls, 3)), np.empty(balls),
+                   chain_work(k.certify_depth))
+
+
+@njit_no_arrays
+def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: int, x: Array, work: Scratch,
+          counters: Array) -> int:
+    """Tube core: the chain of balls from node i_near to x into work.chain_p / work.chain_c; returns its length, 0 if none.
 
     The new centre needs r > r_min (Remark 2). A centre that is blocked, or whose segment
     cannot be certified, is pulled halfway back toward node i_near, at most `pullback_tries`
@@ -126,26 +150,28 @@ def admit(k: SearchConstants, tables: ClearanceTables, t: TreeArrays, i_near: in
     n_ray = 1
     while n_ray <= k.pullback_tries and length / 2.0**n_ray >= shortest:
         n_ray += 1
-    ray, clr = np.empty((n_ray, 3)), np.empty(n_ray)
+    ray, clr = work.ray, work.ray_clearance
     first = 0
     for j in range(n_ray):
-        ray[j] = near + (length / 2.0**j) * ((x - near) / length)
+        fraction = length / 2.0**j
+        for a in range(3):
+            ray[j, a] = near[a] + fraction * ((x[a] - near[a]) / length)
         clr[j] = point_clearance(tables, ray[j, 0], ray[j, 1], ray[j, 2])
         if not clr[j] > k.r_min:
             first = j + 1  # candidates beyond a blocked point are refuted
     counters[QUERIES] += n_ray
     for i in range(first, n_ray):
-        known_t = np.empty(n_ray - 1 - i)
         for j in range(i + 1, n_ray):
-            known_t[j - i - 1] = 2.0 ** (i - j)
+            work.known_t[j - i - 1] = 2.0 ** (i - j)
         n = chain_balls(tables, k.r_min, k.r_max, near, t.clearance[i_near], ray[i], clr[i], k.certify_depth,
-                        known_t, ray[i + 1:], clr[i + 1:], chain_p, chain_c, counters[QUERIES:QUERIES + 1])
+                        work.known_t[:n_ray - 1 - i], ray[i + 1:n_ray], clr[i + 1:n_ray], work.chain_p,
+                        work.chain_c, counters[QUERIES:QUERIES + 1], work.chain)
         if n > 0:
             return n
     return 0
 
 
-@njit(cache=True)
+@njit_no_arrays
 def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, out: Array) -> int:
     """Nodes whose balls overlap the ball (x, r) by the edge rule, within the near radius r_n, in index
     order; returns the count. A scan: the ball is a sizeable part of the workspace, so grid cells would
@@ -156,7 +182,7 @@ def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, 
     limit2 = limit * limit
     m = 0
     for i in range(t.size[0]):
-        d2 = dist2_3(t.pos[i], x)
+        d2 = row_dist2(t.pos, i, x)
         if d2 <= limit2:  # the square root only for the nodes inside the near ball
             d = math.sqrt(d2)
             if d <= limit and d <= t.radius[i] + r - 2.0 * k.r_min:
@@ -165,7 +191,7 @@ def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, 
     return m
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _add(t: TreeArrays, g: NodeGrid, x: Array, r: float, c: float, parent: int, cost: float) -> int:
     """add_node, filed in the node grid."""
     i = add_node(t, x, r, c, parent, cost)
@@ -173,7 +199,7 @@ def _add(t: TreeArrays, g: NodeGrid, x: Array, r: float, c: float, parent: int, 
     return i
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _with(idx: Array, m: int, node: int) -> int:
     """Append node to idx[:m] unless present; returns the new count."""
     for q in range(m):
@@ -241,13 +267,13 @@ def _repeats_a_node(t: TreeArrays, g: NodeGrid, chain_p: Array, n: int, buf: Arr
 
 @njit(cache=True)
 def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, s: SamplerState,
-           stream: Array, t: TreeArrays, g: NodeGrid, counters: Array, n: int) -> int:
+           stream: Array, t: TreeArrays, g: NodeGrid, work: Scratch, counters: Array, n: int) -> int:
     """Run up to n iterations; FOUND_GOAL right after the goal first joins, NEED_ROOM before the tree fills."""
     cap = t.radius.shape[0]
     room = room_per_iteration(k.certify_depth)
     idx, stack = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
-    chain_p, chain_c = np.empty((2**k.certify_depth, 3)), np.empty(2**k.certify_depth)
-    sample = np.empty(3)
+    chain_p, chain_c = work.chain_p, work.chain_c
+    sample, probe, x_new = np.empty(3), np.empty(3), np.empty(3)
     for _ in range(n):
         if t.size[0] + room > cap:
             return NEED_ROOM
@@ -256,7 +282,8 @@ def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, 
         i_near, gap = grid_nearest(g, t, sample)
         ok = False
         if gap > 0.0:
-            m = admit(k, tables, t, i_near, steer(k, f, t, stream, i_near, sample), chain_p, chain_c, counters)
+            steer(k, f, t, stream, i_near, sample, probe, x_new)
+            m = admit(k, tables, t, i_near, x_new, work, counters)
             if m > 0 and not _repeats_a_node(t, g, chain_p, m, idx):
                 prev = i_near
                 for q in range(m):

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit
+from cable_lift_common.compiled import njit_no_arrays
 from cable_lift_common.so3 import Array
 
 from .cost import CostModel, edge_increment
@@ -52,18 +52,18 @@ def grown(t: TreeArrays, capacity: int) -> TreeArrays:
     return out
 
 
-@njit(cache=True)
+@njit_no_arrays
 def edge_cost_from(w: CostModel, t: TreeArrays, i: int, x: Array) -> float:
     """Cost increment of the edge node i -> x (its turning term uses i's parent)."""
     pp = t.parent[i]
     return edge_increment(w, pp != NO_PARENT, t.pos[max(pp, 0)], t.pos[i], x)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def add_node(t: TreeArrays, x: Array, r: float, c: float, parent: int, cost: float) -> int:
     """Append a node (the caller keeps capacity) and link it under `parent`; returns its index."""
     i = t.size[0]
-    t.pos[i, :] = x
+    t.pos[i, 0], t.pos[i, 1], t.pos[i, 2] = x[0], x[1], x[2]
     t.radius[i], t.clearance[i], t.parent[i], t.cost[i] = r, c, parent, cost
     t.first_child[i] = -1
     t.next_sibling[i] = -1
@@ -74,7 +74,7 @@ def add_node(t: TreeArrays, x: Array, r: float, c: float, parent: int, cost: flo
     return i
 
 
-@njit(cache=True)
+@njit_no_arrays
 def is_ancestor(t: TreeArrays, a: int, i: int) -> bool:
     """True when node a lies on the root path of node i (or is i)."""
     while i != NO_PARENT:
@@ -84,7 +84,7 @@ def is_ancestor(t: TreeArrays, a: int, i: int) -> bool:
     return False
 
 
-@njit(cache=True)
+@njit_no_arrays
 def reparent(w: CostModel, t: TreeArrays, j: int, new_parent: int, stack: Array) -> None:
     """Make new_parent the parent of j and recompute the costs of j's subtree (parents before children)."""
     old = t.parent[j]

@@ -118,6 +118,7 @@ class TubeRRTStar:
             Superquadric.of(world.centers, world.rotations, world.half_sizes + self.r_min, params.sq_a, params.sq_eta,
                             params.sq_shape_a, params.sq_shape_b, params.sq_c_floor, world.axis_aligned),
             self.regions.lower, self.regions.cell, self.regions.counts, self.regions.density)
+        self.work = kernel.scratch(self.constants)
         self.counters = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.counters[[kernel.GOAL, kernel.FIRST_ITERATION]] = -1
         self.counters[kernel.QUERIES] = 2  # start and goal
@@ -145,7 +146,7 @@ class TubeRRTStar:
         while c[kernel.ITERATIONS] < budget:
             done = int(c[kernel.ITERATIONS])
             status = kernel.search(self.constants, self.cost_model, self.field, self.world.clearance_tables,
-                                   self.sampler.state, self.stream, self.tree.arrays, self.tree.grid, c,
+                                   self.sampler.state, self.stream, self.tree.arrays, self.tree.grid, self.work, c,
                                    min(CHUNK - done % CHUNK, budget - done))  # chunks end on multiples of CHUNK
             if status == kernel.NEED_ROOM:
                 self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
