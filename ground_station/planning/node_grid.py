@@ -89,20 +89,17 @@ def _scan_nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
 def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
     """The node nearest to x (lowest index among equals) and its distance.
 
-    Cells are visited in shells of growing Chebyshev radius s around x's cell; every node
-    beyond shell s is at least s * cell away, so the search stops once the best distance
-    is within that bound. Points outside the grid are clamped to it for the shells only. Once
-    the shells have visited more cells than there are nodes, a scan finishes the query.
+    Cells are visited in shells of growing Chebyshev radius s around x's cell (clamped to the
+    grid). An unvisited node lies beyond one of the shell's faces that still has cells behind
+    it, so its distance is at least x's distance to the nearest such face; the search stops once
+    the best distance is below that bound. Once the shells have visited more cells than there
+    are nodes, a scan finishes the query.
     """
     n = t.size[0]
     if n < SCAN_BELOW:
         return _scan_nearest(t, x)
     best, best_d2 = 0, np.inf
     ci, cj, ck = _cell_of(g, x[0], 0), _cell_of(g, x[1], 1), _cell_of(g, x[2], 2)
-    inside = True
-    for a in range(3):
-        if x[a] < g.lower[a] or x[a] > g.lower[a] + g.shape[a] * g.cell:
-            inside = False
     s_max = max(g.shape[0], max(g.shape[1], g.shape[2]))
     visited = 0
     for s in range(s_max + 1):
@@ -122,9 +119,23 @@ def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
                         node = g.next[node]
                     # inside the shell only its two k faces are new
                     k = k + 1 if edge or k == ck + s else max(ck + s, k + 1)
-        if inside and best_d2 < (s * g.cell) ** 2:  # strict: an unvisited node cannot even tie
+        bound = _unvisited_distance(g, x, ci, cj, ck, s)
+        if best_d2 < bound * bound or bound == np.inf:  # strict: an unvisited node cannot even tie
             break
     return best, math.sqrt(best_d2)
+
+
+@njit_no_arrays
+def _unvisited_distance(g: NodeGrid, x: Array, ci: int, cj: int, ck: int, s: int) -> float:
+    """Lower bound on the distance from x to any cell outside shell s around (ci, cj, ck): the distance
+    to the nearest face of the shell with grid cells beyond it (+inf when the shell covers the grid)."""
+    bound = np.inf
+    for a, c in ((0, ci), (1, cj), (2, ck)):
+        if c - s > 0:
+            bound = min(bound, x[a] - (g.lower[a] + (c - s) * g.cell))
+        if c + s < g.shape[a] - 1:
+            bound = min(bound, g.lower[a] + (c + s + 1) * g.cell - x[a])
+    return max(bound, 0.0)  # x outside the grid is beyond no face that has cells behind it; kept safe anyway
 
 
 @njit(cache=True)
