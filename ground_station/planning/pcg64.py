@@ -89,8 +89,20 @@ def uniform(s: tuple) -> tuple:
     return np.int64(r >> _U11) * _TWO_M53, s
 
 
+@njit(inline="always")
+def _normal_layer(r: np.uint64) -> tuple:
+    """NumPy's ziggurat step for the normal from 64 bits: (layer, |mantissa|, candidate x, x inside its layer)."""
+    ri = np.int64(r >> _U8)  # below 2^56: exact as a signed integer
+    idx = np.int64(r) & _MASK_FF
+    rabs = (ri >> 1) & _MASK52
+    x = rabs * _WI[idx]
+    if ri & _ONE:
+        x = -x
+    return idx, rabs, x, rabs < _KI[idx]
+
+
 @njit_no_arrays
-def _normal_tail(r, idx, rabs, x, s):  # noqa: ANN001, ANN202 - the ~1 % path, kept out of line
+def _normal_tail(idx, rabs, x, s):  # noqa: ANN001, ANN202 - the ~1 % path, kept out of line
     """NumPy's random_standard_normal after a draw fell outside its ziggurat layer."""
     while True:
         if idx == 0:
@@ -105,13 +117,8 @@ def _normal_tail(r, idx, rabs, x, s):  # noqa: ANN001, ANN202 - the ~1 % path, k
             if (_FI[idx - 1] - _FI[idx]) * u + _FI[idx] < np.exp(-0.5 * x * x):
                 return x, s
         r, s = next_u64(s)
-        ri = np.int64(r >> _U8)
-        idx = np.int64(r) & _MASK_FF
-        rabs = (ri >> 1) & _MASK52
-        x = rabs * _WI[idx]
-        if ri & _ONE:
-            x = -x
-        if rabs < _KI[idx]:
+        idx, rabs, x, inside = _normal_layer(r)
+        if inside:
             return x, s
 
 
@@ -119,15 +126,19 @@ def _normal_tail(r, idx, rabs, x, s):  # noqa: ANN001, ANN202 - the ~1 % path, k
 def normal(s: tuple) -> tuple:
     """(N(0, 1) double, new state): Generator.standard_normal(), NumPy's ziggurat."""
     r, s = next_u64(s)
-    ri = np.int64(r >> _U8)  # below 2^56: exact as a signed integer
-    idx = np.int64(r) & _MASK_FF
-    rabs = (ri >> 1) & _MASK52
-    x = rabs * _WI[idx]
-    if ri & _ONE:
-        x = -x
-    if rabs < _KI[idx]:
+    idx, rabs, x, inside = _normal_layer(r)
+    if inside:
         return x, s
-    return _normal_tail(r, idx, rabs, x, s)
+    return _normal_tail(idx, rabs, x, s)
+
+
+@njit(inline="always")
+def _exponential_layer(r: np.uint64) -> tuple:
+    """NumPy's ziggurat step for the exponential from 64 bits: (layer, candidate x, x inside its layer)."""
+    ri = np.int64(r >> _U3)
+    idx = ri & _MASK_FF
+    ri >>= 8
+    return idx, ri * _WE[idx], ri < _KE[idx]
 
 
 @njit_no_arrays
@@ -141,11 +152,8 @@ def _exponential_tail(idx, x, s):  # noqa: ANN001, ANN202 - the rare path, kept 
         if (_FE[idx - 1] - _FE[idx]) * u + _FE[idx] < np.exp(-x):
             return x, s
         r, s = next_u64(s)
-        ri = np.int64(r >> _U3)
-        idx = ri & _MASK_FF
-        ri >>= 8
-        x = ri * _WE[idx]
-        if ri < _KE[idx]:
+        idx, x, inside = _exponential_layer(r)
+        if inside:
             return x, s
 
 
@@ -153,11 +161,8 @@ def _exponential_tail(idx, x, s):  # noqa: ANN001, ANN202 - the rare path, kept 
 def exponential(s: tuple) -> tuple:
     """(Exp(1) double, new state): Generator.standard_exponential(), NumPy's ziggurat."""
     r, s = next_u64(s)
-    ri = np.int64(r >> _U3)
-    idx = ri & _MASK_FF
-    ri >>= 8
-    x = ri * _WE[idx]
-    if ri < _KE[idx]:
+    idx, x, inside = _exponential_layer(r)
+    if inside:
         return x, s
     return _exponential_tail(idx, x, s)
 
