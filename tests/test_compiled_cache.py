@@ -1,4 +1,5 @@
-"""The numba cache directory changes whenever any module that uses njit changes (cable_lift_common/compiled.py)."""
+"""cable_lift_common/compiled.py: the numba cache follows every compiled source, warm_up leaves nothing to compile,
+and functions without reference counting call only their own kind."""
 
 from __future__ import annotations
 
@@ -52,3 +53,42 @@ def test_warm_up_leaves_nothing_to_compile_inside_the_clock() -> None:
     out = subprocess.run([sys.executable, "-c", WARM_THEN_PLAN, str(MISSIONS / "paper_dense_cubes.toml")],
                          capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def _compiled_functions() -> list[tuple[str, object]]:
+    """(module.name, dispatcher) of every compiled function defined in the packages that use njit."""
+    import importlib
+    import pkgutil
+
+    from numba.core.dispatcher import Dispatcher
+
+    import cable_lift_common
+    import ground_station.planning
+
+    found = []
+    for pkg in (cable_lift_common, ground_station.planning):
+        for info in pkgutil.iter_modules(pkg.__path__, pkg.__name__ + "."):
+            module = importlib.import_module(info.name)
+            for name, obj in vars(module).items():
+                if isinstance(obj, Dispatcher) and obj.py_func.__module__ == module.__name__:
+                    found.append((f"{module.__name__}.{name}", obj))
+    return found
+
+
+def test_functions_without_reference_counting_call_only_their_kind() -> None:
+    """numba compiles a plain-njit callee in its caller's setting, so a callee of an njit_no_arrays function that
+    is itself plain njit would lose its reference counting (or fail to compile if it allocates) depending on
+    who called it first: such functions may call only njit_no_arrays or inline="always" functions."""
+    from numba.core.dispatcher import Dispatcher
+
+    functions = _compiled_functions()
+    no_nrt = [(name, f) for name, f in functions if f.targetoptions.get("_nrt") is False]
+    assert len(no_nrt) > 30  # the hot path: clearance, node grid, tree, cost, extension, sampling, search steps
+    wrong = []
+    for name, f in no_nrt:
+        for ref in f.py_func.__code__.co_names:
+            callee = f.py_func.__globals__.get(ref)
+            if (isinstance(callee, Dispatcher) and callee.targetoptions.get("_nrt") is not False
+                    and callee.targetoptions.get("inline") != "always"):
+                wrong.append(f"{name} calls {ref}")
+    assert not wrong, wrong

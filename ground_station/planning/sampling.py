@@ -88,16 +88,21 @@ def beta_prior(density: Array, kappa_p: float) -> tuple[Array, Array]:
     return 1.0 + kappa_p * (1.0 - density), 1.0 + kappa_p * density
 
 
-@njit(cache=True)
-def tsang_constants(shape):  # noqa: ANN001, ANN201 - compiled for floats and for arrays
-    """d = shape - 1/3 and c = 1 / sqrt(9 d) of Marsaglia and Tsang's gamma sampler (floats or arrays)."""
+@njit_no_arrays
+def tsang_constants(shape: float) -> tuple[float, float]:
+    """d = shape - 1/3 and c = 1 / sqrt(9 d) of Marsaglia and Tsang's gamma sampler."""
     d = shape - 1.0 / 3.0
-    return d, 1.0 / np.sqrt(9.0 * d)
+    return d, 1.0 / math.sqrt(9.0 * d)
 
 
+@njit(cache=True)
 def tsang_table(alpha: Array, beta: Array) -> Array:
     """(K, 4) constants for the Beta(alpha_k, beta_k) draws."""
-    return np.column_stack(tsang_constants(alpha) + tsang_constants(beta))
+    out = np.empty((alpha.shape[0], 4))
+    for k in range(alpha.shape[0]):
+        out[k, 0], out[k, 1] = tsang_constants(alpha[k])
+        out[k, 2], out[k, 3] = tsang_constants(beta[k])
+    return out
 
 
 @njit(inline="always")

@@ -101,7 +101,7 @@ def steer(k: SearchConstants, f: Field, t: TreeArrays, stream: Array, i_near: in
     if not k.adaptive:
         step = min(k.step, dist)
         for a in range(3):
-            out[a] = near[a] + step * (target[a] - near[a]) / dist
+            out[a] = near[a] + step * (target[a] - near[a]) / dist if dist > 0.0 else near[a]
         return
     parent = t.parent[i_near]
     rho_k = f.density[region_index(f.region_lower, f.region_cell, f.region_counts, near)]
