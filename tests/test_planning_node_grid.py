@@ -33,7 +33,7 @@ def test_nearest_and_within_equal_a_full_scan(cell: float) -> None:
         assert i == int(np.argmin(d)) and dist == pytest.approx(d.min(), abs=1e-12)
         for radius in (1e-9, 2.5, 7.0):
             m = grid_within(g, t, x, radius, out)
-            assert out[:m].tolist() == np.nonzero(d * d <= radius * radius)[0].tolist()
+            assert sorted(out[:m].tolist()) == np.nonzero(d * d <= radius * radius)[0].tolist()
 
 
 def test_cell_size_keeps_the_grid_bounded_for_tiny_steps() -> None:

@@ -2,8 +2,8 @@
 
 Each cell keeps a linked list of the nodes whose centres lie in it (`head` per cell, `next`
 per node). Queries return exactly what a scan of every node returns, ties included (the
-lowest node index wins, radius results come sorted by index), so the search is the same
-draw for draw; they only visit the cells that can hold an answer. Small trees are scanned.
+lowest node index wins; radius results are the same set, in cell order), so the search is the
+same draw for draw; they only visit the cells that can hold an answer. Small trees are scanned.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from cable_lift_common.compiled import njit, njit_no_arrays
+from cable_lift_common.compiled import njit_no_arrays
 from cable_lift_common.so3 import Array
 from cable_lift_common.vec_kernels import row_dist2
 
@@ -138,9 +138,9 @@ def _unvisited_distance(g: NodeGrid, x: Array, ci: int, cj: int, ck: int, s: int
     return max(bound, 0.0)  # x outside the grid is beyond no face that has cells behind it; kept safe anyway
 
 
-@njit(cache=True)
+@njit_no_arrays
 def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array) -> int:
-    """Nodes within `radius` of x into out, sorted by index; returns the count."""
+    """Nodes within `radius` of x into out, cell by cell (not sorted); returns the count."""
     m = 0
     r2 = radius * radius
     for i in range(_cell_of(g, x[0] - radius, 0), _cell_of(g, x[0] + radius, 0) + 1):
@@ -152,5 +152,4 @@ def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array)
                         out[m] = node
                         m += 1
                     node = g.next[node]
-    out[:m].sort()
     return m

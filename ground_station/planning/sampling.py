@@ -132,7 +132,7 @@ class SamplerState(NamedTuple):
     """What a draw needs; `alpha`, `beta` are the posteriors, updated in place."""
 
     lower: Array
-    upper: Array
+    extent: Array  # upper - lower of the workspace
     cell_lower: Array  # (K, 3)
     cell: Array
     goal: Array
@@ -172,7 +172,7 @@ def _thompson(s: SamplerState, r: tuple) -> tuple:
     return best, r
 
 
-@njit(cache=True)
+@njit_no_arrays
 def draw_sample(s: SamplerState, stream: Array, out: Array) -> int:
     """Write xi_rand into out; returns the Thompson-chosen subregion, or -1 (uniform or goal sample)."""
     r = load(stream)
@@ -182,13 +182,13 @@ def draw_sample(s: SamplerState, stream: Array, out: Array) -> int:
         u, r = uniform(r)
         global_uniform = u < s.epsilon_u
     if global_uniform:
-        r = _uniform_in(s.lower, s.upper - s.lower, r, out)
+        r = _uniform_in(s.lower, s.extent, r, out)
     else:
         u, r = uniform(r)
         if u < s.p_goal:
-            out[:] = s.goal
+            out[0], out[1], out[2] = s.goal[0], s.goal[1], s.goal[2]
         elif not s.mixed:
-            r = _uniform_in(s.lower, s.upper - s.lower, r, out)
+            r = _uniform_in(s.lower, s.extent, r, out)
         else:
             region, r = _thompson(s, r)
             r = _uniform_in(s.cell_lower[region], s.cell, r, out)  # eq:sampling
@@ -241,7 +241,7 @@ class ActiveSampler(_Sampler):
     def __init__(self, regions: Regions, goal: Array, epsilon_u: float, p_goal: float, kappa_p: float,
                  stream: Array) -> None:
         alpha, beta = beta_prior(regions.density, kappa_p)
-        super().__init__(SamplerState(regions.lower, regions.upper, regions.cell_lower, regions.cell,
+        super().__init__(SamplerState(regions.lower, regions.upper - regions.lower, regions.cell_lower, regions.cell,
                                       np.asarray(goal, float), alpha, beta, tsang_table(alpha, beta),
                                       float(epsilon_u), float(p_goal), True),
                          stream)
@@ -253,5 +253,5 @@ class UniformSampler(_Sampler):
     def __init__(self, lower: Array, upper: Array, goal: Array, p_goal: float, stream: Array) -> None:
         lower, upper = np.asarray(lower, float), np.asarray(upper, float)
         ones = np.ones(1)
-        super().__init__(SamplerState(lower, upper, lower[None, :], upper - lower, np.asarray(goal, float),
+        super().__init__(SamplerState(lower, upper - lower, lower[None, :], upper - lower, np.asarray(goal, float),
                                       ones, ones.copy(), tsang_table(ones, ones), 0.0, float(p_goal), False), stream)

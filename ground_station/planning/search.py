@@ -209,11 +209,20 @@ def _with(idx: Array, m: int, node: int) -> int:
     return m + 1
 
 
-@njit(cache=True)
-def rewire(w: CostModel, t: TreeArrays, new: int, cand: Array, skip: int, stack: Array, counters: Array) -> None:
+class NodeBuffers(NamedTuple):
+    """Work arrays as long as the tree's capacity, allocated once per `search` call."""
+
+    idx: Array  # int64: neighbour lists
+    stack: Array  # int64: the subtree walk of `reparent`
+    via: Array  # float: rewire costs through the new node
+    was: Array  # float: the candidates' costs before rewiring
+
+
+@njit_no_arrays
+def rewire(w: CostModel, t: TreeArrays, new: int, cand: Array, skip: int, b: NodeBuffers, counters: Array) -> None:
     """Re-parent each candidate (but `skip`) through `new` where that lowers its cost; subtrees are recomputed."""
     m = cand.shape[0]
-    via, was = np.empty(m), np.empty(m)
+    via, was, stack = b.via, b.was, b.stack
     for q in range(m):
         via[q] = t.cost[new] + edge_cost_from(w, t, new, t.pos[cand[q]])
         was[q] = t.cost[cand[q]]
@@ -227,9 +236,9 @@ def rewire(w: CostModel, t: TreeArrays, new: int, cand: Array, skip: int, stack:
             counters[REWIRES] += 1
 
 
-@njit(cache=True)
+@njit_no_arrays
 def insert(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, x: Array, r: float, c: float,
-           idx: Array, stack: Array, counters: Array) -> int:
+           idx: Array, b: NodeBuffers, counters: Array) -> int:
     """ChooseParent among the certified neighbours idx, add the node, Rewire (Algorithm alg:tube_rrtstar_cn)."""
     best, best_cost = -1, np.inf
     for q in range(idx.shape[0]):
@@ -237,13 +246,13 @@ def insert(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, x: Arra
         if cost < best_cost:
             best, best_cost = idx[q], cost
     new = _add(t, g, x, r, c, best, best_cost)
-    rewire(w, t, new, idx, best, stack, counters)
+    rewire(w, t, new, idx, best, b, counters)
     return new
 
 
-@njit(cache=True)
-def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, new: int, idx: Array,
-                 stack: Array, counters: Array) -> None:
+@njit_no_arrays
+def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, new: int, b: NodeBuffers,
+                 counters: Array) -> None:
     """Goal rule: the goal joins the tree once a node's ball certifiably overlaps the goal's ball."""
     d = dist3(t.pos[new], k.goal)
     if d < DUPLICATE_TOLERANCE_M:
@@ -251,11 +260,12 @@ def connect_goal(k: SearchConstants, w: CostModel, t: TreeArrays, g: NodeGrid, n
         return
     if d > t.radius[new] + k.goal_radius - 2.0 * k.r_min:
         return
+    idx = b.idx
     m = _with(idx, certified_neighbours(k, t, k.goal, k.goal_radius, idx), new)
-    counters[GOAL] = insert(k, w, t, g, k.goal, k.goal_radius, k.goal_clearance, idx[:m], stack, counters)
+    counters[GOAL] = insert(k, w, t, g, k.goal, k.goal_radius, k.goal_clearance, idx[:m], b, counters)
 
 
-@njit(cache=True)
+@njit_no_arrays
 def _repeats_a_node(t: TreeArrays, g: NodeGrid, chain_p: Array, n: int, buf: Array) -> bool:
     """True when a chain centre coincides with a tree node: a repeated sample (the goal bias draws the same
     point again) steers from the same node to the same centre, which would add a zero-length edge."""
@@ -271,7 +281,8 @@ def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, 
     """Run up to n iterations; FOUND_GOAL right after the goal first joins, NEED_ROOM before the tree fills."""
     cap = t.radius.shape[0]
     room = room_per_iteration(k.certify_depth)
-    idx, stack = np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64)
+    b = NodeBuffers(np.empty(cap, dtype=np.int64), np.empty(cap, dtype=np.int64), np.empty(cap), np.empty(cap))
+    idx = b.idx
     chain_p, chain_c = work.chain_p, work.chain_c
     sample, probe, x_new = np.empty(3), np.empty(3), np.empty(3)
     for _ in range(n):
@@ -293,10 +304,10 @@ def search(k: SearchConstants, w: CostModel, f: Field, tables: ClearanceTables, 
                         prev = _add(t, g, x, r, c, prev, t.cost[prev] + edge_cost_from(w, t, prev, x))
                     else:  # the new node: NearConnect, ChooseParent, Rewire
                         cnt = _with(idx, certified_neighbours(k, t, x, r, idx), prev)
-                        prev = insert(k, w, t, g, x, r, c, idx[:cnt], stack, counters)
+                        prev = insert(k, w, t, g, x, r, c, idx[:cnt], b, counters)
                     counters[ADDED] += 1
                     if counters[GOAL] == NO_PARENT:
-                        connect_goal(k, w, t, g, prev, idx, stack, counters)
+                        connect_goal(k, w, t, g, prev, b, counters)
                         if counters[GOAL] != NO_PARENT:
                             counters[FIRST_ITERATION] = counters[ITERATIONS]
                 ok = True
