@@ -114,7 +114,7 @@ def steer(k: SearchConstants, f: Field, t: TreeArrays, stream: Array, i_near: in
 
 
 class Scratch(NamedTuple):
-    """Work arrays of one `search` call, so no iteration allocates: the tube core's ray and the ball chain."""
+    """Work arrays of a planner, allocated once, so no iteration allocates: the tube core's ray and the ball chain."""
 
     ray: Array  # (pullback_tries + 1, 3) candidate centres
     ray_clearance: Array  # (pullback_tries + 1,)
@@ -127,8 +127,8 @@ class Scratch(NamedTuple):
 def scratch(k: SearchConstants) -> Scratch:
     """Work arrays for the constants k."""
     rays, balls = k.pullback_tries + 1, 2**k.certify_depth
-    return Scratch(np.empty((rays, 3)), np.empty(rays), np.empty(rays), np.empty((balls, 3)), np.empty(balls),
-                   chain_work(k.certify_depth))
+    return Scratch(np.empty((rays, 3)), np.empty(rays), np.empty(k.pullback_tries), np.empty((balls, 3)),
+                   np.empty(balls), chain_work(k.certify_depth))
 
 
 @njit_no_arrays
