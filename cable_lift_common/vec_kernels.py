@@ -17,14 +17,6 @@ def dist2_3(a, b):
 
 
 @njit_no_arrays
-def row_dist2(rows, i, x):
-    """|rows[i] - x|^2 for an (N, 3) array, without the row view (numba reference-counts each view
-    atomically, which dominated scans over every tree node)."""
-    dx, dy, dz = rows[i, 0] - x[0], rows[i, 1] - x[1], rows[i, 2] - x[2]
-    return dx * dx + dy * dy + dz * dz
-
-
-@njit_no_arrays
 def dist3(a, b):
     """|a - b| for 3-vectors."""
     return math.sqrt(dist2_3(a, b))

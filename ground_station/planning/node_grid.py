@@ -15,7 +15,7 @@ import numpy as np
 
 from cable_lift_common.compiled import njit_no_arrays
 from cable_lift_common.so3 import Array
-from cable_lift_common.vec_kernels import row_dist2
+from cable_lift_common.vec_kernels import dist2_3
 
 if TYPE_CHECKING:  # tree.py builds its grid from this module
     from .tree import TreeArrays
@@ -79,7 +79,7 @@ def _scan_nearest(t: TreeArrays, x: Array) -> tuple[int, float]:
     """The nearest node by a scan of all nodes (lowest index among equals)."""
     best, best_d2 = 0, np.inf
     for i in range(t.size[0]):
-        d2 = row_dist2(t.pos, i, x)
+        d2 = dist2_3(t.pos[i], x)
         if d2 < best_d2:
             best, best_d2 = i, d2
     return best, math.sqrt(best_d2)
@@ -113,7 +113,7 @@ def grid_nearest(g: NodeGrid, t: TreeArrays, x: Array) -> tuple[int, float]:
                     visited += 1
                     node = g.head[_flat(g, i, j, k)]
                     while node != -1:
-                        d2 = row_dist2(t.pos, node, x)
+                        d2 = dist2_3(t.pos[node], x)
                         if d2 < best_d2 or (d2 == best_d2 and node < best):
                             best, best_d2 = node, d2
                         node = g.next[node]
@@ -148,7 +148,7 @@ def grid_within(g: NodeGrid, t: TreeArrays, x: Array, radius: float, out: Array)
             for k in range(_cell_of(g, x[2] - radius, 2), _cell_of(g, x[2] + radius, 2) + 1):
                 node = g.head[_flat(g, i, j, k)]
                 while node != -1:
-                    if row_dist2(t.pos, node, x) <= r2:
+                    if dist2_3(t.pos[node], x) <= r2:
                         out[m] = node
                         m += 1
                     node = g.next[node]

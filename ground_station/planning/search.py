@@ -17,7 +17,7 @@ import numpy as np
 from cable_lift_common.clearance_kernel import ClearanceTables, point_clearance
 from cable_lift_common.compiled import njit, njit_no_arrays
 from cable_lift_common.so3 import Array
-from cable_lift_common.vec_kernels import dist3, row_dist2
+from cable_lift_common.vec_kernels import dist2_3, dist3
 
 from .certify import ChainWork, chain_balls, chain_work
 from .cost import CostModel
@@ -182,7 +182,7 @@ def certified_neighbours(k: SearchConstants, t: TreeArrays, x: Array, r: float, 
     limit2 = limit * limit
     m = 0
     for i in range(t.size[0]):
-        d2 = row_dist2(t.pos, i, x)
+        d2 = dist2_3(t.pos[i], x)
         if d2 <= limit2:  # the square root only for the nodes inside the near ball
             d = math.sqrt(d2)
             if d <= limit and d <= t.radius[i] + r - 2.0 * k.r_min:
