@@ -209,14 +209,15 @@ def _unit(x: float, y: float, z: float) -> tuple[float, float, float]:
 
 @njit_no_arrays
 def total_force(p: ExtensionParams, field: Superquadric, goal: Array, x: Array, has_parent: bool, parent: Array,
-                near: Array) -> tuple[float, float, float]:
-    """F_tot = F_att + F_rep + F_line at x (eq:total_force); F_line only when the near node has a parent."""
+                ell: tuple[float, float, float]) -> tuple[float, float, float]:
+    """F_tot = F_att + F_rep + F_line at x (eq:total_force); F_line only when the near node has a parent,
+    with ell the unit previous direction (eq:previous_direction)."""
     g0, g1, g2 = superquadric_gradient(field, x)
     f0 = p.k_att * (goal[0] - x[0]) - p.k_rep * g0
     f1 = p.k_att * (goal[1] - x[1]) - p.k_rep * g1
     f2 = p.k_att * (goal[2] - x[2]) - p.k_rep * g2
     if has_parent:
-        l0, l1, l2 = _unit(near[0] - parent[0], near[1] - parent[1], near[2] - parent[2])  # eq:previous_direction
+        l0, l1, l2 = ell
         v0, v1, v2 = x[0] - parent[0], x[1] - parent[1], x[2] - parent[2]
         along = v0 * l0 + v1 * l1 + v2 * l2
         f0 -= p.k_line * (v0 - along * l0)
@@ -236,10 +237,11 @@ def extend(p: ExtensionParams, field: Superquadric, goal: Array, stream: Array, 
     of the vector formulas, so the result is the same to the bit.
     """
     r0, r1, r2 = _unit(rand[0] - near[0], rand[1] - near[1], rand[2] - near[2])  # eq:rand_direction
+    ell = _unit(near[0] - parent[0], near[1] - parent[1], near[2] - parent[2])  # eq:previous_direction
     d0, d1, d2 = r0, r1, r2  # alpha = 0 beyond d0 (eq:alpha): the field need not be evaluated
     if d_obs < p.d0:
         probe[0], probe[1], probe[2] = near[0] + p.eps0 * r0, near[1] + p.eps0 * r1, near[2] + p.eps0 * r2
-        f0, f1, f2 = total_force(p, field, goal, probe, has_parent, parent, near)
+        f0, f1, f2 = total_force(p, field, goal, probe, has_parent, parent, ell)
         f_norm = math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
         u0, u1, u2 = (f0 / f_norm, f1 / f_norm, f2 / f_norm) if f_norm > 0.0 else (r0, r1, r2)  # eq:potential_direction
         alpha = adaptive_weight(d_obs, p.d0, f_norm, p.f0)
@@ -251,8 +253,7 @@ def extend(p: ExtensionParams, field: Superquadric, goal: Array, stream: Array, 
         d0, d1, d2 = r0, r1, r2
     angle = 0.0
     if has_parent:
-        l0, l1, l2 = _unit(near[0] - parent[0], near[1] - parent[1], near[2] - parent[2])
-        angle = math.acos(min(max(l0 * d0 + l1 * d1 + l2 * d2, -1.0), 1.0))
+        angle = math.acos(min(max(ell[0] * d0 + ell[1] * d1 + ell[2] * d2, -1.0), 1.0))
     eps1 = turn_step(p.eps0, p.tau, p.beta, angle)
     eps2 = density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k)
     step = softmin(eps1, eps2, p.softmin_alpha)

@@ -119,6 +119,7 @@ class TubeRRTStar:
                             params.sq_shape_a, params.sq_shape_b, params.sq_c_floor, world.axis_aligned),
             self.regions.lower, self.regions.cell, self.regions.counts, self.regions.density)
         self.work = kernel.scratch(self.constants)
+        self.room = kernel.room_per_iteration(params.certify_depth)  # nodes one iteration may add
         self.counters = np.zeros(kernel.COUNTERS, dtype=np.int64)
         self.counters[[kernel.GOAL, kernel.FIRST_ITERATION]] = -1
         self.counters[kernel.QUERIES] = 2  # start and goal
@@ -149,7 +150,7 @@ class TubeRRTStar:
                                    self.sampler.state, self.stream, self.tree.arrays, self.tree.grid, self.work, c,
                                    min(CHUNK - done % CHUNK, budget - done))  # chunks end on multiples of CHUNK
             if status == kernel.NEED_ROOM:
-                self.tree.reserve(kernel.room_per_iteration(p.certify_depth))
+                self.tree.reserve(self.room)
             elif status == kernel.FOUND_GOAL:
                 first = self._first_solution(self.setup_s + time.perf_counter() - t0)
             if progress is not None and c[kernel.ITERATIONS] % CHUNK == 0 and c[kernel.ITERATIONS] > done:
@@ -212,4 +213,3 @@ def warm_up() -> None:
     world = World([0, 0, 0], [10, 10, 10], [Box(np.array([5.0, 5.0, 5.0]), np.ones(3))])
     TubeRRTStar(world, np.array([2.0, 2.0, 5.0]), np.array([8.0, 8.0, 5.0]), 0.5, PlannerParams(),
                 variant="enhanced").run(budget=50)
-    kernel.room_per_iteration(0)  # run() calls it from Python when the tree fills, which these 50 iterations never do
