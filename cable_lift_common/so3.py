@@ -7,6 +7,8 @@ always ordered (w, x, y, z) with w >= 0 returned by conversions.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -86,34 +88,34 @@ def project_to_so3(m: ArrayLike) -> Array:
 
 
 def rot_to_quat_wxyz(r: ArrayLike) -> Array:
-    """Unit quaternion (w, x, y, z), w >= 0, of rotation matrix R (Shepperd's method)."""
-    r = np.asarray(r, dtype=float)
-    tr = np.trace(r)
-    cands = np.array([tr, r[0, 0], r[1, 1], r[2, 2]])
-    i = int(np.argmax(cands))
-    if i == 0:
-        w = np.sqrt(1.0 + tr) / 2.0
-        q = np.array([w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)])
-    elif i == 1:
-        x = np.sqrt(1.0 + 2 * r[0, 0] - tr) / 2.0
-        q = np.array([(r[2, 1] - r[1, 2]) / (4 * x), x, (r[0, 1] + r[1, 0]) / (4 * x), (r[0, 2] + r[2, 0]) / (4 * x)])
-    elif i == 2:
-        y = np.sqrt(1.0 + 2 * r[1, 1] - tr) / 2.0
-        q = np.array([(r[0, 2] - r[2, 0]) / (4 * y), (r[0, 1] + r[1, 0]) / (4 * y), y, (r[1, 2] + r[2, 1]) / (4 * y)])
+    """Unit quaternion (w, x, y, z), w >= 0, of rotation matrix R (Shepperd's method; scalar code, called per tick)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(r, dtype=float).tolist()
+    tr = r00 + r11 + r22
+    best = max(tr, r00, r11, r22)
+    if best == tr:
+        w = math.sqrt(1.0 + tr) / 2.0
+        q = (w, (r21 - r12) / (4 * w), (r02 - r20) / (4 * w), (r10 - r01) / (4 * w))
+    elif best == r00:
+        x = math.sqrt(1.0 + 2 * r00 - tr) / 2.0
+        q = ((r21 - r12) / (4 * x), x, (r01 + r10) / (4 * x), (r02 + r20) / (4 * x))
+    elif best == r11:
+        y = math.sqrt(1.0 + 2 * r11 - tr) / 2.0
+        q = ((r02 - r20) / (4 * y), (r01 + r10) / (4 * y), y, (r12 + r21) / (4 * y))
     else:
-        z = np.sqrt(1.0 + 2 * r[2, 2] - tr) / 2.0
-        q = np.array([(r[1, 0] - r[0, 1]) / (4 * z), (r[0, 2] + r[2, 0]) / (4 * z), (r[1, 2] + r[2, 1]) / (4 * z), z])
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
+        z = math.sqrt(1.0 + 2 * r22 - tr) / 2.0
+        q = ((r10 - r01) / (4 * z), (r02 + r20) / (4 * z), (r12 + r21) / (4 * z), z)
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = -1.0 if q[0] < 0 else 1.0
+    return np.array([sign * c / norm for c in q])
 
 
 def quat_wxyz_to_rot(q: ArrayLike) -> Array:
     """Rotation matrix of quaternion (w, x, y, z); the quaternion is normalized first."""
-    q = np.asarray(q, dtype=float)
-    n = np.linalg.norm(q)
-    if not np.isfinite(n) or n < 1e-12:
+    w, x, y, z = (float(c) for c in np.asarray(q, dtype=float).reshape(4))
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if not math.isfinite(n) or n < 1e-12:
         raise ValueError("quaternion (w, x, y, z) must be non-zero and finite")
-    w, x, y, z = q / n
+    w, x, y, z = w / n, x / n, y / n, z / n
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],

@@ -22,12 +22,17 @@ from rich.console import Console
 from rich.table import Table
 from scipy.integrate import solve_ivp
 
+from cable_lift_common.flight.metrics import (
+    cable_config_errors,
+    fidelity_violations,
+    tracking_metrics,
+    uav_config_errors,
+)
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.system_model import hover_equilibrium
 from sim_bridge.dynamics import CascadedDynamics, SystemState
 from sim_bridge.dynamics.model import derivative
 
-from .metrics import cable_config_errors, fidelity_violations, tracking_metrics, uav_config_errors
 from .reference import default_reference, load_reference
 from .runner import run_closed_loop
 

@@ -10,11 +10,11 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.errors import exit_code_of
+from cable_lift_common.flight.metrics import fidelity_violations, tracking_metrics
+from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.run_output import write_json
 
-from .metrics import fidelity_violations, tracking_metrics
-from .plots import write_plots
 from .reference import choose_reference
 from .runner import run_closed_loop
 

@@ -9,13 +9,17 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import MISSIONS, REPO
 
 from cable_lift_common.analytic_reference import AnalyticReference, Arc, straight_toward
+from cable_lift_common.flight.metrics import (
+    cable_config_errors,
+    fidelity_violations,
+    tracking_metrics,
+    uav_config_errors,
+)
 from cable_lift_common.reference import PayloadSetpoint
-from closed_loop.metrics import cable_config_errors, fidelity_violations, tracking_metrics, uav_config_errors
 from closed_loop.runner import run_closed_loop
-
-from conftest import MISSIONS, REPO
 
 
 def _with_simulation(mission, **changes):

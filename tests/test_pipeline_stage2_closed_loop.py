@@ -5,15 +5,14 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import MISSIONS, REPO
 
+from cable_lift_common.flight.metrics import fidelity_violations, tracking_metrics
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
-from closed_loop.metrics import fidelity_violations, tracking_metrics
 from closed_loop.reference import load_reference
 from closed_loop.runner import run_closed_loop
 from ground_station.smoothing import smooth_path
-
-from conftest import MISSIONS, REPO
 
 
 @pytest.fixture(scope="module")

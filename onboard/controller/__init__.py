@@ -2,7 +2,6 @@
 
 from .allocation import Allocation
 from .estimate import SystemEstimate, cable_states
-from .geometric import CentralizedController, ControlOutput, attitude_from_thrust
+from .geometric import CentralizedController, ControlOutput
 
-__all__ = ["Allocation", "CentralizedController", "ControlOutput", "SystemEstimate", "attitude_from_thrust",
-           "cable_states"]
+__all__ = ["Allocation", "CentralizedController", "ControlOutput", "SystemEstimate", "cable_states"]

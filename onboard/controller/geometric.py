@@ -30,12 +30,11 @@ from cable_lift_common.params.controller import ControllerParams
 from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.so3 import Array
 from cable_lift_common.system_model import GRAVITY, SystemParams
+from cable_lift_common.thrust_attitude import HEADING
 
 from .allocation import Allocation
 from .estimate import SystemEstimate
-from .law import attitude_from_thrust_kernel, control_kernel
-
-HEADING = np.array([1.0, 0.0, 0.0])  # every UAV's desired body x points east (yaw 0)
+from .law import control_kernel
 
 
 @dataclass(frozen=True)
@@ -50,14 +49,6 @@ class ControlOutput:
     cable_directions: Array  # (n, 3) q_i as estimated
     force: Array  # (3,) F_d, world
     moment: Array  # (3,) M_d, body
-
-
-def attitude_from_thrust(u: Array, heading: Array = HEADING) -> tuple[Array, Array]:
-    """(n, 3, 3) attitudes with body z along each thrust vector u (n, 3) and x toward `heading`; thrusts |u|."""
-    u = np.ascontiguousarray(u, dtype=float).reshape(-1, 3)
-    rot = np.empty((len(u), 3, 3))
-    thrust = np.array([attitude_from_thrust_kernel(ui, heading, rot[i]) for i, ui in enumerate(u)])
-    return rot, thrust
 
 
 class CentralizedController:

@@ -8,22 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from cable_lift_common.compiled import njit
-from cable_lift_common.vec_kernels import cross3
-
-
-@njit(cache=True)
-def attitude_from_thrust_kernel(u, heading, rot_out):
-    """Write the attitude with body z along u and body x toward heading into rot_out; return |u|."""
-    f = np.sqrt(u @ u)
-    b3 = u / f
-    b2 = cross3(b3, heading)
-    b2 = b2 / np.sqrt(b2 @ b2)
-    b1 = cross3(b2, b3)
-    for r in range(3):
-        rot_out[r, 0] = b1[r]
-        rot_out[r, 1] = b2[r]
-        rot_out[r, 2] = b3[r]
-    return f
+from cable_lift_common.vec_kernels import attitude_from_thrust_kernel, cross3
 
 
 @njit(cache=True)

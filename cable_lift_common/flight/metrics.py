@@ -6,11 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from cable_lift_common.mission import Mission
-from cable_lift_common.so3 import Array, config_error_s2, config_error_so3, rotation_error_angle
-from cable_lift_common.system_volume import SystemVolume
-
-from .runner import FlightLog
+from ..mission import Mission
+from ..so3 import Array, config_error_s2, config_error_so3, rotation_error_angle
+from ..system_volume import SystemVolume
+from .log import FlightLog
 
 #: the flown system volume is checked at this spacing (s): at v_max = 2 m/s the payload moves 0.1 m between checks
 COLLISION_CHECK_PERIOD = 0.05

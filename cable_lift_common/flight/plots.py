@@ -10,11 +10,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cable_lift_common.mission import Mission  # noqa: E402
-from cable_lift_common.so3 import Array  # noqa: E402
-
+from ..mission import Mission  # noqa: E402
+from ..so3 import Array  # noqa: E402
+from .log import FlightLog  # noqa: E402
 from .metrics import cable_config_errors, swing_angles_rad, uav_config_errors  # noqa: E402
-from .runner import FlightLog  # noqa: E402
 
 
 def euler_zyx_deg(r: Array) -> Array:
