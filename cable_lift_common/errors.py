@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
+EXIT_RUNTIME = 5  # a SITL process, link or lockstep failed (a child died, a link was lost, a tick stalled)
 
 
 class UserError(Exception):
@@ -22,6 +23,13 @@ class NoSolutionError(UserError):
 
     def __init__(self, message: str) -> None:
         super().__init__(message, EXIT_NO_SOLUTION)
+
+
+class RuntimeFailure(UserError):
+    """A SITL process, link or lockstep failure (exit code 5)."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message, EXIT_RUNTIME)
 
 
 def exit_code_of(action: Callable[[], int | None]) -> int:

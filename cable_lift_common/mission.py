@@ -19,6 +19,7 @@ import numpy as np
 
 from .params.controller import ControllerParams
 from .params.planner import PlannerParams
+from .params.runtime import RuntimeParams
 from .params.simulation import SimulationParams
 from .params.smoother import SmootherParams
 from .schema import MissionError, Source, at_least, in_range, load_table, non_negative, param, positive
@@ -180,6 +181,7 @@ class MissionSpec:
     smoother: SmootherParams = param(factory=SmootherParams, doc="[smoother]", hint="see README")
     controller: ControllerParams = param(factory=ControllerParams, doc="[controller]", hint="see README")
     simulation: SimulationParams = param(factory=SimulationParams, doc="[simulation]", hint="see README")
+    runtime: RuntimeParams = param(factory=RuntimeParams, doc="[runtime]", hint="see README")
 
 
 # ------------------------------------------------------------------ mission

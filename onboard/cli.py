@@ -1,4 +1,8 @@
-"""`onboard` process entry point (the runtime issue fills it in; for now it only has --help)."""
+"""`onboard MISSION [--port-base N] [--zenoh ENDPOINT] [--realtime]`: the centralized controller as a process.
+
+Listens for the vehicles' and the payload tracker's MAVLink telemetry, flies the setpoint stream the
+ground station uploads over zenoh, and commands each vehicle with SET_ATTITUDE_TARGET.
+"""
 
 from __future__ import annotations
 
@@ -6,13 +10,52 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.mission import load_mission
+from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+
+from .runtime import OnboardOptions, run_onboard
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Arguments of `onboard`."""
+    p = argparse.ArgumentParser(prog="onboard", description=__doc__.split("\n\n")[1].replace("\n", " "))
+    p.add_argument("mission", help="mission file (the system, controller gains and [runtime] settings)")
+    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
+                   "[runtime] port_base, 14540)")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help="the ground station's zenoh endpoint to connect to "
+                   "(default tcp/127.0.0.1:<port base + 20>)")
+    p.add_argument("--realtime", action="store_true", help="the bridge runs in real time: an underrun holds the "
+                   "last setpoint instead of waiting for it")
+    p.add_argument("--vehicle-host", default="127.0.0.1", metavar="HOST", help="host of the sim bridge")
+    p.add_argument("--drop-chunk", type=int, action="append", default=[], metavar="INDEX",
+                   help="test hook: ignore the first arrival of this setpoint chunk (the ground station resends it)")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the mission, open the links, fly."""
+    mission = load_mission(args.mission)
+    if mission.system.n > MAX_VEHICLES:
+        raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
+                        f"{MAX_VEHICLES}")
+    base = args.port_base if args.port_base is not None else mission.spec.runtime.port_base
+    try:
+        ports = PortMap(base)
+    except ValueError as exc:
+        raise UserError(f"--port-base: {exc}") from None
+    endpoint = args.zenoh or mission.spec.runtime.zenoh_endpoint or default_zenoh_endpoint(ports)
+    opts = OnboardOptions(lockstep=not args.realtime, ports=ports, zenoh_endpoint=endpoint,
+                          vehicle_host=args.vehicle_host, drop_chunks=frozenset(args.drop_chunk))
+    print(f"onboard: {mission.name}, {mission.system.n} vehicles, ports from {ports.base}, zenoh {endpoint}",
+          flush=True)
+    return run_onboard(mission, opts)
+
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse arguments; the process loop arrives with the SITL runtime."""
-    parser = argparse.ArgumentParser(prog="onboard", description=__doc__)
-    parser.parse_args(argv)
-    parser.print_help()
-    return 0
+    """Entry point: errors as one paragraph and an exit code, no traceback."""
+    args = build_parser().parse_args(argv)
+    return exit_code_of(lambda: run(args))
 
 
 if __name__ == "__main__":

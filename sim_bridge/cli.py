@@ -1,4 +1,8 @@
-"""`sim-bridge` process entry point (the runtime issue fills it in; for now it only has --help)."""
+"""`sim-bridge MISSION [--lockstep | --realtime [--speed X]] [--port-base N] [--zenoh ENDPOINT] [--initial FILE]`.
+
+Simulates the mission's payload, cables and vehicles behind one MAVLink 2 endpoint per vehicle
+(PX4's multi-vehicle SITL ports from --port-base) and publishes its ground truth on zenoh.
+"""
 
 from __future__ import annotations
 
@@ -6,13 +10,80 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.mission import Mission, load_mission
+from cable_lift_common.reference import PayloadSetpoint
+from cable_lift_common.system_model import hover_equilibrium
+from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+
+from .initial_state import initial_state
+from .runtime import BridgeOptions, run_bridge
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Arguments of `sim-bridge`."""
+    p = argparse.ArgumentParser(prog="sim-bridge", description=__doc__.split("\n\n")[1].replace("\n", " "))
+    p.add_argument("mission", help="mission file, e.g. missions/quick_small.toml")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true", default=True,
+                      help="advance only when every vehicle's command for the tick has arrived (default)")
+    mode.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime (default 1)")
+    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
+                   "[runtime] port_base, 14540)")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help="the ground station's zenoh endpoint to connect to "
+                   "(default tcp/127.0.0.1:<port base + 20>)")
+    p.add_argument("--initial", metavar="FILE", help="start hovering on the first setpoint of this trajectory file "
+                   "(default: hovering at the mission's tracking start)")
+    p.add_argument("--onboard-host", default="127.0.0.1", metavar="HOST", help="host of the onboard computer")
+    p.add_argument("--gcs-host", default="127.0.0.1", metavar="HOST", help="host of the ground control station")
+    return p
+
+
+def first_setpoint(mission: Mission, path: str | None) -> PayloadSetpoint:
+    """The first setpoint of a trajectory file, or hover at the tracking start."""
+    if path is None:
+        return PayloadSetpoint.hover(mission.tracking_start, hover_equilibrium(mission.system).tensions)
+    try:
+        return Trajectory.load(path).sample(0.0)
+    except (OSError, ValueError, KeyError) as exc:
+        raise UserError(f"--initial {path} is not a readable trajectory file ({exc}); give the trajectory.npz of "
+                        "a run directory") from None
+
+
+def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
+    """Validated options: speed, ports, endpoint."""
+    if args.speed <= 0 or args.speed > 1000:
+        raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
+    if mission.system.n > MAX_VEHICLES:
+        raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
+                        f"{MAX_VEHICLES}")
+    base = args.port_base if args.port_base is not None else mission.spec.runtime.port_base
+    try:
+        ports = PortMap(base)
+    except ValueError as exc:
+        raise UserError(f"--port-base: {exc}") from None
+    endpoint = args.zenoh or mission.spec.runtime.zenoh_endpoint or default_zenoh_endpoint(ports)
+    return BridgeOptions(lockstep=not args.realtime, speed=args.speed, ports=ports, zenoh_endpoint=endpoint,
+                         onboard_host=args.onboard_host, gcs_host=args.gcs_host)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the mission, build the initial state, run the bridge."""
+    mission = load_mission(args.mission)
+    opts = options(mission, args)
+    state = initial_state(mission, first_setpoint(mission, args.initial))
+    mode = "lockstep" if opts.lockstep else f"real time x{opts.speed:g}"
+    print(f"sim-bridge: {mission.name}, {mission.system.n} vehicles, {mode}, ports from {opts.ports.base}, "
+          f"zenoh {opts.zenoh_endpoint}", flush=True)
+    return run_bridge(mission, state, opts)
+
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse arguments; the process loop arrives with the SITL runtime."""
-    parser = argparse.ArgumentParser(prog="sim-bridge", description=__doc__)
-    parser.parse_args(argv)
-    parser.print_help()
-    return 0
+    """Entry point: errors as one paragraph and an exit code, no traceback."""
+    args = build_parser().parse_args(argv)
+    return exit_code_of(lambda: run(args))
 
 
 if __name__ == "__main__":

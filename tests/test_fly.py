@@ -8,28 +8,38 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import MISSIONS, REPO
+from sitl_helpers import free_port_base
 
 from cable_lift_common.mission import load_mission
-
-from conftest import MISSIONS, REPO
 
 
 def test_fly_runs_every_stage_into_one_directory(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(MISSIONS / "quick_small.toml"),
-                           "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=600)
+                           "--out", str(out), "--port-base", str(free_port_base()), "--json",
+                           str(tmp_path / "report.json")], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "fly.json").read_text())
-    assert set(report) == {"mission", "check", "stage1", "stage2", "simulate"}
+    assert json.loads((tmp_path / "report.json").read_text()) == report
+    assert set(report) == {"mission", "check", "stage1", "stage2", "tracking", "runtime", "sim_time_s",
+                           "wall_time_s", "files"}
     assert report["stage2"]["verified"] is True
-    tracking = report["simulate"]["tracking"]
+    tracking = report["tracking"]
     assert tracking["collision_free"] is True and tracking["slack_events"] == 0
     assert tracking["pos_rms_m"] <= 0.05 and tracking["final_pos_err_m"] < 0.1
     # it flew the planned trajectory (not the analytic one): as long as Stage II's plus the settle time
     settle = load_mission(MISSIONS / "quick_small.toml").spec.simulation.settle_time_s
-    assert report["simulate"]["sim_time_s"] == pytest.approx(report["stage2"]["duration_s"] + settle, abs=0.02)
-    for name in ("check.json", "path.json", "metrics.json", "top_view.png", "trajectory.npz", "simulate.json",
-                 "payload_position.png"):
+    assert report["sim_time_s"] == pytest.approx(report["stage2"]["duration_s"] + settle, abs=0.02)
+    runtime = report["runtime"]
+    assert runtime["mode"] == "lockstep" and runtime["real_time_factor"] > 1.0
+    for k in (1, 2, 3):
+        link = runtime["mavlink"][f"vehicle{k}"]
+        for way in ("to_vehicle", "from_vehicle"):  # only the last tick's frames may be in flight at the stop
+            assert link[way]["received"] > 1000 and 0 <= link[way]["sent"] - link[way]["received"] <= 12, link
+            assert link[way]["lost"] == 0
+    for name in ("check.json", "path.json", "metrics.json", "top_view.png", "trajectory.npz", "flight.mcap",
+                 "payload_position.png", "sim_bridge.log", "onboard.log"):
         assert (out / name).is_file(), name
     assert "fly quick_small: done" in proc.stdout
 

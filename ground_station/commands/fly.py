@@ -1,63 +1,110 @@
-"""`ground-station fly MISSION [--out DIR]`: check, plan (Stage I), smooth (Stage II) and fly the closed loop."""
+"""`ground-station fly MISSION [--trajectory FILE] [--realtime [--speed X]] [--attach] [--out DIR] [--json PATH]`.
+
+Check, plan (Stage I) and smooth (Stage II), or take --trajectory; then fly the trajectory in the
+SITL: sim-bridge and onboard as child processes (or, with --attach, ones already running) over
+zenoh and MAVLink, in lockstep unless --realtime. Everything lands in one run directory:
+the stage outputs, flight.mcap, the tracking plots and fly.json.
+"""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from rich.console import Console
 from rich.table import Table
 
+from cable_lift_common.errors import UserError
+from cable_lift_common.flight.metrics import tracking_metrics
+from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
 
-from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
+from ..pipeline import plan_and_smooth, start_run
+from ..runtime.sitl import SitlFlight, SitlOptions
 from ._arguments import add_run_arguments
 from .check import summarize
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the `fly` subcommand."""
-    p = sub.add_parser("fly", help="run a mission end to end (check, plan, smooth, simulate)",
-                       description="Validate MISSION and run every stage in order (Stage I, Stage II, the closed "
-                                   "loop), writing all outputs and fly.json into one run directory; stops at the "
-                                   "first stage that fails, with its exit code.")
-    add_run_arguments(p)
+    p = sub.add_parser("fly", help="run a mission end to end: check, plan, smooth, fly it in the SITL",
+                       description="Validate MISSION, run Stage I and Stage II (or take --trajectory), then fly the "
+                                   "trajectory with the sim-bridge and onboard processes over zenoh and MAVLink, "
+                                   "recording flight.mcap; writes every output and fly.json into one run directory "
+                                   "and stops at the first stage that fails, with its exit code (5: a SITL process "
+                                   "or link failed).")
+    add_run_arguments(p, "also write the report (fly.json's content) to PATH")
+    p.add_argument("--trajectory", metavar="FILE", help="fly this Stage II trajectory file instead of planning")
+    p.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock (for watching "
+                   "in a ground control station) instead of lockstep")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime")
+    p.add_argument("--attach", action="store_true", help="use a sim-bridge and an onboard already running "
+                   "(started with the same mission and --port-base)")
+    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
+                   "[runtime] port_base, 14540)")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help="the zenoh endpoint this ground station listens on "
+                   "(default tcp/127.0.0.1:<port base + 20>)")
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Every stage in order; fly.json collects each stage's summary."""
+    """Every stage in order; fly.json collects each stage's summary and the flight's figures."""
     console = Console()
-    mission, out = start_run(args.mission, args.out)
+    if args.speed <= 0 or args.speed > 1000:
+        raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
+    mission, out = start_run(args.mission, args.out, args.json)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
-    report = {"mission": mission.name, "check": summarize(mission)}
+    report: dict[str, Any] = {"mission": mission.name, "check": summarize(mission)}
     for warning in mission.warnings:
         console.print(f"[yellow]warning:[/yellow] {warning}")
     write_json(out / "check.json", report["check"])
     console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
                   f"r_min {report['check']['r_min_m']:.3f} m")
-    plan, stage2 = plan_and_smooth(mission, out, console)
-    report["stage1"], report["stage2"] = plan.metrics, stage2.summary()
-    report["simulate"] = fly_closed_loop(args.mission, out, Path(stage2.files["trajectory"]))
+    if args.trajectory:
+        trajectory = Path(args.trajectory)
+        if not trajectory.is_file():
+            raise UserError(f"--trajectory {trajectory} is not a file; give the trajectory.npz of a run directory")
+    else:
+        plan, stage2 = plan_and_smooth(mission, out, console)
+        report["stage1"], report["stage2"] = plan.metrics, stage2.summary()
+        trajectory = Path(stage2.files["trajectory"])
+    opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
+                       zenoh_endpoint=args.zenoh)
+    result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console).fly()
+    metrics = tracking_metrics(mission, result.log)
+    report["tracking"] = metrics["tracking"]
+    report["runtime"] = result.runtime
+    report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
+    plots = write_plots(mission, result.log, out)
+    report["files"] = {"mcap": str(result.mcap), "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
+    if args.json:
+        write_json(args.json, report)
     console.print(_summary(report, out))
     return 0
 
 
 def _summary(report: dict, out: Path) -> Table:
     """One table of the headline figures of every stage."""
-    s1, s2, tr = report["stage1"], report["stage2"], report["simulate"]["tracking"]
     t = Table(title=f"fly {report['mission']}: done", show_header=False)
     t.add_column("stage", style="bold")
     t.add_column("result")
-    shortcut = s1.get("shortcut")
-    t.add_row("Stage I", f"path {s1['path_length_m']:.1f} m ({s1['path_length_ratio']:.2f} x straight), first "
-              f"solution {s1['t_first_s']:.2f} s" + (f"; shortcut {shortcut['path_length_m']:.1f} m "
-                                                      f"({shortcut['path_length_ratio']:.2f} x)" if shortcut else ""))
-    t.add_row("Stage II", f"{s2['status']}, {'verified' if s2['verified'] else 'NOT verified'}, "
-              f"{s2['duration_s']:.1f} s, tension {s2['min_tension_n']:.1f}..{s2['max_tension_n']:.1f} N")
-    t.add_row("closed loop", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "
+    if "stage1" in report:
+        s1, s2 = report["stage1"], report["stage2"]
+        sc = s1.get("shortcut")
+        t.add_row("Stage I", f"path {s1['path_length_m']:.1f} m ({s1['path_length_ratio']:.2f} x straight), first "
+                  f"solution {s1['t_first_s']:.2f} s" + (f"; shortcut {sc['path_length_m']:.1f} m "
+                                                          f"({sc['path_length_ratio']:.2f} x)" if sc else ""))
+        t.add_row("Stage II", f"{s2['status']}, {'verified' if s2['verified'] else 'NOT verified'}, "
+                  f"{s2['duration_s']:.1f} s, tension {s2['min_tension_n']:.1f}..{s2['max_tension_n']:.1f} N")
+    tr, rt = report["tracking"], report["runtime"]
+    t.add_row("SITL flight", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "
               f"attitude RMS {tr['att_rms_deg']:.2f} deg, swing max {tr['max_swing_deg']:.1f} deg, "
               f"slack {tr['slack_events']}, collision-free {tr['collision_free']}")
+    chunks = rt["setpoint_chunks"]
+    t.add_row("runtime", f"{rt['mode']}, x{rt['real_time_factor']:.1f} real time ({report['sim_time_s']:.1f} s in "
+              f"{report['wall_time_s']:.1f} s); setpoint chunks {chunks['acknowledged']}/{chunks['sent']} "
+              f"(resent {chunks['resent']})")
     t.add_row("outputs", str(out))
     return t

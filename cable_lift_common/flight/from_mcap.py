@@ -1,0 +1,77 @@
+"""A SITL flight's FlightLog from its MCAP alone: the same record the in-process loop returns.
+
+The tracked window runs from the tick on which the vehicles entered OFFBOARD (mission time 0, the
+in-process loop's tick 0) over the reference's duration plus the settle time: tick k of the
+in-process loop is the SITL tick release + k. At
+each of them the sim bridge's GroundTruth gives the state (tensions under that tick's commands)
+and the onboard's ControlOutput the reference and the desired cable directions and attitudes;
+tension extremes and slack events cover the physics steps between the window's first and last tick.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..so3 import quat_wxyz_to_rot
+from ..wire.messages import decode
+from .log import FlightLog
+from .mcap_reader import read_messages
+
+TRUTH_TOPIC, CONTROL_TOPIC = "/sim/truth", "/onboard/control"
+TRACKING_STATES = ("track", "done")
+
+
+class FlightLogError(ValueError):
+    """The log does not hold a complete tracked window."""
+
+
+def _rotations(flat, n: int) -> np.ndarray:
+    q = np.asarray(flat, dtype=float).reshape(n, 4)
+    return np.array([quat_wxyz_to_rot(qi) for qi in q])
+
+
+def flight_log_from_mcap(path: str | Path, duration_s: float, rate_hz: float, wall_time_s: float = 0.0) -> FlightLog:
+    """The tracked window (mission time 0 .. duration_s) of a run's MCAP as a FlightLog."""
+    truth, control = {}, {}
+    for m in read_messages(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]):
+        if m.topic == TRUTH_TOPIC:
+            g = decode("GroundTruth", m.data)
+            truth[int(g.tick)] = g
+        else:
+            c = decode("ControlOutput", m.data)
+            control[int(c.tick)] = c
+    tracking = [c for c in control.values() if c.state in TRACKING_STATES]
+    if not tracking:
+        raise FlightLogError(f"{path}: no ControlOutput in TRACK: the flight never started tracking")
+    first = min(tracking, key=lambda c: c.tick)
+    release = int(first.tick) - int(round(first.mission_time * rate_hz))  # the tick the vehicles entered OFFBOARD
+    ticks = int(round(duration_s * rate_hz))
+    window = range(release, release + ticks + 1)
+    missing = [k for k in window if k not in truth or k not in control]
+    if missing:
+        raise FlightLogError(f"{path}: {len(missing)} of {len(window)} ticks of the tracked window lack truth or "
+                             f"control (first: tick {missing[0]}); the flight ended early or the log is cut")
+    g = [truth[k] for k in window]
+    c = [control[k] for k in window]
+    n = len(g[0].tensions)
+    steps = g[1:]  # the periods that end inside the window
+    return FlightLog(
+        t=np.array([(k - release) / rate_hz for k in window]),
+        position=np.array([x.payload_position for x in g]),
+        rotation=np.array([quat_wxyz_to_rot(x.payload_quaternion_wxyz) for x in g]),
+        ref_position=np.array([x.setpoint_position for x in c]),
+        ref_rotation=np.array([quat_wxyz_to_rot(x.setpoint_quaternion_wxyz) for x in c]),
+        cable_directions=np.array([np.reshape(x.cable_directions, (n, 3)) for x in g]),
+        cable_directions_desired=np.array([np.reshape(x.cable_directions_desired, (n, 3)) for x in c]),
+        uav_rotations=np.array([_rotations(x.uav_quaternions_wxyz, n) for x in g]),
+        uav_rotations_desired=np.array([_rotations(x.uav_quaternions_desired_wxyz, n) for x in c]),
+        uav_positions=np.array([np.reshape(x.uav_positions, (n, 3)) for x in g]),
+        tensions=np.array([x.tensions for x in g]),
+        min_tensions=np.min([x.step_min_tensions for x in steps], axis=0) if steps else np.array(g[0].tensions),
+        max_tensions=np.max([x.step_max_tensions for x in steps], axis=0) if steps else np.array(g[0].tensions),
+        slack_events=int(g[-1].slack_events - g[0].slack_events),
+        saturated_ticks=int(g[-1].saturated_ticks - g[0].saturated_ticks),
+        wall_time_s=wall_time_s,
+    )

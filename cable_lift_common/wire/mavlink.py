@@ -1,0 +1,485 @@
+"""The one module that imports pymavlink: ids, PX4 modes, UDP links, and the ENU <-> NED/FRD messages.
+
+MAVLink 2, common dialect (CRC through fastcrc). Every conversion between the project's ENU/FLU
+and MAVLink's NED/FRD goes through `cable_lift_common.frames`, the one place. Positions of every
+vehicle and of the payload are in one shared frame: the mission's world frame, as NED.
+
+System ids: vehicle k is k + 1 (component 1, the autopilot); the payload tracker (the motion
+capture that measures the payload) is TRACKER_SYSTEM; the onboard computer ONBOARD_SYSTEM with
+component 191; a GCS uses 255. Each UDP datagram carries one frame.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import socket
+import struct
+from dataclasses import dataclass
+from functools import cache
+from typing import Any
+
+os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere in the process
+
+import numpy as np  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+from pymavlink.generator import mavcrc  # noqa: E402
+
+from ..frames import (  # noqa: E402  # noqa: E402
+    attitude_target_from_mavlink,
+    attitude_target_to_mavlink,
+    quat_rotate,
+    quat_swap_frames,
+    vec_enu_to_ned,
+    vec_flu_to_frd,
+)
+from ..so3 import Array, quat_wxyz_to_rot  # noqa: E402
+
+VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
+ONBOARD_SYSTEM, ONBOARD_COMPONENT = 200, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
+TRACKER_SYSTEM, TRACKER_COMPONENT = 201, mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
+GCS_SYSTEM, GCS_COMPONENT = 255, mavlink2.MAV_COMP_ID_MISSIONPLANNER
+STATUSTEXT_MAX = 50  # characters in one STATUSTEXT
+
+MSG_ID = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in (
+    "HEARTBEAT", "SYS_STATUS", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "ODOMETRY", "STATUSTEXT",
+    "COMMAND_LONG", "COMMAND_ACK", "SET_ATTITUDE_TARGET")}
+
+# PX4's custom mode: main mode in bits 16..23, sub mode in bits 24..31 (px4_custom_mode.h)
+PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 4, 6
+PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_LAND = 3, 6
+MODE_HOLD = (PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER)
+MODE_OFFBOARD = (PX4_MAIN_OFFBOARD, 0)
+MODE_NAMES = {MODE_HOLD: "HOLD", MODE_OFFBOARD: "OFFBOARD", (PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND): "LAND"}
+
+# SET_ATTITUDE_TARGET type_mask bits
+IGNORE_BODY_RATES = 0b111
+IGNORE_THRUST = mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+IGNORE_ATTITUDE = mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+
+
+def vehicle_system_id(k: int) -> int:
+    """MAVLink system id of vehicle k (0-based)."""
+    return k + 1
+
+
+def px4_custom_mode(mode: tuple[int, int]) -> int:
+    """HEARTBEAT custom_mode of a PX4 (main, sub) mode."""
+    main, sub = mode
+    return (main << 16) | (sub << 24)
+
+
+def px4_mode_of(custom_mode: int) -> tuple[int, int]:
+    """(main, sub) from a HEARTBEAT custom_mode."""
+    return (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+
+
+def mode_name(custom_mode: int) -> str:
+    """A PX4 mode's name as a GCS shows it (unknown modes by number)."""
+    mode = px4_mode_of(custom_mode)
+    return MODE_NAMES.get(mode, f"MODE_{mode[0]}.{mode[1]}")
+
+
+def frame_message_id(frame: bytes) -> int | None:
+    """Message id from a MAVLink 2 frame's header without parsing it (None for anything else)."""
+    if len(frame) < 12 or frame[0] != 0xFD:
+        return None
+    return frame[7] | (frame[8] << 8) | (frame[9] << 16)
+
+
+def frame_sender(frame: bytes) -> tuple[int, int] | None:
+    """(system id, component id) from a MAVLink 2 frame's header, or None."""
+    if len(frame) < 12 or frame[0] != 0xFD:
+        return None
+    return frame[5], frame[6]
+
+
+def frame_sequence(frame: bytes) -> int | None:
+    """The sender's packet sequence number (0..255) from a MAVLink 2 header, or None."""
+    return frame[4] if len(frame) >= 12 and frame[0] == 0xFD else None
+
+
+def parser() -> mavlink2.MAVLink:
+    """A MAVLink 2 parser (one per peer: it tracks sequence numbers and partial frames)."""
+    return mavlink2.MAVLink(None, srcSystem=0, srcComponent=0)
+
+
+def decode_frame(frame: bytes) -> mavlink2.MAVLink_message | None:
+    """One frame decoded by pymavlink's own parser (None when it does not decode): the reference for tests."""
+    try:
+        msgs = parser().parse_buffer(frame) or []
+    except mavlink2.MAVError:
+        return None
+    msgs = [m for m in msgs if m.get_type() != "BAD_DATA"]
+    return msgs[0] if msgs else None
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """How one message's payload unpacks: its struct, CRC extra, and each field's slice of the unpacked tuple."""
+
+    name: str
+    crc_extra: int
+    unpacker: struct.Struct
+    slices: tuple[tuple[str, int, int, bool], ...]  # (field, first item, end or -1 for a scalar, is text)
+
+
+@cache
+def _layout(msg_id: int) -> _Layout | None:
+    """The payload layout of a message id of the common dialect (None for an id it does not define)."""
+    cls = mavlink2.mavlink_map.get(msg_id)
+    if cls is None:
+        return None
+    kinds = dict(zip(cls.fieldnames, cls.fieldtypes))
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths))
+    starts = itertools.accumulate(cls.lengths, initial=0)  # unpacked items per field, wire order (char array: 1)
+    slices = tuple((name, start, start + items if kinds[name] != "char" and lengths[name] > 0 else -1,
+                    kinds[name] == "char")
+                   for name, start, items in zip(cls.ordered_fieldnames, starts, cls.lengths))
+    return _Layout(cls.msgname, cls.crc_extra, cls.unpacker, slices)
+
+
+def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
+    """The frame's X.25 checksum over header and payload plus the message's CRC extra (MAVLink 2)."""
+    return mavlink2.x25crc(frame[1:end] + bytes((crc_extra,))).crc == frame[end] | (frame[end + 1] << 8)
+
+
+def decode_fields(frame: bytes) -> tuple[str, dict[str, Any]] | None:
+    """(message name, fields) of a MAVLink 2 frame, CRC checked, or None: the fields `decode_frame` gives.
+
+    About six times cheaper than pymavlink's parser (the hot paths decode every frame with it). Like a
+    parser without a key, it does not check signatures.
+    """
+    msg_id = frame_message_id(frame)
+    layout = None if msg_id is None else _layout(msg_id)
+    if layout is None:
+        return None
+    end = 10 + frame[1]
+    signature = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if frame[2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0
+    if len(frame) != end + 2 + signature or not _crc_ok(frame, end, layout.crc_extra):
+        return None
+    size = layout.unpacker.size  # MAVLink 2 drops trailing zero bytes of the payload: put them back
+    values = layout.unpacker.unpack(frame[10:end].ljust(size, b"\x00")[:size])
+    return layout.name, {name: _text(values[i]) if text else (values[i] if stop < 0 else list(values[i:stop]))
+                         for name, i, stop, text in layout.slices}
+
+
+@cache
+def _pack_layout(name: str) -> tuple[int, int, struct.Struct, tuple[tuple[str, bool], ...]]:
+    """(message id, CRC extra, payload struct, (field, is array) in wire order) of a message without text fields."""
+    cls = getattr(mavlink2, f"MAVLink_{name.lower()}_message")
+    kinds = dict(zip(cls.fieldnames, cls.fieldtypes))
+    if "char" in kinds.values():
+        raise ValueError(f"{name} has text fields: pack it with pymavlink")
+    return cls.id, cls.crc_extra, cls.unpacker, tuple((f, n > 0) for f, n in zip(cls.ordered_fieldnames,
+                                                                                  cls.array_lengths))
+
+
+@cache
+def _packs_fast(name: str) -> bool:
+    """`pack_fields` handles this message (it has no text fields)."""
+    try:
+        _pack_layout(name)
+    except ValueError:
+        return False
+    return True
+
+
+def _crc16(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX (fastcrc when installed, as pymavlink uses it)."""
+    return mavcrc.mcrf4xx(data, 0xFFFF) if mavcrc.mcrf4xx is not None else mavlink2.x25crc(data).crc
+
+
+def pack_fields(mav: mavlink2.MAVLink, name: str, fields: dict[str, Any]) -> bytes:
+    """The MAVLink 2 frame pymavlink's `<name>_encode(...).pack(mav)` gives, without building message objects.
+
+    Same layout (pymavlink's own struct and CRC extra), same trailing-zero truncation, same checksum:
+    the bytes are identical (tests compare them), at a fraction of the cost on the per-tick path.
+    Unsigned frames only: a signing link packs with pymavlink.
+    """
+    msg_id, crc_extra, layout, order = _pack_layout(name)
+    values: list[Any] = []
+    for field, array in order:
+        if array:
+            values.extend(fields[field])
+        else:
+            values.append(fields[field])
+    payload = layout.pack(*values).rstrip(b"\x00") or b"\x00"
+    header = struct.pack("<BBBBBBBHB", 253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
+                         msg_id & 0xFFFF, msg_id >> 16)
+    body = header + payload
+    return body + struct.pack("<H", _crc16(body[1:] + bytes((crc_extra,))))
+
+
+def _text(value: bytes) -> str:
+    """A char array as text, cut at the first NUL (as pymavlink decodes them)."""
+    return value.split(b"\x00", 1)[0].decode("ascii", "replace")
+
+
+@dataclass
+class LinkCounters:
+    """Messages sent, received and lost (sequence gaps) on one link end."""
+
+    sent: int = 0
+    received: int = 0
+    lost: int = 0
+    _last_seq: int | None = None
+
+    def count_received(self, frame: bytes) -> None:
+        """Count a received frame and the gap its sequence number reveals."""
+        self.received += 1
+        seq = frame_sequence(frame)
+        if seq is None:
+            return
+        if self._last_seq is not None:
+            self.lost += (seq - self._last_seq - 1) % 256
+        self._last_seq = seq
+
+    def as_dict(self) -> dict[str, int]:
+        """The figures for a JSON report."""
+        return {"sent": self.sent, "received": self.received, "lost": self.lost}
+
+
+class UdpLink:
+    """One MAVLink endpoint: a UDP socket on 127.0.0.1:local (or host) talking to a fixed or learned peer.
+
+    `remote` None: frames go to the first peer heard from (nothing is sent before).
+    """
+
+    def __init__(self, system: int, component: int, local: tuple[str, int],
+                 remote: tuple[str, int] | None = None) -> None:
+        self.mav = mavlink2.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.remote = remote
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.bind(local)
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(f"cannot bind UDP {local[0]}:{local[1]} ({exc.strerror}); another run may use this "
+                          "port base: choose another --port-base") from None
+        self.sock.setblocking(False)
+        self.counters = LinkCounters()
+
+    def fileno(self) -> int:
+        """For select()."""
+        return self.sock.fileno()
+
+    def send(self, msg: Outgoing) -> bytes | None:
+        """Pack (this link's sequence number and CRC) and send; returns the frame, or None with no peer yet.
+
+        The per-tick messages are packed by `pack_fields`; text messages and signing links by pymavlink.
+        """
+        name, fields = msg
+        if self.mav.signing.sign_outgoing or not _packs_fast(name):
+            frame = getattr(self.mav, f"{name.lower()}_encode")(**fields).pack(self.mav)
+        else:
+            frame = pack_fields(self.mav, name, fields)
+        self.mav.seq = (self.mav.seq + 1) % 256  # as pymavlink's MAVLink.send does after packing
+        if self.remote is None:
+            return None
+        try:
+            self.sock.sendto(frame, self.remote)
+        except (BlockingIOError, ConnectionRefusedError):
+            return frame  # like a radio: the frame left, nobody took it (counted as sent)
+        self.counters.sent += 1
+        return frame
+
+    def receive(self) -> list[bytes]:
+        """Every datagram waiting now (non-blocking); learns the peer when none is fixed."""
+        frames = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, ConnectionRefusedError):
+                return frames
+            if self.remote is None:
+                self.remote = addr
+            self.counters.count_received(data)
+            frames.append(data)
+
+    def close(self) -> None:
+        """Release the port."""
+        self.sock.close()
+
+
+# ------------------------------------------------------------------ telemetry (ENU state -> MAVLink)
+Outgoing = tuple[str, dict[str, Any]]  # (MAVLink message name, its fields): what UdpLink.send packs
+
+
+def heartbeat(*, vehicle: bool, armed: bool = False, mode: tuple[int, int] = MODE_HOLD,
+              state: int = mavlink2.MAV_STATE_STANDBY) -> Outgoing:
+    """HEARTBEAT of a PX4 quadrotor (vehicle) or of a non-autopilot component (tracker, onboard, GCS)."""
+    if not vehicle:
+        return "HEARTBEAT", dict(type=mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, autopilot=mavlink2.MAV_AUTOPILOT_INVALID,
+                                 base_mode=0, custom_mode=0, system_status=mavlink2.MAV_STATE_ACTIVE, mavlink_version=3)
+    base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return "HEARTBEAT", dict(type=mavlink2.MAV_TYPE_QUADROTOR, autopilot=mavlink2.MAV_AUTOPILOT_PX4, base_mode=base,
+                             custom_mode=px4_custom_mode(mode), system_status=state, mavlink_version=3)
+
+
+_SENSORS = (mavlink2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink2.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | mavlink2.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+            | mavlink2.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION)
+
+
+def sys_status() -> Outgoing:
+    """SYS_STATUS: the simulated sensors are present and healthy; no battery model (voltage unknown)."""
+    return "SYS_STATUS", dict(onboard_control_sensors_present=_SENSORS, onboard_control_sensors_enabled=_SENSORS,
+                              onboard_control_sensors_health=_SENSORS, load=0, voltage_battery=65535,
+                              current_battery=-1, battery_remaining=-1, drop_rate_comm=0, errors_comm=0,
+                              errors_count1=0, errors_count2=0, errors_count3=0, errors_count4=0,
+                              onboard_control_sensors_present_extended=0, onboard_control_sensors_enabled_extended=0,
+                              onboard_control_sensors_health_extended=0)
+
+
+@dataclass(frozen=True)
+class WireState:
+    """One body's state as MAVLink carries it (converted once per tick, sent on every link)."""
+
+    p_ned: list[float]  # m, world frame as NED
+    v_ned: list[float]  # m/s, NED
+    v_frd: list[float]  # m/s, in the body's FRD axes (ODOMETRY's twist frame)
+    q_ned_frd: list[float]  # (w, x, y, z), FRD body -> NED
+    rates_frd: list[float]  # rad/s, FRD body rates
+
+
+def wire_state(p_enu: Array, q_enu_flu: Array, v_enu: Array, omega_flu: Array) -> WireState:
+    """The project's ENU/FLU state (attitude as a quaternion) as MAVLink's NED/FRD quantities (through frames)."""
+    q_ned = quat_swap_frames(q_enu_flu)
+    v_ned = vec_enu_to_ned(v_enu)
+    return WireState(vec_enu_to_ned(p_enu), v_ned, quat_rotate(q_ned, v_ned, inverse=True), list(q_ned),
+                     vec_flu_to_frd(omega_flu))
+
+
+def attitude_quaternion(t_ms: int, ws: WireState) -> Outgoing:
+    """ATTITUDE_QUATERNION: NED/FRD quaternion (w, x, y, z) and FRD body rates."""
+    (q1, q2, q3, q4), (p, q, r) = ws.q_ned_frd, ws.rates_frd
+    return "ATTITUDE_QUATERNION", dict(time_boot_ms=t_ms, q1=q1, q2=q2, q3=q3, q4=q4, rollspeed=p, pitchspeed=q,
+                                       yawspeed=r, repr_offset_q=(0.0, 0.0, 0.0, 0.0))
+
+
+def local_position_ned(t_ms: int, ws: WireState) -> Outgoing:
+    """LOCAL_POSITION_NED in the mission's world frame as NED."""
+    (x, y, z), (vx, vy, vz) = ws.p_ned, ws.v_ned
+    return "LOCAL_POSITION_NED", dict(time_boot_ms=t_ms, x=x, y=y, z=z, vx=vx, vy=vy, vz=vz)
+
+
+_UNKNOWN_COVARIANCE = (float("nan"),) + (0.0,) * 20  # MAVLink: NaN in the first element = unknown
+
+
+def odometry(t_us: int, ws: WireState, estimator: int) -> Outgoing:
+    """ODOMETRY: pose in LOCAL_NED (the world frame), velocity and rates in BODY_FRD."""
+    (x, y, z), (vx, vy, vz), (p, q, r) = ws.p_ned, ws.v_frd, ws.rates_frd
+    return "ODOMETRY", dict(time_usec=t_us, frame_id=mavlink2.MAV_FRAME_LOCAL_NED,
+                            child_frame_id=mavlink2.MAV_FRAME_BODY_FRD, x=x, y=y, z=z, q=ws.q_ned_frd, vx=vx, vy=vy,
+                            vz=vz, rollspeed=p, pitchspeed=q, yawspeed=r, pose_covariance=_UNKNOWN_COVARIANCE,
+                            velocity_covariance=_UNKNOWN_COVARIANCE, reset_counter=0, estimator_type=estimator,
+                            quality=100)
+
+
+ESTIMATOR_AUTOPILOT = mavlink2.MAV_ESTIMATOR_TYPE_AUTOPILOT
+ESTIMATOR_MOCAP = mavlink2.MAV_ESTIMATOR_TYPE_MOCAP
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """An ODOMETRY message in the project's frames: time, ENU position and velocity, FLU->ENU attitude, FLU rates."""
+
+    t_us: int
+    position: Array
+    rotation: Array
+    velocity: Array
+    omega: Array
+
+
+def odometry_to_enu(f: dict[str, Any]) -> Odometry:
+    """Inverse of `odometry`, from decoded fields (`decode_fields`); the float32 quaternion is normalized."""
+    w, x, y, z = f["q"]
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    q_ned = (w / norm, x / norm, y / norm, z / norm)
+    v_ned = quat_rotate(q_ned, (f["vx"], f["vy"], f["vz"]))
+    return Odometry(int(f["time_usec"]), np.array(vec_enu_to_ned((f["x"], f["y"], f["z"]))),
+                    quat_wxyz_to_rot(quat_swap_frames(q_ned)), np.array(vec_enu_to_ned(v_ned)),
+                    np.array(vec_flu_to_frd((f["rollspeed"], f["pitchspeed"], f["yawspeed"]))))
+
+
+def statustext(severity: int, text: str) -> Outgoing:
+    """STATUSTEXT, cut to the 50 characters one message holds."""
+    return "STATUSTEXT", dict(severity=severity, text=text[:STATUSTEXT_MAX].encode("ascii", "replace"), id=0,
+                              chunk_seq=0)
+
+
+SEVERITY_INFO, SEVERITY_WARNING, SEVERITY_CRITICAL = (mavlink2.MAV_SEVERITY_INFO, mavlink2.MAV_SEVERITY_WARNING,
+                                                      mavlink2.MAV_SEVERITY_CRITICAL)
+
+
+# ------------------------------------------------------------------ commands
+CMD_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
+CMD_DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
+RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED = (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_DENIED,
+                                                      mavlink2.MAV_RESULT_UNSUPPORTED)
+RESULT_TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def command_long(target_system: int, command: int, *params: float) -> Outgoing:
+    """COMMAND_LONG to a vehicle's autopilot (params 1..7, missing ones 0)."""
+    p = [float(v) for v in params] + [0.0] * (7 - len(params))
+    return "COMMAND_LONG", dict(target_system=target_system, target_component=VEHICLE_COMPONENT, command=command,
+                                confirmation=0, **{f"param{i + 1}": p[i] for i in range(7)})
+
+
+def arm_command(target_system: int, arm: bool) -> Outgoing:
+    """COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM (param1 1 = arm, 0 = disarm)."""
+    return command_long(target_system, CMD_ARM_DISARM, 1.0 if arm else 0.0)
+
+
+def set_mode_command(target_system: int, mode: tuple[int, int] = MODE_OFFBOARD) -> Outgoing:
+    """COMMAND_LONG MAV_CMD_DO_SET_MODE in PX4's encoding (param2 main mode, param3 sub mode)."""
+    return command_long(target_system, CMD_DO_SET_MODE, mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode[0], mode[1])
+
+
+def command_ack(command: int, result: int, target_system: int, target_component: int, reason: int = 0) -> Outgoing:
+    """COMMAND_ACK; `reason` goes in result_param2 (documented per refusal in sim_bridge/vehicle.py)."""
+    return "COMMAND_ACK", dict(command=command, result=result, progress=0, result_param2=reason,
+                               target_system=target_system, target_component=target_component)
+
+
+def attitude_target(target_system: int, t_ms: int, r_enu_flu: Array, thrust_n: float,
+                    max_thrust_n: float) -> Outgoing:
+    """SET_ATTITUDE_TARGET: attitude + collective thrust normalized by max_thrust to [0, 1], body rates ignored."""
+    q, thrust = attitude_target_to_mavlink(r_enu_flu, thrust_n, max_thrust_n)
+    return "SET_ATTITUDE_TARGET", dict(time_boot_ms=t_ms, target_system=target_system,
+                                       target_component=VEHICLE_COMPONENT, type_mask=IGNORE_BODY_RATES, q=q.tolist(),
+                                       body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0, thrust=thrust)
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """A SET_ATTITUDE_TARGET in the project's frames; None where type_mask says ignore."""
+
+    t_ms: int
+    rotation: Array | None
+    thrust_n: float | None
+    body_rates: Array | None
+
+
+def attitude_target_to_enu(f: dict[str, Any], max_thrust_n: float) -> AttitudeTarget:
+    """Decode SET_ATTITUDE_TARGET fields, honouring type_mask (rates, thrust and attitude may each be ignored)."""
+    mask = int(f["type_mask"])
+    q = f["q"]
+    norm = math.sqrt(sum(c * c for c in q))
+    rotation = thrust = None
+    if not mask & IGNORE_ATTITUDE and math.isfinite(norm) and norm > 0.5:
+        rotation, _ = attitude_target_from_mavlink(q, 0.0, max_thrust_n)
+    if not mask & IGNORE_THRUST and math.isfinite(f["thrust"]):
+        thrust = min(max(float(f["thrust"]), 0.0), 1.0) * max_thrust_n
+    rates = None
+    if mask & IGNORE_BODY_RATES != IGNORE_BODY_RATES:
+        raw = [f["body_roll_rate"], f["body_pitch_rate"], f["body_yaw_rate"]]
+        rates = np.array(vec_flu_to_frd([0.0 if mask & (1 << i) or not math.isfinite(v) else v
+                                         for i, v in enumerate(raw)]))
+    return AttitudeTarget(int(f["time_boot_ms"]), rotation, thrust, rates)
+
+

@@ -1,0 +1,64 @@
+"""Every UDP and TCP port of a SITL run, from one base (PX4's multi-vehicle SITL layout at base 14540).
+
+PX4 instance k talks to its offboard API on 14540 + k from local port 14580 + k and to a GCS on
+14550 from 18570 + k. Here the same offsets hang off `base`, so one number moves a whole run and
+parallel runs or tests never meet. The payload tracker (the motion-capture source of the payload's
+pose) sits at slot 9, which caps the SITL at 9 vehicles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+DEFAULT_BASE = 14540
+MAX_VEHICLES = 9
+PAYLOAD_SLOT = 9  # the payload tracker uses the ports a tenth vehicle would
+GCS_OFFSET = 10  # 14550
+ZENOH_OFFSET = 20  # 14560: the ground station's zenoh listener
+LOCAL_OFFBOARD_OFFSET = 40  # 14580 + k
+LOCAL_GCS_OFFSET = 4030  # 18570 + k
+HIGHEST_OFFSET = LOCAL_GCS_OFFSET + PAYLOAD_SLOT
+
+
+@dataclass(frozen=True)
+class PortMap:
+    """The ports of one run with `vehicles` vehicles (all on one host unless the endpoints say otherwise)."""
+
+    base: int = DEFAULT_BASE
+
+    def __post_init__(self) -> None:
+        if not 1024 <= self.base <= 65535 - HIGHEST_OFFSET:
+            raise ValueError(f"port base {self.base} must lie in [1024, {65535 - HIGHEST_OFFSET}]")
+
+    def offboard(self, k: int) -> int:
+        """Where the onboard process listens for vehicle k (k = 0..8) and the payload tracker (k = 9)."""
+        return self.base + k
+
+    def vehicle_offboard_local(self, k: int) -> int:
+        """The sim bridge's socket that vehicle k (or the tracker, k = 9) uses toward the onboard process."""
+        return self.base + LOCAL_OFFBOARD_OFFSET + k
+
+    def vehicle_gcs_local(self, k: int) -> int:
+        """The sim bridge's socket that vehicle k (or the tracker) uses toward the GCS."""
+        return self.base + LOCAL_GCS_OFFSET + k
+
+    @property
+    def gcs(self) -> int:
+        """Where a ground control station listens (QGroundControl's 14550 at the default base)."""
+        return self.base + GCS_OFFSET
+
+    @property
+    def zenoh(self) -> int:
+        """The ground station's zenoh listening port (default endpoint tcp/127.0.0.1:<this>)."""
+        return self.base + ZENOH_OFFSET
+
+    def all_ports(self, vehicles: int) -> list[int]:
+        """Every port a run with this many vehicles binds (for tests that look for a free base)."""
+        slots = [*range(vehicles), PAYLOAD_SLOT]
+        return sorted({self.gcs, self.zenoh, *(self.offboard(k) for k in slots),
+                       *(self.vehicle_offboard_local(k) for k in slots), *(self.vehicle_gcs_local(k) for k in slots)})
+
+
+def default_zenoh_endpoint(ports: PortMap, host: str = "127.0.0.1") -> str:
+    """The ground station's zenoh endpoint when none is given."""
+    return f"tcp/{host}:{ports.zenoh}"

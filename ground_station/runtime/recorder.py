@@ -1,0 +1,273 @@
+"""The run recorder: every zenoh stream of a run into one MCAP file, stamped with simulated time.
+
+Streams go in verbatim as protobuf (schema in the file), MAVLink batches as one message per frame
+with a generated schema, and ground truth and events also as Foxglove's FrameTransforms and Log so
+Foxglove and rerun draw them. Zenoh callbacks only enqueue; one writer thread decodes and writes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import queue
+import threading
+from collections.abc import Callable, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import foxglove
+import zenoh
+from foxglove.channels import FrameTransformsChannel, LogChannel
+from foxglove.messages import (
+    FrameTransform,
+    FrameTransforms,
+    Log,
+    LogLevel,
+    Quaternion,
+    Timestamp,
+    Vector3,
+)
+
+from cable_lift_common.wire import mavlink_schema, messages, topics
+from cable_lift_common.wire.mavlink import TRACKER_SYSTEM
+
+CHUNK_SIZE = 64 * 1024  # uncompressed chunk bound: at most this much is lost when the process dies
+CHUNK_MARGIN = 4 * 1024  # the writer closes a chunk after the message that crosses its target, so aim below
+LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
+TF_TOPIC, EVENTS_TOPIC, SETPOINTS_TOPIC = "/tf", "/events", "/setpoints"
+_STOP = None  # queue sentinel: everything before it is written, then the writer thread ends
+
+
+def log_time_ns(t: float) -> int:
+    """MCAP log time of a message: its simulated time in ns."""
+    return round(t * 1e9)
+
+
+def stream_topic(key: str) -> str:
+    """MCAP topic of a zenoh key: the key after the versioned root, e.g. /sim/truth."""
+    return key.removeprefix(topics.ROOT)
+
+
+def mavlink_topic(system_id: int, link: str, to_vehicle: bool, msg_type: str) -> str:
+    """MCAP topic of one MAVLink frame: /mavlink/<vehicle<id>|tracker>/<link>/<tx|rx>/<MESSAGE>."""
+    who = "tracker" if system_id == TRACKER_SYSTEM else f"vehicle{system_id}"
+    return f"/mavlink/{who}/{link}/{'rx' if to_vehicle else 'tx'}/{msg_type}"
+
+
+def _timestamp(ns: int) -> Timestamp:
+    """A Foxglove timestamp from ns of simulated time."""
+    return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
+
+
+def _transform(stamp: Timestamp, child: str, position: Sequence[float], quat_wxyz: Sequence[float]) -> FrameTransform:
+    """world -> child (Foxglove's quaternion is x, y, z, w)."""
+    w, x, y, z = quat_wxyz
+    return FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=child,
+                          translation=Vector3(x=position[0], y=position[1], z=position[2]),
+                          rotation=Quaternion(x=x, y=y, z=z, w=w))
+
+
+def frame_transforms(truth: Any, ns: int) -> FrameTransforms:
+    """world -> payload and world -> uav<i> (i = 1..n) from one GroundTruth."""
+    stamp = _timestamp(ns)
+    tfs = [_transform(stamp, "payload", truth.payload_position, truth.payload_quaternion_wxyz)]
+    for i in range(len(truth.uav_positions) // 3):
+        tfs.append(_transform(stamp, f"uav{i + 1}", truth.uav_positions[3 * i:3 * i + 3],
+                              truth.uav_quaternions_wxyz[4 * i:4 * i + 4]))
+    return FrameTransforms(transforms=tfs)
+
+
+def event_log(event: Any, ns: int) -> Log:
+    """An Event as a Foxglove Log: name = source, message = [kind] text."""
+    return Log(timestamp=_timestamp(ns), level=LEVELS.get(event.level, LogLevel.Unknown), name=event.source,
+               message=f"[{event.kind}] {event.text}")
+
+
+class Recorder:
+    """One MCAP file per run, fed by zenoh subscriptions to every stream and by the ground station's calls."""
+
+    def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None) -> None:
+        self._context = foxglove.Context()  # our own: nothing logged here reaches another sink of the process
+        options = foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_SIZE - CHUNK_MARGIN,
+                                                 compression=foxglove.mcap.MCAPCompression.Zstd)
+        self._writer = foxglove.open_mcap(path, context=self._context, writer_options=options)
+        if metadata:
+            self._writer.write_metadata("run", metadata)
+        self._channels: dict[str, Any] = {}
+        self._counts: dict[str, int] = {}
+        self._counts_lock = threading.Lock()
+        self._tf = FrameTransformsChannel(TF_TOPIC, context=self._context)
+        self._events = LogChannel(EVENTS_TOPIC, context=self._context)
+        self._origin: float | None = None
+        self._held_chunks: list[bytes] = []
+        self._error: BaseException | None = None
+        self._dropped = 0
+        self._abandon = threading.Event()
+        self._closed = False
+        self._queue: queue.SimpleQueue[tuple[Callable[[bytes], None], bytes] | None] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+        self._thread.start()
+        self._subscribers = [session.declare_subscriber(topic.key, self._enqueuer(self._handler(topic)))
+                             for topic in topics.STREAMS]
+
+    # ------------------------------------------------------------------ callers' side (any thread)
+    def log_setpoint_chunk(self, data: bytes) -> None:
+        """Record an uploaded SetpointChunk on /setpoints at mission origin + its first sample time."""
+        self._put(self._on_setpoint_chunk, data)
+
+    def log_event(self, t: float, level: str, kind: str, text: str) -> None:
+        """Record a ground-station event the station does not publish (published ones arrive by subscription)."""
+        data = messages.encode("Event", t=t, source="ground_station", level=level, kind=kind, text=text)
+        self._put(partial(self._on_event, stream_topic(topics.GROUND_EVENTS.key)), data)
+
+    def write_mission(self, text: str, *, path: str = "") -> None:
+        """Store the mission file's text, its sha256 and where it came from as the metadata record "mission"."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
+        self._writer.write_metadata("mission", {"text": text, "sha256": sha256, "path": path})
+
+    def counts(self) -> dict[str, int]:
+        """Messages written so far, per MCAP topic."""
+        with self._counts_lock:
+            return dict(self._counts)
+
+    def close(self, timeout_s: float = 10.0) -> dict[str, int]:
+        """Stop listening, write what is queued (up to timeout_s), finish the file; re-raise a writer error."""
+        if self._closed:
+            return self.counts()
+        self._closed = True
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+        self._queue.put(_STOP)
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            self._abandon.set()
+            self._thread.join()
+        self._writer.close()
+        if self._error is not None:
+            raise self._error
+        if self._dropped:
+            raise TimeoutError(f"recorder: {self._dropped} queued messages were not written within {timeout_s} s; "
+                               "the MCAP holds everything before them")
+        return self.counts()
+
+    def _put(self, handler: Callable[[bytes], None], data: bytes) -> None:
+        """Queue work for the writer thread; refused once closed (the file is finished)."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        self._queue.put((handler, data))
+
+    def _enqueuer(self, handler: Callable[[bytes], None]) -> Callable[[zenoh.Sample], None]:
+        """A zenoh callback that only copies the payload into the queue (no work on zenoh's threads)."""
+        put = self._queue.put
+        return lambda sample: put((handler, sample.payload.to_bytes()))
+
+    def _handler(self, topic: topics.Topic) -> Callable[[bytes], None]:
+        """What the writer thread does with one message of a stream."""
+        if topic.message == "MavlinkFrames":
+            return self._on_mavlink
+        name = stream_topic(topic.key)
+        special = {"GroundTruthBatch": self._on_truth, "ControlOutputBatch": self._on_control,
+                   "Event": self._on_event}.get(topic.message)
+        return partial(special, name) if special else partial(self._write_stream, name, topic.message)
+
+    # ------------------------------------------------------------------ writer thread
+    def _run(self) -> None:
+        """Write queued messages in arrival order up to the sentinel, then any that were in flight at close."""
+        while (item := self._queue.get()) is not _STOP:
+            self._handle(item)
+        while True:
+            try:
+                self._handle(self._queue.get_nowait())
+            except queue.Empty:
+                break
+        self._guarded(self._write_held_chunks, self._origin or 0.0)
+
+    def _handle(self, item: tuple[Callable[[bytes], None], bytes]) -> None:
+        """Write one queued message, or count it dropped when close gave up waiting."""
+        handler, data = item
+        if self._abandon.is_set():
+            self._dropped += 1
+        else:
+            self._guarded(handler, data)
+
+    def _guarded(self, work: Callable[..., None], *args: Any) -> None:
+        """Run writer work; keep the first error for close() to raise and go on with the rest of the log."""
+        try:
+            work(*args)
+        except Exception as exc:
+            if self._error is None:
+                exc.add_note(f"while recording with {work!r}")
+                self._error = exc
+
+    def _log(self, topic: str, channel: Any, data: Any, ns: int) -> None:
+        """Write one message and count it."""
+        channel.log(data, log_time=ns)
+        with self._counts_lock:
+            self._counts[topic] = self._counts.get(topic, 0) + 1
+
+    def _channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
+        """The protobuf channel of a topic, created on its first message."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
+            channel = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=self._context)
+            self._channels[topic] = channel
+        return channel
+
+    def _write_verbatim(self, topic: str, message: str, data: bytes, t: float) -> int:
+        """Write a project message as it came; returns its log time."""
+        ns = log_time_ns(t)
+        channel = self._channel(topic, messages.full_name(message), messages.file_descriptor_set(message))
+        self._log(topic, channel, data, ns)
+        return ns
+
+    def _write_stream(self, topic: str, message: str, data: bytes) -> None:
+        """A stream written verbatim only."""
+        self._write_verbatim(topic, message, data, messages.decode(message, data).t)
+
+    def _on_truth(self, topic: str, data: bytes) -> None:
+        """Each GroundTruth of a batch as its own message, and its poses on /tf."""
+        for truth in messages.decode("GroundTruthBatch", data).ticks:
+            ns = self._write_verbatim(topic, "GroundTruth", truth.SerializeToString(), truth.t)
+            self._log(TF_TOPIC, self._tf, frame_transforms(truth, ns), ns)
+
+    def _on_control(self, topic: str, data: bytes) -> None:
+        """Each ControlOutput of a batch as its own message; the first one tracking fixes the mission origin."""
+        for control in messages.decode("ControlOutputBatch", data).outputs:
+            self._write_verbatim(topic, "ControlOutput", control.SerializeToString(), control.t)
+            if self._origin is None and control.state == "track":
+                self._origin = control.t - control.mission_time
+                self._write_held_chunks(self._origin)
+
+    def _on_event(self, topic: str, data: bytes) -> None:
+        """Event verbatim on its source's topic, and as a Log on /events."""
+        event = messages.decode("Event", data)
+        ns = self._write_verbatim(topic, "Event", data, event.t)
+        self._log(EVENTS_TOPIC, self._events, event_log(event, ns), ns)
+
+    def _on_mavlink(self, data: bytes) -> None:
+        """Each frame of a batch as its own decoded message at its tick's time (UNKNOWN when it does not decode)."""
+        batch = messages.decode("MavlinkFrames", data)
+        for tick, t, link, to_vehicle, system_id, raw in zip(batch.tick, batch.time, batch.link, batch.to_vehicle,
+                                                            batch.system_id, batch.raw):
+            msg_type, pb = mavlink_schema.frame_to_protobuf(raw, t=t, tick=tick, link=link, to_vehicle=to_vehicle,
+                                                            vehicle_system_id=system_id)
+            topic = mavlink_topic(system_id, link, to_vehicle, msg_type)
+            channel = self._channel(topic, mavlink_schema.schema_name(msg_type),
+                                    mavlink_schema.file_descriptor_set(msg_type))
+            self._log(topic, channel, pb, log_time_ns(t))
+
+    def _on_setpoint_chunk(self, data: bytes) -> None:
+        """Hold chunks until the mission origin is known, then write them."""
+        self._held_chunks.append(data)
+        if self._origin is not None:
+            self._write_held_chunks(self._origin)
+
+    def _write_held_chunks(self, origin: float) -> None:
+        """Write held chunks on /setpoints at origin + their first sample's mission time."""
+        while self._held_chunks:
+            data = self._held_chunks.pop(0)
+            chunk = messages.decode("SetpointChunk", data)
+            self._write_verbatim(SETPOINTS_TOPIC, "SetpointChunk", data, origin + (chunk.t[0] if chunk.t else 0.0))

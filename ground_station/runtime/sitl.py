@@ -1,0 +1,320 @@
+"""A SITL flight from the ground station: start (or attach to) sim-bridge and onboard, upload, start, watch.
+
+The ground station listens on the run's zenoh endpoint; the children connect to it. It records
+every stream into `<run>/flight.mcap`, keeps the setpoint stream `setpoint_lead_s` ahead of the
+onboard's mission clock, and ends the run with one clear message (RuntimeFailure, exit code 5) when
+a child dies, a liveliness token goes, a vehicle's link is lost or the flight stalls. Whatever
+happens, the children are stopped and reaped and the MCAP is finished.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn
+
+from cable_lift_common.errors import RuntimeFailure, UserError
+from cable_lift_common.flight.from_mcap import flight_log_from_mcap
+from cable_lift_common.flight.log import FlightLog
+from cable_lift_common.mission import Mission
+from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.wire import topics
+from cable_lift_common.wire.messages import decode, encode
+from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+from cable_lift_common.wire.zenoh_session import open_session
+
+from .children import Children
+from .recorder import Recorder
+from .uploader import SetpointUploader
+
+STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
+STALL_TIMEOUT_S = 10.0  # wall without a new onboard status while flying
+LINK_LOST_S = 1.0  # wall a vehicle's link may stay lost before the run ends
+STOP_TIMEOUT_S = 10.0
+PROCESSES = ("sim_bridge", "onboard")
+
+
+@dataclass(frozen=True)
+class SitlOptions:
+    """How the flight runs (from `fly`'s options and the mission's [runtime])."""
+
+    realtime: bool = False
+    speed: float = 1.0
+    attach: bool = False
+    port_base: int | None = None
+    zenoh_endpoint: str | None = None
+
+
+@dataclass
+class Watch:
+    """What the ground station has heard, updated from zenoh's threads."""
+
+    status: Any = None
+    status_wall: float = 0.0
+    final_stats: Any = None
+    stats: Any = None
+    alive: set[str] = field(default_factory=set)
+    lost: list[str] = field(default_factory=list)
+    events: list[Any] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+@dataclass
+class SitlResult:
+    """A finished SITL flight: the FlightLog (from the MCAP) and the runtime figures."""
+
+    log: FlightLog
+    runtime: dict[str, Any]
+    mcap: Path
+    sim_time_s: float
+    wall_time_s: float
+
+
+class SitlFlight:
+    """One run: session, recorder, children, upload, watch."""
+
+    def __init__(self, mission: Mission, mission_path: Path, trajectory_path: Path, out: Path, opts: SitlOptions,
+                 console: Console) -> None:
+        if mission.system.n > MAX_VEHICLES:
+            raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL takes at most "
+                            f"{MAX_VEHICLES}")
+        self.mission, self.mission_path, self.trajectory_path = mission, mission_path, trajectory_path
+        self.out, self.opts, self.console = out, opts, console
+        rt = mission.spec.runtime
+        try:
+            self.ports = PortMap(opts.port_base if opts.port_base is not None else rt.port_base)
+        except ValueError as exc:
+            raise UserError(f"--port-base: {exc}") from None
+        self.endpoint = opts.zenoh_endpoint or rt.zenoh_endpoint or default_zenoh_endpoint(self.ports)
+        self.trajectory = Trajectory.load(trajectory_path)
+        self.rate = float(mission.spec.controller.rate_hz)
+        self.flight_s = self.trajectory.duration + mission.spec.simulation.settle_time_s
+        self.watch = Watch()
+        self.children = Children(out)
+
+    # ------------------------------------------------------------------ zenoh
+    def _subscribe(self, session: zenoh.Session) -> list:
+        w = self.watch
+
+        def on_status(sample: zenoh.Sample) -> None:
+            msg = decode("OnboardStatus", sample.payload.to_bytes())
+            with w.lock:
+                w.status, w.status_wall = msg, time.monotonic()
+
+        def on_stats(sample: zenoh.Sample) -> None:
+            msg = decode("BridgeStats", sample.payload.to_bytes())
+            with w.lock:
+                w.stats = msg
+                if msg.final:
+                    w.final_stats = msg
+
+        def on_event(sample: zenoh.Sample) -> None:
+            msg = decode("Event", sample.payload.to_bytes())
+            with w.lock:
+                w.events.append(msg)
+
+        def on_alive(sample: zenoh.Sample) -> None:
+            name = str(sample.key_expr).rsplit("/", 1)[-1]
+            with w.lock:
+                if sample.kind == zenoh.SampleKind.PUT:
+                    w.alive.add(name)
+                elif name in w.alive:
+                    w.alive.discard(name)
+                    w.lost.append(name)
+
+        return [session.declare_subscriber(topics.STATUS.key, on_status),
+                session.declare_subscriber(topics.BRIDGE_STATS.key, on_stats),
+                session.declare_subscriber(topics.SIM_EVENTS.key, on_event),
+                session.declare_subscriber(topics.ONBOARD_EVENTS.key, on_event),
+                session.liveliness().declare_subscriber(f"{topics.ALIVE}/*", on_alive, history=True)]
+
+    def _command(self, session: zenoh.Session, key: str, name: str, trajectory_id: str = "") -> tuple[bool, str]:
+        for reply in session.get(key, payload=encode("CommandRequest", name=name, trajectory_id=trajectory_id),
+                                 timeout=2.0):
+            if reply.ok is not None:
+                r = decode("CommandReply", reply.ok.payload.to_bytes())
+                return bool(r.accepted), r.reason
+        return False, "no reply within 2 s"
+
+    # ------------------------------------------------------------------ children
+    def _start_children(self) -> None:
+        common = ["--port-base", str(self.ports.base), "--zenoh", self.endpoint]
+        bridge = [str(self.mission_path), *common, "--initial", str(self.trajectory_path)]
+        onboard = [str(self.mission_path), *common]
+        if self.opts.realtime:
+            bridge += ["--realtime", "--speed", str(self.opts.speed)]
+            onboard += ["--realtime"]
+        self.children.start("sim_bridge", "sim_bridge", bridge)
+        self.children.start("onboard", "onboard", onboard)
+
+    def _check_failures(self) -> None:
+        """RuntimeFailure naming the process when a child died or a liveliness token went."""
+        dead = self.children.first_dead()
+        if dead is not None:
+            code = dead.exit_code()
+            words = dead.last_words()
+            raise RuntimeFailure(f"{dead.name.replace('_', '-')} exited with code {code} during the flight"
+                                 + (f": {words}" if words else "") + f" (log: {dead.log_path})")
+        with self.watch.lock:
+            lost = list(self.watch.lost)
+        if lost:
+            raise RuntimeFailure(f"lost the {lost[0].replace('_', '-')} process: its zenoh liveliness token went "
+                                 "(it died, hung or lost the network)")
+
+    def _wait_alive(self) -> None:
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while True:
+            self._check_failures()
+            with self.watch.lock:
+                missing = [p for p in PROCESSES if p not in self.watch.alive]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                how = "" if self.opts.attach else f" (logs in {self.out})"
+                raise RuntimeFailure(f"{', '.join(m.replace('_', '-') for m in missing)} did not come up on zenoh "
+                                     f"{self.endpoint} within {STARTUP_TIMEOUT_S:.0f} s{how}")
+            time.sleep(0.05)
+
+    # ------------------------------------------------------------------ the flight
+    def fly(self) -> SitlResult:
+        """Run the whole flight; the children are reaped and the MCAP finished on every exit path."""
+        mcap = self.out / "flight.mcap"
+        mcap.unlink(missing_ok=True)
+        session = open_session(listen=[self.endpoint])
+        recorder = None
+        try:
+            recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
+                                                         "trajectory": str(self.trajectory_path),
+                                                         "mode": "realtime" if self.opts.realtime else "lockstep"})
+            recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
+            subscriptions = self._subscribe(session)
+            if not self.opts.attach:
+                self._start_children()
+            with self.console.status(f"starting sim-bridge and onboard (zenoh {self.endpoint})"):
+                self._wait_alive()
+            wall, uploader = self._run(session, recorder)
+            for key in (topics.SIM_COMMAND, topics.ONBOARD_COMMAND):
+                self._command(session, key, "stop")
+            if not self.opts.attach and not self.children.wait_all(STOP_TIMEOUT_S):
+                raise RuntimeFailure(f"the children did not exit within {STOP_TIMEOUT_S:.0f} s of the stop command")
+            self._wait_final_stats()
+            codes = {c.name: c.exit_code() for c in self.children.children}
+            bad = {k: v for k, v in codes.items() if v != 0}
+            if bad:
+                raise RuntimeFailure(f"children exited with {bad} after the flight (logs in {self.out})")
+            for s in subscriptions:
+                s.undeclare()
+            recorder.close()
+            log = flight_log_from_mcap(mcap, self.flight_s, self.rate, wall)
+            return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall)
+        finally:
+            self.children.stop_all()
+            if recorder is not None:
+                try:
+                    recorder.close()
+                except Exception as exc:  # the flight's own error (if any) matters more; say what the log lost
+                    self.console.print(f"[yellow]warning:[/yellow] the recorder reported: {exc}")
+            session.close()
+
+    def _run(self, session: zenoh.Session, recorder: Recorder) -> tuple[float, Any]:
+        """Upload the lead, start, keep the stream ahead and watch until the onboard reports done."""
+        rt = self.mission.spec.runtime
+        uploader = SetpointUploader(session, self.trajectory, self.rate, rt.setpoint_chunk_s,
+                                    on_chunk=recorder.log_setpoint_chunk)
+        uploader.upload_until(min(rt.setpoint_lead_s, uploader.duration))
+        ok, reason = self._command(session, topics.ONBOARD_COMMAND, "start", uploader.trajectory_id)
+        if not ok:
+            raise RuntimeFailure(f"the onboard refused to start: {reason}")
+        track_wall0 = done_wall = None
+        link_lost_since: dict[int, float] = {}
+        with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                      console=self.console, transient=True) as bar:
+            task = bar.add_task("SITL", total=self.flight_s, info="")
+            while True:
+                self._check_failures()
+                with self.watch.lock:
+                    st, st_wall = self.watch.status, self.watch.status_wall
+                now = time.monotonic()
+                if st is not None:
+                    if st.state == "failed":
+                        raise RuntimeFailure(f"the onboard mission sequence failed: {self._last_error()}")
+                    if st.state in ("track", "done") and track_wall0 is None:
+                        track_wall0 = now
+                    uploader.upload_until(st.mission_time + rt.setpoint_lead_s)
+                    self._check_links(st, now, link_lost_since)
+                    if track_wall0 is not None and now - st_wall > STALL_TIMEOUT_S:
+                        raise RuntimeFailure(f"no onboard status for {STALL_TIMEOUT_S:.0f} s: the flight stalled at "
+                                             f"mission time {st.mission_time:.2f} s")
+                    bar.update(task, completed=st.mission_time, description=f"SITL {st.state}",
+                               info=self._progress_text(st, track_wall0, now))
+                    if st.state == "done":
+                        done_wall = now
+                        break
+                time.sleep(0.02)
+        return (done_wall - track_wall0) if track_wall0 is not None else 0.0, uploader
+
+    def _check_links(self, st: Any, now: float, since: dict[int, float]) -> None:
+        for k, ok in enumerate(st.vehicle_link_ok):
+            if ok:
+                since.pop(k, None)
+            elif now - since.setdefault(k, now) > LINK_LOST_S:
+                raise RuntimeFailure(f"lost the MAVLink link of vehicle {k + 1} (system id {k + 1}): no packet for "
+                                     f"over {self.mission.spec.runtime.link_timeout_s + LINK_LOST_S:.1f} s")
+
+    def _progress_text(self, st: Any, track_wall0: float | None, now: float) -> str:
+        rtf = st.mission_time / (now - track_wall0) if track_wall0 and now > track_wall0 else 0.0
+        modes = " ".join(f"{m}{'*' if a else ''}{'' if ok else '!'}" for m, a, ok in
+                         zip(st.vehicle_mode, st.vehicle_armed, st.vehicle_link_ok))
+        return (f"{st.mission_time:6.1f}/{self.flight_s:.1f} s  x{rtf:4.1f} real time  buffer "
+                f"{st.buffer_depth:4.1f} s  error {100 * st.position_error:5.2f} cm  {modes}")
+
+    def _last_error(self) -> str:
+        with self.watch.lock:
+            errors = [e for e in self.watch.events if e.level == "error"]
+        return errors[-1].text if errors else "see the events in the MCAP"
+
+    def _wait_final_stats(self) -> None:
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:
+            with self.watch.lock:
+                if self.watch.final_stats is not None:
+                    return
+            time.sleep(0.02)
+
+    def _runtime(self, uploader: Any, wall: float) -> dict[str, Any]:
+        """The `runtime` object of the JSON report."""
+        with self.watch.lock:
+            stats = self.watch.final_stats or self.watch.stats
+            st = self.watch.status
+        links = dict(zip(stats.link, zip(stats.sent, stats.received, stats.lost))) if stats else {}
+        mavlink = {}
+        for k in range(self.mission.system.n):
+            v_sent, v_recv, v_lost = links.get(f"vehicle{k + 1}/offboard", (0, 0, 0))
+            mavlink[f"vehicle{k + 1}"] = {
+                "to_vehicle": {"sent": int(st.frames_to_vehicle[k]), "received": int(v_recv), "lost": int(v_lost)},
+                "from_vehicle": {"sent": int(v_sent), "received": int(st.frames_from_vehicle[k]),
+                                 "lost": int(st.frames_lost_from_vehicle[k])},
+            }
+        rtt = None
+        if self.opts.realtime and stats is not None and stats.round_trip_samples:
+            rtt = {"p50": stats.round_trip_p50_ms, "p99": stats.round_trip_p99_ms,
+                   "samples": int(stats.round_trip_samples)}
+        cpu = {"sim_bridge": stats.cpu_s if stats else None, "onboard": st.cpu_s,
+               "ground_station": time.process_time()}
+        walls = {"sim_bridge": stats.wall_s if stats else None, "onboard": st.wall_s}
+        return {
+            "real_time_factor": self.flight_s / wall if wall > 0 else None,
+            "mode": "realtime" if self.opts.realtime else "lockstep",
+            "mavlink": mavlink,
+            "setpoint_chunks": uploader.counters.as_dict(),
+            "round_trip_ms": rtt,
+            "cpu_s": cpu,
+            "cpu_share": {k: (cpu[k] / walls[k] if walls.get(k) else None) for k in walls},
+            "lockstep_resends": int(stats.resends) if stats else None,
+        }

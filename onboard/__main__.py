@@ -1,0 +1,7 @@
+"""`python -m onboard` is `onboard`."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,365 @@
+"""The onboard process loop: vehicles' and payload's telemetry in over MAVLink, attitude targets out.
+
+It listens on each vehicle's offboard port and the payload tracker's, builds the estimate of a
+tick from its ODOMETRY messages, steps the mission sequence (onboard.sequence) and the centralized
+controller, and answers every vehicle with SET_ATTITUDE_TARGET echoing the tick's stamp. The
+setpoint stream and commands arrive over zenoh (queries), status, controller outputs and events
+leave over zenoh. In lockstep, a tick whose setpoint has not arrived waits for it (the ground
+station keeps the stream `setpoint_lead_s` ahead), so the flight never depends on upload timing;
+in real time it holds the last setpoint at zero velocity and counts an underrun.
+"""
+
+from __future__ import annotations
+
+import select
+import signal
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.mission import Mission
+from cable_lift_common.so3 import rot_to_quat_wxyz, rotation_error_angle
+from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire import topics
+from cable_lift_common.wire.messages import decode, encode, encode_batch
+from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
+from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
+
+from .controller import CentralizedController, SystemEstimate
+from .controller.geometric import ControlOutput
+from .sequence import FLYING, MissionSequence, State, TickPlan, VehicleView
+from .setpoint_buffer import SetpointBuffer
+from .telemetry import USED, TickAssembler, VehicleLinkState, estimate_from
+
+PROCESS = "onboard"
+STATUS_RATE_HZ = 10.0
+ANNOUNCE_S = 0.5  # wall period of the HEARTBEAT that tells the bridge the onboard is up, before tick 0
+SETPOINT_WAIT_S = 30.0  # lockstep: longest wall wait for a setpoint before holding (an underrun)
+LANDING_HEIGHT_M = 0.5  # the payload's bottom stops this far above the workspace floor (no ground contact model)
+
+
+@dataclass(frozen=True)
+class OnboardOptions:
+    """How this onboard process runs (from the command line)."""
+
+    lockstep: bool = True
+    ports: PortMap = PortMap()
+    zenoh_endpoint: str = ""
+    vehicle_host: str = "127.0.0.1"
+    bind_host: str = "127.0.0.1"
+    drop_chunks: frozenset[int] = frozenset()
+
+
+class Onboard:
+    """Links, buffer, sequence and controller of the onboard computer."""
+
+    def __init__(self, mission: Mission, opts: OnboardOptions) -> None:
+        self.mission, self.opts = mission, opts
+        sysp, ctl, rt = mission.system, mission.spec.controller, mission.spec.runtime
+        self.n, self.rate = sysp.n, float(ctl.rate_hz)
+        self.status_every = max(1, int(round(self.rate / STATUS_RATE_HZ)))
+        self.max_thrust = [u.max_thrust for u in sysp.uavs]
+        self.links: list[mav.UdpLink] = []
+        try:
+            for k in range(self.n):
+                self.links.append(mav.UdpLink(mav.ONBOARD_SYSTEM, mav.ONBOARD_COMPONENT,
+                                              (opts.bind_host, opts.ports.offboard(k)),
+                                              (opts.vehicle_host, opts.ports.vehicle_offboard_local(k))))
+            self.tracker = mav.UdpLink(mav.ONBOARD_SYSTEM, mav.ONBOARD_COMPONENT,
+                                       (opts.bind_host, opts.ports.offboard(PAYLOAD_SLOT)))
+        except OSError as exc:
+            for link in self.links:
+                link.close()
+            raise RuntimeFailure(f"onboard: {exc}") from None
+        self.vehicles = [VehicleLinkState(mav.vehicle_system_id(k)) for k in range(self.n)]
+        self.assembler = TickAssembler(self.n)
+        self.buffer = SetpointBuffer(self.n)
+        self.buffer.drop_once = set(opts.drop_chunks)
+        self.sequence = MissionSequence(sysp, self.rate, rt.hover_stream_s, mission.spec.simulation.settle_time_s,
+                                        mission.limits.v_max, mission.limits.a_max, self.landing_target)
+        self.controller = CentralizedController(sysp, ctl)
+        self.underruns = 0
+        self.ticks = 0
+        self._started = threading.Event()
+        self._stop = threading.Event()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._lock = threading.Lock()
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+        self.t = 0.0
+        self._control_batch: list[bytes] = []
+        self._open_zenoh()
+
+    # ------------------------------------------------------------------ zenoh side
+    def _open_zenoh(self) -> None:
+        self.session = open_session(connect=[self.opts.zenoh_endpoint])
+        self.pub_control = reliable_publisher(self.session, topics.CONTROL)
+        self.pub_status = reliable_publisher(self.session, topics.STATUS)
+        self.pub_events = reliable_publisher(self.session, topics.ONBOARD_EVENTS)
+        self.q_setpoints = self.session.declare_queryable(topics.SETPOINT_UPLOAD, self._on_chunk)
+        self.q_commands = self.session.declare_queryable(topics.ONBOARD_COMMAND, self._on_command)
+        self.token = self.session.liveliness().declare_token(topics.alive_key(PROCESS))
+
+    def _on_chunk(self, query) -> None:
+        ack = self.buffer.add(query.payload.to_bytes() if query.payload is not None else b"")
+        if ack is not None:
+            query.reply(query.key_expr, ack)
+
+    def _on_command(self, query) -> None:
+        try:
+            req = decode("CommandRequest", query.payload.to_bytes())
+        except Exception:
+            query.reply(query.key_expr, encode("CommandReply", accepted=False, reason="not a CommandRequest"))
+            return
+        accepted, reason = self.command(req.name, req.trajectory_id)
+        query.reply(query.key_expr, encode("CommandReply", accepted=accepted, reason=reason))
+
+    def command(self, name: str, trajectory_id: str) -> tuple[bool, str]:
+        """start | abort | land | stop: (accepted, reason)."""
+        with self._lock:
+            state = self.sequence.state
+            if name == "start":
+                if state != State.IDLE:
+                    return False, f"already started (state {state.value})"
+                if trajectory_id != self.buffer.trajectory_id:
+                    return False, (f"trajectory {trajectory_id!r} is not the buffered one "
+                                   f"({self.buffer.trajectory_id or 'none yet'}); upload it first")
+                lead = min(self.mission.spec.runtime.setpoint_lead_s, self.buffer.duration)
+                if not self.buffer.covers(lead):
+                    return False, (f"only {max(self.buffer.covered_until, 0.0):.2f} s of the stream buffered; "
+                                   f"upload at least {lead:.2f} s first")
+                self.sequence.start(self.buffer.duration)
+                self._started.set()
+                self._wake()
+                return True, f"starting: {self.buffer.duration:.2f} s trajectory"
+            if name in ("abort", "land"):
+                if state not in FLYING - {State.LANDED}:
+                    return False, f"not flying (state {state.value})"
+                if name == "land":
+                    end, why = self.landing_target(self.sequence.last_setpoint.position)
+                    if end is None:
+                        return False, why
+                self.sequence.pending = name
+                return True, f"{name} at the next tick"
+            if name == "stop":
+                self.stop()
+                return True, "stopping"
+            return False, f"unknown command {name!r}; the onboard takes: start, abort, land, stop"
+
+    def landing_target(self, position: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """Straight down to LANDING_HEIGHT_M above the floor, if the whole descent keeps clearance r_min."""
+        m = self.mission
+        bottom = m.world.lower[2] + LANDING_HEIGHT_M + float(m.system.payload_size[2]) / 2.0
+        end = np.array([position[0], position[1], min(position[2], bottom)])
+        clearance = m.world.segment_clearance(position, end)
+        if clearance < m.r_min:
+            return None, (f"the descent to z = {end[2]:.2f} m passes {clearance:.2f} m from an obstacle or wall "
+                          f"(r_min {m.r_min:.2f} m)")
+        return end, f"descending to z = {end[2]:.2f} m"
+
+    def event(self, kind: str, text: str, level: str = "info") -> None:
+        """Publish an event on zenoh."""
+        self.pub_events.put(encode("Event", t=self.t, source=PROCESS, level=level, kind=kind, text=text))
+
+    def stop(self) -> None:
+        """End the loop (thread- and signal-safe)."""
+        self._stop.set()
+        self._wake()
+
+    def _wake(self) -> None:
+        try:
+            self._wake_w.send(b"x")
+        except OSError:
+            pass
+
+    # ------------------------------------------------------------------ MAVLink in
+    def receive(self, timeout: float) -> None:
+        """Wait up to `timeout` s and handle every datagram waiting."""
+        socks = [self._wake_r, self.tracker.sock, *(link.sock for link in self.links)]
+        ready, _, _ = select.select(socks, [], [], timeout)
+        if self._wake_r in ready:
+            try:
+                self._wake_r.recv(64)
+            except BlockingIOError:
+                pass
+        now = time.perf_counter()
+        for k, link in enumerate(self.links):
+            if link.sock not in ready:
+                continue
+            veh = self.vehicles[k]
+            for frame in link.receive():
+                veh.last_frame_wall = now
+                if mav.frame_message_id(frame) in USED and mav.frame_sender(frame) == (veh.system,
+                                                                                      mav.VEHICLE_COMPONENT):
+                    decoded = mav.decode_fields(frame)
+                    if decoded is not None:
+                        self._handle_vehicle(k, veh, *decoded)
+        if self.tracker.sock in ready:
+            for frame in self.tracker.receive():
+                if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"]:
+                    decoded = mav.decode_fields(frame)
+                    if decoded is not None:
+                        self.assembler.add(-1, mav.odometry_to_enu(decoded[1]))
+
+    def _handle_vehicle(self, k: int, veh: VehicleLinkState, kind: str, f: dict) -> None:
+        if kind == "ODOMETRY":
+            self.assembler.add(k, mav.odometry_to_enu(f))
+        elif kind == "HEARTBEAT":
+            veh.heard = True
+            veh.armed = bool(f["base_mode"] & mav.mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+            veh.mode = mav.mode_name(f["custom_mode"])
+        elif kind == "COMMAND_ACK" and f["target_system"] == mav.ONBOARD_SYSTEM:
+            veh.on_ack(f)
+
+    # ------------------------------------------------------------------ one tick
+    def run_tick(self, stamp_us: int, est: SystemEstimate) -> None:
+        """Sequence, controller, commands out, status and logs for the tick stamped `stamp_us`."""
+        self.t = stamp_us * 1e-6
+        tick = int(round(self.t * self.rate))
+        seq = self.sequence
+        if self.opts.lockstep and seq.state == State.TRACK:
+            tau = seq.mission_time(tick)
+            if not self.buffer.covers(tau) and not self.buffer.wait_for(tau, SETPOINT_WAIT_S):
+                self.event("setpoint_wait", f"no setpoint for mission time {tau:.2f} s after {SETPOINT_WAIT_S:.0f} s "
+                           "of waiting", "warning")
+        view = VehicleView([v.heard for v in self.vehicles], [v.arm_acked for v in self.vehicles],
+                           [v.offboard_acked for v in self.vehicles],
+                           next((v.denied for v in self.vehicles if v.denied), ""))
+        with self._lock:
+            plan = seq.step(tick, self.buffer.first(), self.buffer.sample, self.buffer.covers, view)
+        for text in plan.transitions:
+            self.event("transition", text, "error" if seq.state == State.FAILED else "info")
+        if plan.underrun:
+            self.underruns += 1
+            if self.underruns == 1 or self.underruns % int(self.rate) == 0:
+                self.event("underrun", f"setpoint for {plan.mission_time:.2f} s not buffered: holding the last one "
+                           f"({self.underruns} ticks so far)", "warning")
+        if plan.fresh_controller:
+            self.controller = CentralizedController(self.mission.system, self.mission.spec.controller)
+        out = self.controller.step(est, plan.setpoint)
+        self._send_commands(tick, plan, out)
+        self._publish(tick, plan, out, est)
+        self.ticks += 1
+
+    def _send_commands(self, tick: int, plan: TickPlan, out: ControlOutput) -> None:
+        t_ms = int(round(self.t * 1e3))
+        for k, link in enumerate(self.links):
+            system = self.vehicles[k].system
+            if tick % int(round(self.rate)) == 0:
+                link.send(mav.heartbeat(vehicle=False))
+            if plan.send_arm:
+                link.send(mav.arm_command(system, True))
+            if plan.send_offboard:
+                link.send(mav.set_mode_command(system, mav.MODE_OFFBOARD))
+            link.send(mav.attitude_target(system, t_ms, out.rotations[k], float(out.thrusts[k]),
+                                          self.max_thrust[k]))
+
+    def _publish(self, tick: int, plan: TickPlan, out: ControlOutput, est: SystemEstimate) -> None:
+        sp = plan.setpoint
+        self._control_batch.append(encode(
+            "ControlOutput", t=self.t, tick=tick, mission_time=plan.mission_time, state=self.sequence.state.value,
+            setpoint_position=np.asarray(sp.position).tolist(), setpoint_velocity=np.asarray(sp.velocity).tolist(),
+            setpoint_quaternion_wxyz=rot_to_quat_wxyz(sp.rotation).tolist(),
+            cable_directions_desired=out.cable_directions_desired.ravel().tolist(),
+            cable_forces_desired=out.cable_forces_desired.ravel().tolist(),
+            cable_directions=out.cable_directions.ravel().tolist(),
+            uav_quaternions_desired_wxyz=np.array([rot_to_quat_wxyz(r) for r in out.rotations]).ravel().tolist(),
+            thrusts=out.thrusts.tolist(), force=out.force.tolist(), moment=out.moment.tolist(),
+            position_error_integral=self.controller.position_error_integral.tolist()))
+        if len(self._control_batch) >= topics.BATCH_TICKS or plan.transitions:
+            self.flush()
+        if tick % self.status_every == 0:
+            self.publish_status(plan.mission_time, float(np.linalg.norm(est.payload_position - sp.position)),
+                                float(np.degrees(rotation_error_angle(est.payload_rotation, sp.rotation))))
+
+    def flush(self) -> None:
+        """Publish the queued controller outputs as one batch."""
+        if self._control_batch:
+            self.pub_control.put(encode_batch("ControlOutputBatch", self.t, self._control_batch))
+            self._control_batch = []
+
+    def publish_status(self, mission_time: float, pos_err: float = 0.0, att_err: float = 0.0) -> None:
+        """OnboardStatus (10 Hz of simulated time; also while idle, on the wall clock)."""
+        now = time.perf_counter()
+        covered = self.buffer.covered_until
+        timeout = self.mission.spec.runtime.link_timeout_s
+        self.pub_status.put(encode(
+            "OnboardStatus", t=self.t, state=self.sequence.state.value, mission_time=mission_time,
+            duration=self.buffer.duration + self.mission.spec.simulation.settle_time_s if self.buffer.duration else 0.0,
+            trajectory_id=self.buffer.trajectory_id, buffered_until=covered,
+            buffer_depth=max(covered - mission_time, 0.0), stream_complete=self.buffer.complete,
+            underruns=self.underruns, position_error=pos_err, attitude_error_deg=att_err,
+            vehicle_link_ok=[v.heard and now - v.last_frame_wall < timeout for v in self.vehicles],
+            vehicle_mode=[v.mode for v in self.vehicles], vehicle_armed=[v.armed for v in self.vehicles],
+            frames_to_vehicle=[link.counters.sent for link in self.links],
+            frames_from_vehicle=[link.counters.received for link in self.links],
+            frames_lost_from_vehicle=[link.counters.lost for link in self.links],
+            cpu_s=time.process_time() - self._cpu0, wall_s=now - self._wall0))
+
+    # ------------------------------------------------------------------ loop
+    def run(self) -> None:
+        """Until stopped: wait for start, announce, then fly every complete tick."""
+        self._load_kernels()
+        last_idle_status = last_announce = 0.0
+        while not self._stop.is_set():
+            now = time.perf_counter()
+            if not self._started.is_set() or self.ticks == 0:
+                if now - last_idle_status > 1.0 / STATUS_RATE_HZ:
+                    self.publish_status(0.0)
+                    last_idle_status = now
+                if self._started.is_set() and now - last_announce > ANNOUNCE_S:
+                    for link in self.links:  # tells the lockstep bridge to start its clock
+                        link.send(mav.heartbeat(vehicle=False))
+                    last_announce = now
+            self.receive(0.05 if self.ticks == 0 else 0.5)
+            ticks = self.assembler.complete()
+            if not self._started.is_set():
+                continue  # a real-time bridge ticks before the start: nothing to answer yet
+            if ticks and self.ticks == 0:
+                for link in self.links:  # the flight's frames are numbered from 0, however long the announcing took
+                    link.mav.seq = 0
+                    link.counters = mav.LinkCounters()
+            for stamp, parts in ticks:
+                self.run_tick(stamp, estimate_from(parts, self.n))
+
+    def _load_kernels(self) -> None:
+        """Run the controller once on a hover estimate so numba's loading is not inside the first tick."""
+        sysp = self.mission.system
+        z = np.zeros(3)
+        uavs = sysp.attach_points + sysp.cable_lengths[:, None] * np.array([0.0, 0.0, 1.0])
+        est = SystemEstimate(z, z, np.eye(3), z, uavs, np.zeros((self.n, 3)), np.tile(np.eye(3), (self.n, 1, 1)),
+                             np.zeros((self.n, 3)))
+        CentralizedController(sysp, self.mission.spec.controller).step(est, self.sequence.hover_at(z, np.eye(3)))
+
+    def close(self) -> None:
+        """Final status, release sockets and the session."""
+        try:
+            self.flush()
+            self.publish_status(self.sequence.mission_time(int(round(self.t * self.rate))))
+            self.event("stopped", f"onboard stopped at t = {self.t:.3f} s in state {self.sequence.state.value}")
+        finally:
+            self.token.undeclare()
+            self.session.close()
+            for link in (*self.links, self.tracker):
+                link.close()
+            self._wake_r.close()
+            self._wake_w.close()
+
+
+def run_onboard(mission: Mission, opts: OnboardOptions) -> int:
+    """Run until a `stop` command or SIGTERM/SIGINT."""
+    onboard = Onboard(mission, opts)
+    previous = {sig: signal.signal(sig, lambda *_: onboard.stop()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        onboard.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        onboard.close()
+    print(f"onboard: stopped at t = {onboard.t:.2f} s, state {onboard.sequence.state.value}, {onboard.ticks} ticks, "
+          f"CPU {time.process_time():.2f} s", flush=True)
+    return 0

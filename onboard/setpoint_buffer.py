@@ -1,0 +1,134 @@
+"""The onboard's buffer of the payload setpoint stream: chunks in, the setpoint for any mission time out.
+
+Chunks arrive over zenoh (a query per chunk, answered with a ChunkAck); a chunk of another stream
+than the first one seen is refused, a duplicate is acknowledged again and changes nothing. The
+setpoint at mission time tau is the sample at tau when one is there (the ground station samples at
+the controller rate, so this is the normal case), otherwise interpolated between the bracketing
+samples (linear; geodesic for the attitude), and the last sample after the end.
+"""
+
+from __future__ import annotations
+
+import bisect
+import threading
+
+import numpy as np
+
+from cable_lift_common.reference import PayloadSetpoint
+from cable_lift_common.so3 import exp_so3, log_so3
+from cable_lift_common.wire.messages import encode
+from cable_lift_common.wire.setpoint_stream import (
+    COLUMNS,
+    ChunkError,
+    SetpointSamples,
+    decode_chunk,
+)
+
+EXACT_S = 1e-9  # a mission time this close to a sample's time takes that sample as it is
+
+
+class SetpointBuffer:
+    """Thread-safe: zenoh's threads add chunks while the control loop samples."""
+
+    def __init__(self, cables: int) -> None:
+        self.cables = cables
+        self.trajectory_id = ""
+        self.chunks_total = 0
+        self.duration = 0.0
+        self._chunks: dict[int, SetpointSamples] = {}
+        self._times: list[float] = []  # sample times of the contiguous prefix
+        self._samples: SetpointSamples | None = None  # the contiguous prefix, as one block
+        self._lock = threading.Condition()
+        self.drop_once: set[int] = set()  # test hook: chunk indices whose first arrival is ignored
+
+    # ------------------------------------------------------------------ upload side
+    def add(self, data: bytes) -> bytes | None:
+        """Handle one upload: the ChunkAck to reply with, or None to stay silent (a dropped chunk)."""
+        try:
+            chunk = decode_chunk(data)
+        except ChunkError as exc:
+            return encode("ChunkAck", accepted=False, reason=str(exc))
+        with self._lock:
+            if chunk.index in self.drop_once:
+                self.drop_once.discard(chunk.index)
+                return None
+            if chunk.samples.cables != self.cables:
+                return self._ack(chunk.trajectory_id, chunk.index, False,
+                                 f"chunk has {chunk.samples.cables} cables, this system {self.cables}")
+            if self.trajectory_id and chunk.trajectory_id != self.trajectory_id:
+                return self._ack(chunk.trajectory_id, chunk.index, False,
+                                 f"wrong trajectory id {chunk.trajectory_id}: buffering {self.trajectory_id}")
+            if not self.trajectory_id:
+                self.trajectory_id, self.chunks_total, self.duration = (chunk.trajectory_id, chunk.chunks_total,
+                                                                        chunk.duration)
+            if chunk.index not in self._chunks:
+                self._chunks[chunk.index] = chunk.samples
+                self._rebuild_prefix()
+                self._lock.notify_all()
+            return self._ack(chunk.trajectory_id, chunk.index, True, "")
+
+    def _ack(self, ident: str, index: int, accepted: bool, reason: str) -> bytes:
+        return encode("ChunkAck", trajectory_id=ident, index=index, accepted=accepted, reason=reason,
+                      chunks_received=len(self._chunks))
+
+    def _rebuild_prefix(self) -> None:
+        """Join the chunks 0, 1, 2, ... present without a gap into one block (called under the lock)."""
+        parts = []
+        while len(parts) in self._chunks:
+            parts.append(self._chunks[len(parts)])
+        if not parts:
+            return
+        self._samples = SetpointSamples({k: np.concatenate([p.columns[k] for p in parts]) for k in COLUMNS})
+        self._times = self._samples.columns["t"].tolist()
+
+    # ------------------------------------------------------------------ control side
+    @property
+    def complete(self) -> bool:
+        """Every chunk of the stream has arrived."""
+        with self._lock:
+            return self.chunks_total > 0 and len(self._chunks) == self.chunks_total
+
+    @property
+    def covered_until(self) -> float:
+        """Mission time up to which the buffer holds the stream without a gap (-1 when empty)."""
+        with self._lock:
+            return self._times[-1] if self._times else -1.0
+
+    def covers(self, tau: float) -> bool:
+        """The setpoint at tau is known: inside the contiguous prefix, or after the end of a complete stream."""
+        return self.covered_until >= tau - EXACT_S or self.complete
+
+    def wait_for(self, tau: float, timeout_s: float) -> bool:
+        """Block until the buffer covers tau (True) or timeout_s of wall time passed (False)."""
+        with self._lock:
+            return self._lock.wait_for(lambda: (self._times and self._times[-1] >= tau - EXACT_S)
+                                       or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total),
+                                       timeout=timeout_s)
+
+    def first(self) -> PayloadSetpoint | None:
+        """The stream's first sample (the hover setpoint before tracking), None before chunk 0 arrived."""
+        with self._lock:
+            return self._samples.setpoint(0) if self._samples is not None else None
+
+    def sample(self, tau: float) -> PayloadSetpoint:
+        """The setpoint at mission time tau within the prefix (clamped to its ends)."""
+        with self._lock:
+            s, times = self._samples, self._times
+        if s is None:
+            raise LookupError("no setpoint buffered")
+        j = bisect.bisect_right(times, tau + EXACT_S) - 1
+        if j < 0:
+            return s.setpoint(0)
+        if j >= len(times) - 1 or abs(tau - times[j]) <= EXACT_S:
+            return s.setpoint(j)
+        h = (tau - times[j]) / (times[j + 1] - times[j])
+        c = s.columns
+
+        def lerp(key: str) -> np.ndarray:
+            return (1.0 - h) * c[key][j] + h * c[key][j + 1]
+
+        r_a, r_b = c["rotation"][j], c["rotation"][j + 1]
+        rotation = r_a @ exp_so3(h * log_so3(r_a.T @ r_b))
+        return PayloadSetpoint(tau, lerp("position"), lerp("velocity"), lerp("acceleration"), lerp("jerk"),
+                               lerp("snap"), rotation, lerp("angular_velocity"), lerp("angular_acceleration"),
+                               lerp("cable_forces"))

@@ -1,0 +1,493 @@
+"""The sim bridge process loop: the plant behind one MAVLink 2 endpoint per vehicle, in lockstep or real time.
+
+Each controller tick k (t_k = k / rate): send every vehicle's telemetry stamped t_k (and the payload
+tracker's ODOMETRY), collect the commands, publish the ground truth, then advance the plant one
+controller period. In lockstep the bridge waits until every vehicle has a SET_ATTITUDE_TARGET whose
+time_boot_ms echoes t_k, so the flight depends on nothing but the messages (no wall clock); the
+clock starts once the onboard computer's HEARTBEAT has arrived on every vehicle link. A tick whose
+commands do not come is resent after `lockstep_resend_s` and abandoned with an error after
+`lockstep_resends` tries. In real time the same loop is paced to the wall clock (times --speed) and
+flies the latest commands. Until every vehicle is armed and in OFFBOARD the physics holds the
+initial state (the pre-flight hold), so the flight starts exactly where the in-process loop does.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import socket
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.mission import Mission
+from cable_lift_common.so3 import rot_to_quat_wxyz
+from cable_lift_common.system_model import hover_equilibrium
+from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire import topics
+from cable_lift_common.wire.messages import decode, encode, encode_batch
+from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
+from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
+
+from .dynamics import SystemState
+from .plant import PeriodReport, Plant, nested_ratio
+from .vehicle import VehicleModes
+
+PROCESS = "sim_bridge"
+OFFBOARD, GCS = "offboard", "gcs"
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    """How this bridge runs (from the command line)."""
+
+    lockstep: bool = True
+    speed: float = 1.0
+    ports: PortMap = PortMap()
+    zenoh_endpoint: str = ""
+    onboard_host: str = "127.0.0.1"
+    gcs_host: str = "127.0.0.1"
+    bind_host: str = "127.0.0.1"
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """One tick's state as the wire needs it: UAV positions and velocities, attitudes as quaternions."""
+
+    uav_positions: np.ndarray  # (n, 3) ENU
+    uav_velocities: np.ndarray  # (n, 3)
+    uav_q: list[np.ndarray]  # n quaternions (w, x, y, z), FLU -> ENU
+    payload_q: np.ndarray
+    wire: list[mav.WireState]  # the n vehicles, then the payload
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """A tick's truth and frames, captured before the plant advances (published after the next telemetry)."""
+
+    t: float
+    tick: int
+    released: bool
+    state: SystemState  # a copy
+    snapshot: Snapshot
+    tensions: np.ndarray
+    thrusts: np.ndarray
+    report: PeriodReport | None  # the period that ended at t
+    slack_events: int
+    saturated_ticks: int
+    frames: list[tuple[str, bool, int, bytes]]
+
+
+class VehicleEndpoint:
+    """Vehicle k's (or the tracker's) two MAVLink link ends: toward the onboard computer and toward a GCS."""
+
+    def __init__(self, slot: int, system: int, component: int, opts: BridgeOptions) -> None:
+        p = opts.ports
+        self.slot = slot
+        self.system = system
+        self.offboard = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_offboard_local(slot)),
+                                    (opts.onboard_host, p.offboard(slot)))
+        self.gcs = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_gcs_local(slot)), (opts.gcs_host, p.gcs))
+
+    def links(self) -> tuple[tuple[str, mav.UdpLink], ...]:
+        """(name, link) pairs."""
+        return (OFFBOARD, self.offboard), (GCS, self.gcs)
+
+    def close(self) -> None:
+        """Release both ports."""
+        self.offboard.close()
+        self.gcs.close()
+
+
+class SimBridge:
+    """The bridge: plant, vehicles' mode logic, MAVLink endpoints and the zenoh side (truth, frames, events)."""
+
+    def __init__(self, mission: Mission, state: SystemState, opts: BridgeOptions) -> None:
+        self.mission, self.opts = mission, opts
+        sysp, ctl, rt = mission.system, mission.spec.controller, mission.spec.runtime
+        self.n = sysp.n
+        self.rate = float(ctl.rate_hz)
+        self.gcs_every = nested_ratio(1.0 / rt.gcs_rate_hz, 1.0 / self.rate, "GCS telemetry period / controller period")
+        self.heartbeat_every = max(1, int(round(self.rate)))  # 1 Hz
+        self.plant = Plant(mission, state)
+        hover = hover_equilibrium(sysp)
+        self.vehicles = [VehicleModes(k, u.max_thrust, hover.thrusts[k], rt.offboard_loss_timeout_s)
+                         for k, u in enumerate(sysp.uavs)]
+        self.max_thrust = [u.max_thrust for u in sysp.uavs]
+        self.endpoints: list[VehicleEndpoint] = []
+        try:
+            for k in range(self.n):
+                self.endpoints.append(VehicleEndpoint(k, mav.vehicle_system_id(k), mav.VEHICLE_COMPONENT, opts))
+            self.tracker = VehicleEndpoint(PAYLOAD_SLOT, mav.TRACKER_SYSTEM, mav.TRACKER_COMPONENT, opts)
+        except OSError as exc:
+            for e in self.endpoints:
+                e.close()
+            raise RuntimeFailure(f"sim-bridge: {exc}") from None
+        self.released = False
+        self.tick = 0
+        self.frames: list[tuple[str, bool, int, bytes]] = []
+        self.resends = 0
+        self.round_trips_ms: list[float] = []
+        self._sent_wall = 0.0
+        self._echoed = [False] * self.n
+        self._last_report: PeriodReport | None = None
+        self._snapshot: Snapshot | None = None
+        self._truth_batch: list[bytes] = []
+        self._frames_batch: list[tuple] = []
+        self._batch_t = 0.0
+        self._stop = threading.Event()
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+        self._open_zenoh()
+
+    # ------------------------------------------------------------------ zenoh side
+    def _open_zenoh(self) -> None:
+        self.session = open_session(connect=[self.opts.zenoh_endpoint])
+        self.pub_truth = reliable_publisher(self.session, topics.TRUTH)
+        self.pub_frames = reliable_publisher(self.session, topics.MAVLINK)
+        self.pub_events = reliable_publisher(self.session, topics.SIM_EVENTS)
+        self.pub_stats = reliable_publisher(self.session, topics.BRIDGE_STATS)
+        self.commands = self.session.declare_queryable(topics.SIM_COMMAND, self._on_command)
+        self.token = self.session.liveliness().declare_token(topics.alive_key(PROCESS))
+
+    def _on_command(self, query) -> None:
+        """zenoh query: `stop` ends the loop after the current tick."""
+        try:
+            name = decode("CommandRequest", query.payload.to_bytes()).name if query.payload else ""
+        except Exception:
+            name = ""
+        if name == "stop":
+            query.reply(query.key_expr, encode("CommandReply", accepted=True, reason="stopping"))
+            self.stop()
+        else:
+            query.reply(query.key_expr, encode("CommandReply", accepted=False,
+                                               reason=f"unknown command {name!r}; the sim bridge takes: stop"))
+
+    def stop(self) -> None:
+        """Ask the loop to end (thread- and signal-safe)."""
+        self._stop.set()
+        try:
+            self._wake_w.send(b"x")
+        except OSError:
+            pass
+
+    def event(self, kind: str, text: str, level: str = "info", statustext: bool = True,
+              severity: int = mav.SEVERITY_INFO, endpoint: VehicleEndpoint | None = None) -> None:
+        """Publish an event on zenoh and (optionally) as STATUSTEXT from the vehicle it concerns."""
+        self.pub_events.put(encode("Event", t=self.t, source=PROCESS, level=level, kind=kind, text=text))
+        if statustext and endpoint is not None:
+            for name, link in endpoint.links():
+                self._send(endpoint, name, link, mav.statustext(severity, text))
+
+    # ------------------------------------------------------------------ time
+    @property
+    def t(self) -> float:
+        """Simulated time of the current tick, s."""
+        return self.tick / self.rate
+
+    # ------------------------------------------------------------------ MAVLink out
+    def _send(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, msg: mav.Outgoing) -> None:
+        frame = link.send(msg)
+        if frame is not None:
+            self.frames.append((name, False, ep.system, frame))
+
+    def snapshot(self) -> Snapshot:
+        """The current state's derived quantities, computed once per tick for the telemetry and the truth."""
+        if self._snapshot is None:
+            s, sysp = self.plant.state, self.mission.system
+            positions = s.uav_positions(sysp.attach_points, sysp.cable_lengths)
+            velocities = s.uav_velocities(sysp.attach_points, sysp.cable_lengths)
+            uav_q = [rot_to_quat_wxyz(r) for r in s.uav_rotations]
+            payload_q = rot_to_quat_wxyz(s.payload_rotation)
+            wire = [mav.wire_state(positions[k], uav_q[k], velocities[k], s.uav_omegas[k]) for k in range(self.n)]
+            wire.append(mav.wire_state(s.payload_position, payload_q, s.payload_velocity, s.payload_omega))
+            self._snapshot = Snapshot(positions, velocities, uav_q, payload_q, wire)
+        return self._snapshot
+
+    def send_telemetry(self) -> None:
+        """This tick's telemetry: offboard link every tick, GCS link at gcs_rate_hz, HEARTBEAT and SYS_STATUS 1 Hz."""
+        snap = self.snapshot()
+        t_ms, t_us = int(round(self.t * 1e3)), int(round(self.t * 1e6))
+        heartbeat = self.tick % self.heartbeat_every == 0
+        to_gcs = self.tick % self.gcs_every == 0
+        for k, (ep, veh) in enumerate(zip(self.endpoints, self.vehicles)):
+            ws = snap.wire[k]
+            for name, link in ep.links():
+                if heartbeat:
+                    self._send(ep, name, link, mav.heartbeat(vehicle=True, armed=veh.armed, mode=veh.mode,
+                                                             state=self._mav_state(veh)))
+                    self._send(ep, name, link, mav.sys_status())
+                if name == OFFBOARD or to_gcs:
+                    self._send(ep, name, link, mav.attitude_quaternion(t_ms, ws))
+                    self._send(ep, name, link, mav.local_position_ned(t_ms, ws))
+                    self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_AUTOPILOT))
+        ep, ws = self.tracker, snap.wire[-1]
+        for name, link in ep.links():
+            if heartbeat:
+                self._send(ep, name, link, mav.heartbeat(vehicle=False))
+            if name == OFFBOARD or to_gcs:
+                self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_MOCAP))
+        self._sent_wall = time.perf_counter()
+
+    @staticmethod
+    def _mav_state(veh: VehicleModes) -> int:
+        return mav.mavlink2.MAV_STATE_ACTIVE if veh.armed else mav.mavlink2.MAV_STATE_STANDBY
+
+    # ------------------------------------------------------------------ MAVLink in
+    def _sockets(self) -> list:
+        socks: list = [self._wake_r]
+        for ep in (*self.endpoints, self.tracker):
+            socks += [ep.offboard.sock, ep.gcs.sock]
+        return socks
+
+    def receive(self, timeout: float) -> None:
+        """Wait up to `timeout` s for datagrams on any link and handle all that are waiting."""
+        ready, _, _ = select.select(self._sockets(), [], [], max(0.0, timeout))
+        if self._wake_r in ready:
+            try:
+                self._wake_r.recv(64)
+            except BlockingIOError:
+                pass
+        for ep in (*self.endpoints, self.tracker):
+            for name, link in ep.links():
+                if link.sock not in ready:
+                    continue
+                for frame in link.receive():
+                    self.frames.append((name, True, ep.system, frame))
+                    if ep is self.tracker:
+                        continue  # the tracker only sends; what reaches it is logged and dropped
+                    decoded = mav.decode_fields(frame)
+                    if decoded is not None:
+                        self._handle(ep, name, link, frame, *decoded)
+
+    def _handle(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, frame: bytes, kind: str, f: dict) -> None:
+        k = ep.slot
+        veh = self.vehicles[k]
+        if kind == "SET_ATTITUDE_TARGET":
+            if f["target_system"] != ep.system:
+                return  # pymavlink peers send every packet to every address they heard from
+            target = mav.attitude_target_to_enu(f, self.max_thrust[k])
+            veh.on_setpoint(self.t, target)
+            if target.t_ms == int(round(self.t * 1e3)) and not self._echoed[k]:
+                self._echoed[k] = True
+                if not self.opts.lockstep:
+                    self.round_trips_ms.append(1e3 * (time.perf_counter() - self._sent_wall))
+        elif kind == "COMMAND_LONG":
+            if f["target_system"] not in (ep.system, 0):
+                return
+            sender_system, sender_component = mav.frame_sender(frame)
+            params = tuple(f[f"param{i}"] for i in range(1, 8))
+            res = veh.command(self.t, f["command"], params)
+            self._send(ep, name, link, mav.command_ack(f["command"], res.result, sender_system,
+                                                       sender_component, res.reason))
+            ok = res.result == mav.RESULT_ACCEPTED
+            self.event("command" if ok else "command_denied", f"{res.text} (from system {sender_system} "
+                       f"on the {name} link)", "info" if ok else "warning", statustext=not ok,
+                       severity=mav.SEVERITY_WARNING, endpoint=ep)
+
+    # ------------------------------------------------------------------ one tick
+    def _apply_commands(self) -> None:
+        """Failsafes, then what each autopilot tracks; release the pre-flight hold once all fly offboard."""
+        for ep, veh in zip(self.endpoints, self.vehicles):
+            lost = veh.check_offboard_loss(self.t)
+            if lost:
+                self.event("offboard_loss", lost, "warning", severity=mav.SEVERITY_CRITICAL, endpoint=ep)
+        outs = [veh.output() for veh in self.vehicles]
+        rates = None if all(o[2] is None for o in outs) else np.array(
+            [o[2] if o[2] is not None else np.zeros(3) for o in outs])
+        self.plant.set_targets(np.array([o[0] for o in outs]), np.array([o[1] for o in outs]), rates)
+        if not self.released and all(v.in_offboard for v in self.vehicles):
+            self.released = True
+            self.event("released", f"all {self.n} vehicles armed in OFFBOARD: physics released at t = {self.t:.3f} s",
+                       statustext=False)
+
+    def record(self) -> TickRecord:
+        """What the truth of this tick needs, kept before the plant moves on (it is published afterwards)."""
+        frames, self.frames = self.frames, []
+        p, d = self.plant, self.plant.dynamics
+        return TickRecord(self.t, self.tick, self.released, p.state.copy(), self.snapshot(), p.tensions(),
+                          p.autopilot.thrust.copy(), self._last_report, d.slack_events, p.saturated_ticks, frames)
+
+    def publish(self, r: TickRecord) -> None:
+        """Queue the ground truth at t_k (tensions under this tick's commands) and its frames; send full batches."""
+        s, snap, rep = r.state, r.snapshot, r.report
+        zeros = np.zeros(self.n)
+        self._truth_batch.append(encode(
+            "GroundTruth", t=r.t, tick=r.tick, released=r.released,
+            payload_position=s.payload_position.tolist(), payload_velocity=s.payload_velocity.tolist(),
+            payload_quaternion_wxyz=snap.payload_q.tolist(),
+            payload_omega=s.payload_omega.tolist(), cable_directions=s.cable_directions.ravel().tolist(),
+            cable_omegas=s.cable_omegas.ravel().tolist(), tensions=r.tensions.tolist(),
+            uav_positions=snap.uav_positions.ravel().tolist(), uav_velocities=snap.uav_velocities.ravel().tolist(),
+            uav_quaternions_wxyz=np.concatenate(snap.uav_q).tolist(),
+            uav_omegas=s.uav_omegas.ravel().tolist(), thrusts=r.thrusts.tolist(),
+            slack=(rep.slack if rep else zeros.astype(bool)).tolist(),
+            saturated=(rep.saturated if rep else zeros.astype(bool)).tolist(),
+            step_min_tensions=(rep.min_tensions if rep else zeros).tolist(),
+            step_max_tensions=(rep.max_tensions if rep else zeros).tolist(),
+            slack_events=r.slack_events, saturated_ticks=r.saturated_ticks))
+        self._frames_batch.extend((r.tick, r.t, *f) for f in r.frames)
+        self._batch_t = r.t
+        if len(self._truth_batch) >= topics.BATCH_TICKS:
+            self.flush()
+        if r.tick % self.heartbeat_every == 0:
+            self.publish_stats(final=False)
+
+    def flush(self) -> None:
+        """Publish the queued truth and frames (a batch of ticks each)."""
+        if self._truth_batch:
+            self.pub_truth.put(encode_batch("GroundTruthBatch", self._batch_t, self._truth_batch))
+        if self._frames_batch:
+            fb = self._frames_batch
+            self.pub_frames.put(encode("MavlinkFrames", t=self._batch_t, tick=[f[0] for f in fb],
+                                       time=[f[1] for f in fb], link=[f[2] for f in fb],
+                                       to_vehicle=[f[3] for f in fb], system_id=[f[4] for f in fb],
+                                       raw=[f[5] for f in fb]))
+        self._truth_batch, self._frames_batch = [], []
+
+    def publish_stats(self, final: bool) -> None:
+        """Link counters, resends, round trips and CPU share (1 Hz of simulated time and at exit)."""
+        names, sent, received, lost = [], [], [], []
+        for ep in (*self.endpoints, self.tracker):
+            who = "tracker" if ep is self.tracker else f"vehicle{ep.system}"
+            for name, link in ep.links():
+                c = link.counters
+                names.append(f"{who}/{name}")
+                sent.append(c.sent)
+                received.append(c.received)
+                lost.append(c.lost)
+        rtt = np.array(self.round_trips_ms) if self.round_trips_ms else np.zeros(1)
+        self.pub_stats.put(encode(
+            "BridgeStats", t=self.t, ticks=self.tick, link=names, sent=sent, received=received, lost=lost,
+            resends=self.resends, round_trip_p50_ms=float(np.percentile(rtt, 50)),
+            round_trip_p99_ms=float(np.percentile(rtt, 99)), round_trip_samples=len(self.round_trips_ms),
+            cpu_s=time.process_time() - self._cpu0, wall_s=time.perf_counter() - self._wall0, final=final))
+
+    def advance(self) -> None:
+        """Integrate one controller period (not during the pre-flight hold) and move to the next tick."""
+        self._last_report = self.plant.advance() if self.released else None
+        self._snapshot = None
+        self.tick += 1
+        self._echoed = [False] * self.n
+
+    # ------------------------------------------------------------------ loops
+    def wait_for_onboard(self, timeout_s: float) -> None:
+        """Lockstep: the clock starts when the onboard computer's HEARTBEAT has reached every vehicle."""
+        heard = [False] * self.n
+        deadline = time.perf_counter() + timeout_s
+        while not all(heard):
+            if self._stop.is_set():
+                return
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                missing = [self.endpoints[k].system for k in range(self.n) if not heard[k]]
+                raise RuntimeFailure(f"sim-bridge: no HEARTBEAT from the onboard computer on the links of vehicle(s) "
+                                     f"{missing} within {timeout_s:.0f} s (it listens on UDP "
+                                     f"{self.opts.onboard_host}:{self.opts.ports.offboard(0)}...); start `onboard` "
+                                     "with the same --port-base")
+            ready, _, _ = select.select(self._sockets(), [], [], min(left, 0.2))
+            for k, ep in enumerate(self.endpoints):
+                if ep.offboard.sock in ready:
+                    for frame in ep.offboard.receive():
+                        if mav.frame_message_id(frame) == mav.MSG_ID["HEARTBEAT"]:
+                            heard[k] = True
+            if self._wake_r in ready:
+                self._wake_r.recv(64)
+        for ep in self.endpoints:
+            ep.offboard.counters = mav.LinkCounters()  # the announcement is not part of the flight
+        self.event("clock_started", "onboard computer heard on every vehicle link: lockstep clock started",
+                   statustext=False)
+
+    def lockstep_tick(self) -> None:
+        """Wait for every vehicle's echo of this tick (resending on silence), apply, advance, send the next tick.
+
+        The tick's truth is published after the next tick's telemetry left, so the onboard computes
+        while the bridge publishes.
+        """
+        rt = self.mission.spec.runtime
+        tries = 0
+        deadline = time.perf_counter() + rt.lockstep_resend_s
+        while not all(self._echoed):
+            if self._stop.is_set():
+                return
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                tries += 1
+                if tries > rt.lockstep_resends:
+                    missing = [self.endpoints[k].system for k in range(self.n) if not self._echoed[k]]
+                    raise RuntimeFailure(
+                        f"sim-bridge: lockstep stalled at tick {self.tick} (t = {self.t:.3f} s): no "
+                        f"SET_ATTITUDE_TARGET echoing it from vehicle(s) {missing} after {rt.lockstep_resends} resends "
+                        "over "
+                        f"{rt.lockstep_resends * rt.lockstep_resend_s:.1f} s; the onboard process stopped answering")
+                self.resends += 1
+                self.send_telemetry()
+                deadline = time.perf_counter() + rt.lockstep_resend_s
+                continue
+            self.receive(left)
+        self._step_and_send()
+
+    def realtime_tick(self, wall_start: float) -> None:
+        """Take whatever commands arrive until this tick's wall deadline, apply, advance, send the next tick."""
+        deadline = wall_start + (self.tick + 1) / (self.rate * self.opts.speed)
+        while not self._stop.is_set():
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                break
+            self.receive(left)
+        self._step_and_send()
+
+    def _step_and_send(self) -> None:
+        self._apply_commands()
+        record = self.record()
+        self.advance()
+        self.send_telemetry()
+        self.publish(record)
+
+    def run(self) -> None:
+        """Until stopped: lockstep or real-time ticks."""
+        self.plant.load_kernels()
+        if self.opts.lockstep:
+            self.wait_for_onboard(self.mission.spec.runtime.startup_timeout_s)
+            self.send_telemetry()
+            while not self._stop.is_set():
+                self.lockstep_tick()
+        else:
+            wall_start = time.perf_counter()
+            self.send_telemetry()
+            while not self._stop.is_set():
+                self.realtime_tick(wall_start)
+
+    def close(self) -> None:
+        """Final statistics, then release sockets and the zenoh session."""
+        try:
+            self.flush()
+            self.publish_stats(final=True)
+            self.event("stopped", f"sim bridge stopped at t = {self.t:.3f} s after {self.tick} ticks", statustext=False)
+        finally:
+            self.token.undeclare()
+            self.session.close()
+            for ep in (*self.endpoints, self.tracker):
+                ep.close()
+            self._wake_r.close()
+            self._wake_w.close()
+
+
+def run_bridge(mission: Mission, state: SystemState, opts: BridgeOptions) -> int:
+    """Run until a `stop` command or SIGTERM/SIGINT; exit code 0, or RuntimeFailure on a stall."""
+    bridge = SimBridge(mission, state, opts)
+    previous = {sig: signal.signal(sig, lambda *_: bridge.stop()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        bridge.run()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        bridge.close()
+    print(f"sim-bridge: stopped at t = {bridge.t:.2f} s after {bridge.tick} ticks, CPU {time.process_time():.2f} s "
+          f"(pid {os.getpid()})", flush=True)
+    return 0

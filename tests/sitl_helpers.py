@@ -1,0 +1,100 @@
+"""Helpers of the SITL tests: private port bases, a planned trajectory, process checks, a pymavlink GCS."""
+
+from __future__ import annotations
+
+import os
+import random
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink import mavutil  # noqa: E402
+
+from cable_lift_common.wire.ports import HIGHEST_OFFSET, PortMap  # noqa: E402
+
+
+def free_port_base(vehicles: int = 3) -> int:
+    """A port base whose every UDP and TCP port is free now (random, so parallel tests do not meet)."""
+    rng = random.Random()
+    for _ in range(200):
+        base = rng.randrange(20000, 65535 - HIGHEST_OFFSET - 1, 50)
+        ports = PortMap(base).all_ports(vehicles)
+        if all(_free(p) for p in ports):
+            return base
+    raise RuntimeError("no free port base found")
+
+
+def _free(port: int) -> bool:
+    for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+        s = socket.socket(socket.AF_INET, kind)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        finally:
+            s.close()
+    return True
+
+
+def processes_with(text: str) -> list[str]:
+    """Command lines of running processes that contain `text` (for the no-orphan checks)."""
+    out = subprocess.run(["pgrep", "-af", text], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if "pgrep" not in line]
+
+
+def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:
+    """Poll until condition() or fail the test after timeout_s."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        time.sleep(0.05)
+
+
+@dataclass
+class Gcs:
+    """A stock pymavlink GCS on the run's GCS port, collecting what the vehicles send, in a thread."""
+
+    port: int
+    heartbeats: dict[int, list[tuple[int, int]]] = field(default_factory=dict)  # sysid -> (base_mode, custom_mode)
+    messages: list = field(default_factory=list)
+    _stop: threading.Event = field(default_factory=threading.Event)
+
+    def __post_init__(self) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=255,
+                                               source_component=190)
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            self.messages.append(msg)
+            if msg.get_type() == "HEARTBEAT":
+                self.heartbeats.setdefault(msg.get_srcSystem(), []).append((msg.base_mode, msg.custom_mode))
+
+    def send(self, msg) -> None:
+        """Send one pymavlink message to every vehicle the GCS has heard (pymavlink's udpin behaviour)."""
+        self.conn.mav.send(msg)
+
+    def close(self) -> None:
+        """Stop listening and release the port."""
+        self._stop.set()
+        self.thread.join(2.0)
+        self.conn.close()
+
+
+def plan_trajectory(repo: Path, mission: Path, out: Path) -> Path:
+    """Plan and smooth a mission once (ground-station plan) and return its trajectory.npz."""
+    proc = subprocess.run([os.sys.executable, "-m", "ground_station.cli", "plan", str(mission), "--out", str(out)],
+                          cwd=repo, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return out / "trajectory.npz"

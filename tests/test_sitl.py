@@ -1,0 +1,245 @@
+"""The SITL: ground station, onboard and sim bridge as three processes over zenoh and MAVLink, in lockstep.
+
+Every test uses its own port base (private UDP ports and zenoh endpoint), bounds every wait and
+checks that no process of its run is left behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import MISSIONS, REPO
+from sitl_helpers import Gcs, free_port_base, processes_with, wait_for
+
+from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.flight.metrics import tracking_metrics
+from cable_lift_common.mission import load_mission
+from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire.messages import decode
+from cable_lift_common.wire.ports import PortMap
+from closed_loop.runner import run_closed_loop
+
+QUICK = MISSIONS / "quick_small.toml"
+#: wall-clock-dependent channels: buffer depth (upload timing), CPU and wall figures
+WALL_CLOCK_TOPICS = {"/onboard/status", "/sim/stats", "/ground_station/events"}
+
+
+@pytest.fixture(scope="module")
+def trajectory(tmp_path_factory) -> Path:
+    """Stage II on the stored Stage I path of quick_small (one smooth, about 2 s)."""
+    out = tmp_path_factory.mktemp("traj")
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "smooth", str(QUICK), "--path",
+                           str(REPO / "tests" / "data" / "quick_small_path.json"), "--out", str(out)], cwd=REPO,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return out / "trajectory.npz"
+
+
+def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    """`ground-station fly quick_small --trajectory T` on private ports."""
+    return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
+                           str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """(log time, data) per topic, in file order."""
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    for m in read_messages(path):
+        out.setdefault(m.topic, []).append((m.log_time_ns, m.data))
+    return out
+
+
+def done_time_ns(by_topic: dict[str, list[tuple[int, bytes]]]) -> int:
+    """Log time of the first ControlOutput in state done: the end of the mission."""
+    return min(ns for ns, data in by_topic["/onboard/control"] if decode("ControlOutput", data).state == "done")
+
+
+def in_process(trajectory: Path) -> dict:
+    """The in-process loop's tracking metrics for the same mission and trajectory."""
+    mission = load_mission(QUICK)
+    return tracking_metrics(mission, run_closed_loop(mission, Trajectory.load(trajectory)))["tracking"]
+
+
+def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs(trajectory, tmp_path):
+    base = free_port_base()
+    gcs = Gcs(PortMap(base).gcs)
+    try:
+        first = fly(trajectory, tmp_path / "a", base)
+    finally:
+        gcs.close()
+    assert first.returncode == 0, first.stderr + first.stdout[-2000:]
+    second = fly(trajectory, tmp_path / "b", free_port_base())
+    assert second.returncode == 0, second.stderr
+
+    report = json.loads((tmp_path / "a" / "fly.json").read_text())
+    ref = in_process(trajectory)
+    sitl = report["tracking"]
+    assert abs(sitl["pos_rms_m"] - ref["pos_rms_m"]) < 1e-3
+    assert (sitl["slack_events"], sitl["collision_free"]) == (ref["slack_events"], ref["collision_free"])
+    assert report["runtime"]["lockstep_resends"] == 0
+
+    offboard = mav.px4_custom_mode(mav.MODE_OFFBOARD)
+    for sysid in (1, 2, 3):  # the stock GCS saw every vehicle, armed in OFFBOARD during the flight
+        beats = gcs.heartbeats.get(sysid, [])
+        assert any(custom == offboard and base_mode & 128 for base_mode, custom in beats), (sysid, beats[:3])
+
+    a, b = messages_by_topic(tmp_path / "a" / "flight.mcap"), messages_by_topic(tmp_path / "b" / "flight.mcap")
+    for topic in ("/sim/truth", "/onboard/control", "/onboard/status", "/sim/events", "/onboard/events", "/tf",
+                  "/events", "/setpoints", "/sim/stats", "/mavlink/vehicle1/offboard/tx/ODOMETRY",
+                  "/mavlink/vehicle3/offboard/rx/SET_ATTITUDE_TARGET", "/mavlink/tracker/offboard/tx/ODOMETRY",
+                  "/mavlink/vehicle2/gcs/tx/HEARTBEAT", "/mavlink/vehicle1/offboard/rx/COMMAND_LONG",
+                  "/mavlink/vehicle1/offboard/tx/COMMAND_ACK"):
+        assert a.get(topic), f"{topic} missing from the MCAP"
+    end = done_time_ns(a)  # the mission's last tick; the hold after it lasts until the stop command
+    ticks = len([m for m in a["/sim/truth"] if m[0] <= end])
+    assert ticks == round(end * 1e-9 * load_mission(QUICK).spec.controller.rate_hz) + 1
+    for topic in ("/onboard/control", "/tf", "/mavlink/vehicle1/offboard/tx/ODOMETRY",  # one per tick, no resend
+                  "/mavlink/vehicle2/offboard/tx/ATTITUDE_QUATERNION", "/mavlink/tracker/offboard/tx/ODOMETRY",
+                  "/mavlink/vehicle3/offboard/rx/SET_ATTITUDE_TARGET"):
+        assert len([m for m in a[topic] if m[0] <= end]) == ticks, topic
+
+    assert end == done_time_ns(b)
+    for topic in sorted(set(a) | set(b)):  # the same flight bit for bit, up to the end of the mission
+        if topic in WALL_CLOCK_TOPICS:
+            continue
+        mine = sorted(m for m in a.get(topic, []) if m[0] <= end)  # /events merges sources: arrival order varies
+        theirs = sorted(m for m in b.get(topic, []) if m[0] <= end)
+        assert mine == theirs, f"{topic} differs between two runs"
+    assert not processes_with(f"--port-base {base}")
+
+
+def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(trajectory, tmp_path):
+    base = free_port_base()
+    common = ["--port-base", str(base)]
+    logs = {name: (tmp_path / f"{name}.log").open("wb") for name in ("bridge", "onboard")}
+    bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), *common, "--initial", str(trajectory)],
+                              stdout=logs["bridge"], stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
+    onboard = subprocess.Popen([sys.executable, "-m", "onboard", str(QUICK), *common, "--drop-chunk", "2"],
+                               stdout=logs["onboard"], stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
+    try:
+        proc = fly(trajectory, tmp_path / "run", base, "--attach")
+        assert proc.returncode == 0, proc.stderr
+        assert bridge.wait(20) == 0 and onboard.wait(20) == 0  # the ground station stopped them
+    finally:
+        for p in (bridge, onboard):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        for f in logs.values():
+            f.close()
+    report = json.loads((tmp_path / "run" / "fly.json").read_text())
+    assert report["runtime"]["setpoint_chunks"]["resent"] >= 1
+    chunks = report["runtime"]["setpoint_chunks"]
+    assert chunks["acknowledged"] == chunks["sent"]
+    ref = in_process(trajectory)
+    assert abs(report["tracking"]["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6  # the flight is unchanged
+    assert not processes_with(f"--port-base {base}")
+
+
+def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
+    base = free_port_base()
+    cmd = [sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory", str(trajectory), "--out",
+           str(tmp_path / "run"), "--port-base", str(base)]
+    gs = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True)
+    try:
+        wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
+        wait_for(lambda: (tmp_path / "run" / "flight.mcap").exists(), 60, "the recording")
+        time.sleep(3.0)  # into the flight
+        pid = int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0])
+        os.kill(pid, signal.SIGKILL)
+        _, err = gs.communicate(timeout=30)
+    finally:
+        if gs.poll() is None:
+            os.killpg(gs.pid, signal.SIGKILL)
+            gs.wait()
+    assert gs.returncode == 5, err
+    assert "onboard" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) <= 2, err  # one paragraph
+    assert (tmp_path / "run" / "check.json").is_file()
+    assert read_messages(tmp_path / "run" / "flight.mcap") is not None
+    assert not processes_with(f"--port-base {base}")
+
+
+class FakeOnboard:
+    """A pymavlink peer on vehicle 1's offboard port: what a third-party offboard program would send."""
+
+    def __init__(self, base: int) -> None:
+        from pymavlink import mavutil
+
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{PortMap(base).offboard(0)}", source_system=200,
+                                               source_component=191)
+
+    def command(self, command: int, *params: float) -> tuple[int, int]:
+        """Send a COMMAND_LONG to vehicle 1 and return its COMMAND_ACK (result, result_param2)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, command, 0, *p)
+        ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None, "no COMMAND_ACK"
+        return ack.result, ack.result_param2
+
+    def stream(self, seconds: float, hz: float = 50.0) -> None:
+        """SET_ATTITUDE_TARGET at hz (level, 30 % thrust) for `seconds` of wall time."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.conn.mav.set_attitude_target_send(0, 1, 1, mav.IGNORE_BODY_RATES, [1, 0, 0, 0], 0, 0, 0, 0.3)
+            self.conn.recv_match(blocking=False)
+            time.sleep(1.0 / hz)
+
+
+def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path):
+    base = free_port_base()
+    log = (tmp_path / "bridge.log").open("wb")
+    bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), "--realtime", "--speed", "4",
+                               "--port-base", str(base)], stdout=log, stderr=subprocess.STDOUT,
+                              start_new_session=True, cwd=REPO)
+    gcs = None
+    try:
+        fake = FakeOnboard(base)
+        assert fake.conn.wait_heartbeat(timeout=60) is not None
+        offboard = mav.MODE_OFFBOARD
+        assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard) == (mav.RESULT_DENIED, 1)  # not armed
+        assert fake.command(mav.CMD_ARM_DISARM, 1)[0] == mav.RESULT_ACCEPTED
+        assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard) == (mav.RESULT_DENIED, 2)  # no setpoint stream
+        fake.stream(0.5)  # 2 s of simulated time at 4x
+        fake.conn.mav.set_attitude_target_send(0, 1, 1, mav.IGNORE_BODY_RATES, [1, 0, 0, 0], 0, 0, 0, 0.3)
+        assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard)[0] == mav.RESULT_ACCEPTED
+        lost = fake.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=5)  # stream stopped: failsafe
+        assert lost is not None and "offboard lost" in lost.text
+        hold = mav.px4_custom_mode(mav.MODE_HOLD)
+        wait_for(lambda: (hb := fake.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1)) is not None
+                 and hb.custom_mode == hold, 10, "a HEARTBEAT in HOLD")
+
+        gcs = Gcs(PortMap(base).gcs)
+        wait_for(lambda: {1, 2, 3} <= set(gcs.heartbeats), 20, "the GCS to hear every vehicle")
+        gcs.conn.mav.command_long_send(2, 1, mav.CMD_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+
+        def acks() -> list:
+            return [m for m in gcs.messages if m.get_type() == "COMMAND_ACK"]
+        wait_for(lambda: acks(), 10, "vehicle 2's COMMAND_ACK")
+        time.sleep(0.3)
+        assert [(m.get_srcSystem(), m.result) for m in acks()] == [(2, mav.RESULT_ACCEPTED)]  # 1 and 3 ignore it
+        assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 2 and m.base_mode & 128
+                   for m in gcs.messages[-200:])
+    finally:
+        if gcs is not None:
+            gcs.close()
+        bridge.send_signal(signal.SIGTERM)
+        try:
+            code = bridge.wait(15)
+        finally:
+            if bridge.poll() is None:
+                os.killpg(bridge.pid, signal.SIGKILL)
+                bridge.wait()
+            log.close()
+    assert code == 0
+    assert not processes_with(f"--port-base {base}")
