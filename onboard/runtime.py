@@ -247,16 +247,19 @@ class Onboard:
 
     def _send_commands(self, tick: int, plan: TickPlan, out: ControlOutput) -> None:
         t_ms = int(round(self.t * 1e3))
+        burst = []  # packed first, then sent back to back: the bridge wakes once per tick
         for k, link in enumerate(self.links):
             system = self.vehicles[k].system
             if tick % int(round(self.rate)) == 0:
-                link.send(mav.heartbeat(vehicle=False))
+                burst.append((link, link.pack(mav.heartbeat(vehicle=False))))
             if plan.send_arm:
-                link.send(mav.arm_command(system, True))
+                burst.append((link, link.pack(mav.arm_command(system, True))))
             if plan.send_offboard:
-                link.send(mav.set_mode_command(system, mav.MODE_OFFBOARD))
-            link.send(mav.attitude_target(system, t_ms, out.rotations[k], float(out.thrusts[k]),
-                                          self.max_thrust[k]))
+                burst.append((link, link.pack(mav.set_mode_command(system, mav.MODE_OFFBOARD))))
+            burst.append((link, link.pack(mav.attitude_target(system, t_ms, out.rotations[k], float(out.thrusts[k]),
+                                                              self.max_thrust[k]))))
+        for link, frame in burst:
+            link.transmit(frame)
 
     def _publish(self, tick: int, plan: TickPlan, out: ControlOutput, est: SystemEstimate) -> None:
         sp = plan.setpoint

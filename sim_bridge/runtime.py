@@ -113,6 +113,8 @@ class SimBridge:
         self.rate = float(ctl.rate_hz)
         self.gcs_every = nested_ratio(1.0 / rt.gcs_rate_hz, 1.0 / self.rate, "GCS telemetry period / controller period")
         self.heartbeat_every = max(1, int(round(self.rate)))  # 1 Hz
+        self.telemetry_every = nested_ratio(1.0 / (rt.telemetry_rate_hz or self.rate), 1.0 / self.rate,
+                                            "telemetry period / controller period")
         self.plant = Plant(mission, state)
         hover = hover_equilibrium(sysp)
         self.vehicles = [VehicleModes(k, u.max_thrust, hover.thrusts[k], rt.offboard_loss_timeout_s)
@@ -136,6 +138,7 @@ class SimBridge:
         self._echoed = [False] * self.n
         self._last_report: PeriodReport | None = None
         self._snapshot: Snapshot | None = None
+        self._outbox: list[tuple[VehicleEndpoint, str, mav.UdpLink, bytes]] = []
         self._truth_batch: list[bytes] = []
         self._frames_batch: list[tuple] = []
         self._batch_t = 0.0
@@ -192,9 +195,15 @@ class SimBridge:
 
     # ------------------------------------------------------------------ MAVLink out
     def _send(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, msg: mav.Outgoing) -> None:
-        frame = link.send(msg)
-        if frame is not None:
-            self.frames.append((name, False, ep.system, frame))
+        """Pack now, transmit with the rest of the burst (flush_sends): the peer wakes once per tick."""
+        self._outbox.append((ep, name, link, link.pack(msg)))
+
+    def flush_sends(self) -> None:
+        """Transmit every packed frame, back to back."""
+        for ep, name, link, frame in self._outbox:
+            if link.transmit(frame) is not None:
+                self.frames.append((name, False, ep.system, frame))
+        self._outbox = []
 
     def snapshot(self) -> Snapshot:
         """The current state's derived quantities, computed once per tick for the telemetry and the truth."""
@@ -215,6 +224,7 @@ class SimBridge:
         t_ms, t_us = int(round(self.t * 1e3)), int(round(self.t * 1e6))
         heartbeat = self.tick % self.heartbeat_every == 0
         to_gcs = self.tick % self.gcs_every == 0
+        telemetry = self.tick % self.telemetry_every == 0
         for k, (ep, veh) in enumerate(zip(self.endpoints, self.vehicles)):
             ws = snap.wire[k]
             for name, link in ep.links():
@@ -222,9 +232,10 @@ class SimBridge:
                     self._send(ep, name, link, mav.heartbeat(vehicle=True, armed=veh.armed, mode=veh.mode,
                                                              state=self._mav_state(veh)))
                     self._send(ep, name, link, mav.sys_status())
-                if name == OFFBOARD or to_gcs:
+                if (name == OFFBOARD and telemetry) or (name == GCS and to_gcs):
                     self._send(ep, name, link, mav.attitude_quaternion(t_ms, ws))
                     self._send(ep, name, link, mav.local_position_ned(t_ms, ws))
+                if name == OFFBOARD or to_gcs:
                     self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_AUTOPILOT))
         ep, ws = self.tracker, snap.wire[-1]
         for name, link in ep.links():
@@ -232,6 +243,7 @@ class SimBridge:
                 self._send(ep, name, link, mav.heartbeat(vehicle=False))
             if name == OFFBOARD or to_gcs:
                 self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_MOCAP))
+        self.flush_sends()
         self._sent_wall = time.perf_counter()
 
     @staticmethod
@@ -466,6 +478,7 @@ class SimBridge:
     def close(self) -> None:
         """Final statistics, then release sockets and the zenoh session."""
         try:
+            self.flush_sends()
             self.flush()
             self.publish_stats(final=True)
             self.event("stopped", f"sim bridge stopped at t = {self.t:.3f} s after {self.tick} ticks", statustext=False)

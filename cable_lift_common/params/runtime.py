@@ -17,6 +17,10 @@ class RuntimeParams:
                            check=in_range(1024, 65535 - HIGHEST_OFFSET), hint="e.g. 14540, or 24540 for a second run")
     zenoh_endpoint: str | None = param(None, doc="the ground station's zenoh listener (default "
                                        "tcp/127.0.0.1:<port_base + 20>)", hint='e.g. "tcp/127.0.0.1:14560"')
+    telemetry_rate_hz: float | None = param(None, doc="rate of ATTITUDE_QUATERNION and LOCAL_POSITION_NED on "
+                                            "the offboard link, Hz (default: the controller rate; ODOMETRY, which "
+                                            "the onboard flies on, always streams at the controller rate); must "
+                                            "divide the controller rate", check=positive, hint="e.g. 100")
     gcs_rate_hz: float = param(10.0, doc="telemetry rate on each vehicle's GCS link, Hz (the offboard link runs "
                                "at the controller rate); must divide the controller rate", check=positive,
                                hint="e.g. 10")

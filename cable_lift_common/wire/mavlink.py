@@ -267,16 +267,22 @@ class UdpLink:
         return self.sock.fileno()
 
     def send(self, msg: Outgoing) -> bytes | None:
-        """Pack (this link's sequence number and CRC) and send; returns the frame, or None with no peer yet.
+        """Pack and transmit; returns the frame, or None with no peer yet."""
+        return self.transmit(self.pack(msg))
 
-        The per-tick messages are packed by `pack_fields`; text messages and signing links by pymavlink.
-        """
+    def pack(self, msg: Outgoing) -> bytes:
+        """The frame of `msg` with this link's next sequence number (per-tick messages by `pack_fields`; text
+        messages and signing links by pymavlink)."""
         name, fields = msg
         if self.mav.signing.sign_outgoing or not _packs_fast(name):
             frame = getattr(self.mav, f"{name.lower()}_encode")(**fields).pack(self.mav)
         else:
             frame = pack_fields(self.mav, name, fields)
         self.mav.seq = (self.mav.seq + 1) % 256  # as pymavlink's MAVLink.send does after packing
+        return frame
+
+    def transmit(self, frame: bytes) -> bytes | None:
+        """Send a packed frame to the peer; returns it, or None with no peer yet."""
         if self.remote is None:
             return None
         try:
