@@ -10,9 +10,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.errors import exit_code_of
 from cable_lift_common.mission import load_mission
-from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+from cable_lift_common.wire.ports import add_port_arguments, run_ports
 
 from .runtime import OnboardOptions, run_onboard
 
@@ -21,10 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     """Arguments of `onboard`."""
     p = argparse.ArgumentParser(prog="onboard", description=__doc__.split("\n\n")[1].replace("\n", " "))
     p.add_argument("mission", help="mission file (the system, controller gains and [runtime] settings)")
-    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
-                   "[runtime] port_base, 14540)")
-    p.add_argument("--zenoh", metavar="ENDPOINT", help="the ground station's zenoh endpoint to connect to "
-                   "(default tcp/127.0.0.1:<port base + 20>)")
+    add_port_arguments(p)
     p.add_argument("--realtime", action="store_true", help="the bridge runs in real time: an underrun holds the "
                    "last setpoint instead of waiting for it")
     p.add_argument("--vehicle-host", default="127.0.0.1", metavar="HOST", help="host of the sim bridge")
@@ -36,15 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Load the mission, open the links, fly."""
     mission = load_mission(args.mission)
-    if mission.system.n > MAX_VEHICLES:
-        raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
-                        f"{MAX_VEHICLES}")
-    base = args.port_base if args.port_base is not None else mission.spec.runtime.port_base
-    try:
-        ports = PortMap(base)
-    except ValueError as exc:
-        raise UserError(f"--port-base: {exc}") from None
-    endpoint = args.zenoh or mission.spec.runtime.zenoh_endpoint or default_zenoh_endpoint(ports)
+    ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
     opts = OnboardOptions(lockstep=not args.realtime, ports=ports, zenoh_endpoint=endpoint,
                           vehicle_host=args.vehicle_host, drop_chunks=frozenset(args.drop_chunk))
     print(f"onboard: {mission.name}, {mission.system.n} vehicles, ports from {ports.base}, zenoh {endpoint}",

@@ -12,7 +12,6 @@ in real time it holds the last setpoint at zero velocity and counts an underrun.
 from __future__ import annotations
 
 import select
-import signal
 import socket
 import threading
 import time
@@ -22,6 +21,7 @@ import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.mission import Mission
+from cable_lift_common.process_signals import run_until_stopped
 from cable_lift_common.so3 import rot_to_quat_wxyz, rotation_error_angle
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
@@ -356,13 +356,7 @@ class Onboard:
 def run_onboard(mission: Mission, opts: OnboardOptions) -> int:
     """Run until a `stop` command or SIGTERM/SIGINT."""
     onboard = Onboard(mission, opts)
-    previous = {sig: signal.signal(sig, lambda *_: onboard.stop()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        onboard.run()
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        onboard.close()
+    run_until_stopped(onboard.run, onboard.stop, onboard.close)
     print(f"onboard: stopped at t = {onboard.t:.2f} s, state {onboard.sequence.state.value}, {onboard.ticks} ticks, "
           f"CPU {time.process_time():.2f} s", flush=True)
     return 0

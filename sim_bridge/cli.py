@@ -15,7 +15,7 @@ from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.trajectory_file import Trajectory
-from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+from cable_lift_common.wire.ports import add_port_arguments, run_ports
 
 from .initial_state import initial_state
 from .runtime import BridgeOptions, run_bridge
@@ -30,10 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="advance only when every vehicle's command for the tick has arrived (default)")
     mode.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
     p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime (default 1)")
-    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
-                   "[runtime] port_base, 14540)")
-    p.add_argument("--zenoh", metavar="ENDPOINT", help="the ground station's zenoh endpoint to connect to "
-                   "(default tcp/127.0.0.1:<port base + 20>)")
+    add_port_arguments(p)
     p.add_argument("--initial", metavar="FILE", help="start hovering on the first setpoint of this trajectory file "
                    "(default: hovering at the mission's tracking start)")
     p.add_argument("--onboard-host", default="127.0.0.1", metavar="HOST", help="host of the onboard computer")
@@ -56,15 +53,7 @@ def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
     """Validated options: speed, ports, endpoint."""
     if args.speed <= 0 or args.speed > 1000:
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
-    if mission.system.n > MAX_VEHICLES:
-        raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
-                        f"{MAX_VEHICLES}")
-    base = args.port_base if args.port_base is not None else mission.spec.runtime.port_base
-    try:
-        ports = PortMap(base)
-    except ValueError as exc:
-        raise UserError(f"--port-base: {exc}") from None
-    endpoint = args.zenoh or mission.spec.runtime.zenoh_endpoint or default_zenoh_endpoint(ports)
+    ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
     return BridgeOptions(lockstep=not args.realtime, speed=args.speed, ports=ports, zenoh_endpoint=endpoint,
                          onboard_host=args.onboard_host, gcs_host=args.gcs_host)
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import select
-import signal
 import socket
 import threading
 import time
@@ -25,6 +24,7 @@ import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.mission import Mission
+from cable_lift_common.process_signals import run_until_stopped
 from cable_lift_common.so3 import rot_to_quat_wxyz
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.wire import mavlink as mav
@@ -494,13 +494,7 @@ class SimBridge:
 def run_bridge(mission: Mission, state: SystemState, opts: BridgeOptions) -> int:
     """Run until a `stop` command or SIGTERM/SIGINT; exit code 0, or RuntimeFailure on a stall."""
     bridge = SimBridge(mission, state, opts)
-    previous = {sig: signal.signal(sig, lambda *_: bridge.stop()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        bridge.run()
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        bridge.close()
+    run_until_stopped(bridge.run, bridge.stop, bridge.close)
     print(f"sim-bridge: stopped at t = {bridge.t:.2f} s after {bridge.tick} ticks, CPU {time.process_time():.2f} s "
           f"(pid {os.getpid()})", flush=True)
     return 0

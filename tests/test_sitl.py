@@ -179,9 +179,15 @@ class FakeOnboard:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{PortMap(base).offboard(0)}", source_system=200,
                                                source_component=191)
 
+    def drain(self) -> None:
+        """Read everything waiting (telemetry streams at about 1000 frames/s: a backlog would overflow the socket)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
     def command(self, command: int, *params: float) -> tuple[int, int]:
         """Send a COMMAND_LONG to vehicle 1 and return its COMMAND_ACK (result, result_param2)."""
         p = list(params) + [0.0] * (7 - len(params))
+        self.drain()
         self.conn.mav.command_long_send(1, 1, command, 0, *p)
         ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
         assert ack is not None, "no COMMAND_ACK"
@@ -192,14 +198,14 @@ class FakeOnboard:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.conn.mav.set_attitude_target_send(0, 1, 1, mav.IGNORE_BODY_RATES, [1, 0, 0, 0], 0, 0, 0, 0.3)
-            self.conn.recv_match(blocking=False)
+            self.drain()
             time.sleep(1.0 / hz)
 
 
 def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path):
     base = free_port_base()
     log = (tmp_path / "bridge.log").open("wb")
-    bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), "--realtime", "--speed", "4",
+    bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), "--realtime", "--speed", "2",
                                "--port-base", str(base)], stdout=log, stderr=subprocess.STDOUT,
                               start_new_session=True, cwd=REPO)
     gcs = None
@@ -210,7 +216,7 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
         assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard) == (mav.RESULT_DENIED, 1)  # not armed
         assert fake.command(mav.CMD_ARM_DISARM, 1)[0] == mav.RESULT_ACCEPTED
         assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard) == (mav.RESULT_DENIED, 2)  # no setpoint stream
-        fake.stream(0.5)  # 2 s of simulated time at 4x
+        fake.stream(0.75)  # 1.5 s of simulated time at 2x
         fake.conn.mav.set_attitude_target_send(0, 1, 1, mav.IGNORE_BODY_RATES, [1, 0, 0, 0], 0, 0, 0, 0.3)
         assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard)[0] == mav.RESULT_ACCEPTED
         lost = fake.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=5)  # stream stopped: failsafe
@@ -228,8 +234,7 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
         wait_for(lambda: acks(), 10, "vehicle 2's COMMAND_ACK")
         time.sleep(0.3)
         assert [(m.get_srcSystem(), m.result) for m in acks()] == [(2, mav.RESULT_ACCEPTED)]  # 1 and 3 ignore it
-        assert any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 2 and m.base_mode & 128
-                   for m in gcs.messages[-200:])
+        wait_for(lambda: any(base & 128 for base, _ in gcs.heartbeats[2][-3:]), 10, "vehicle 2 armed in HEARTBEAT")
     finally:
         if gcs is not None:
             gcs.close()

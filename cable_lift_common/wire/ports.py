@@ -8,7 +8,14 @@ pose) sits at slot 9, which caps the SITL at 9 vehicles.
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ..errors import UserError
+
+if TYPE_CHECKING:
+    from ..mission import Mission
 
 DEFAULT_BASE = 14540
 MAX_VEHICLES = 9
@@ -62,3 +69,25 @@ class PortMap:
 def default_zenoh_endpoint(ports: PortMap, host: str = "127.0.0.1") -> str:
     """The ground station's zenoh endpoint when none is given."""
     return f"tcp/{host}:{ports.zenoh}"
+
+
+def run_ports(mission: "Mission", port_base: int | None, zenoh_endpoint: str | None) -> tuple[PortMap, str]:
+    """A process's ports and zenoh endpoint: its options first, then the mission's [runtime], then the defaults."""
+    if mission.system.n > MAX_VEHICLES:
+        raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
+                        f"{MAX_VEHICLES}")
+    rt = mission.spec.runtime
+    try:
+        ports = PortMap(port_base if port_base is not None else rt.port_base)
+    except ValueError as exc:
+        raise UserError(f"--port-base: {exc}") from None
+    return ports, zenoh_endpoint or rt.zenoh_endpoint or default_zenoh_endpoint(ports)
+
+
+def add_port_arguments(p: argparse.ArgumentParser, zenoh_help: str = "the ground station's zenoh endpoint to "
+                       "connect to") -> None:
+    """--port-base N and --zenoh ENDPOINT, worded the same in every process."""
+    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
+                   f"[runtime] port_base, {DEFAULT_BASE})")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help=f"{zenoh_help} (default tcp/127.0.0.1:<port base + "
+                   f"{ZENOH_OFFSET}>)")

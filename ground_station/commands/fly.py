@@ -19,6 +19,7 @@ from cable_lift_common.errors import UserError
 from cable_lift_common.flight.metrics import tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
+from cable_lift_common.wire.ports import add_port_arguments
 
 from ..pipeline import plan_and_smooth, start_run
 from ..runtime.sitl import SitlFlight, SitlOptions
@@ -41,10 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime")
     p.add_argument("--attach", action="store_true", help="use a sim-bridge and an onboard already running "
                    "(started with the same mission and --port-base)")
-    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
-                   "[runtime] port_base, 14540)")
-    p.add_argument("--zenoh", metavar="ENDPOINT", help="the zenoh endpoint this ground station listens on "
-                   "(default tcp/127.0.0.1:<port base + 20>)")
+    add_port_arguments(p, "the zenoh endpoint this ground station listens on")
     p.set_defaults(run=run)
 
 

@@ -2,7 +2,8 @@
 
 Streams go in verbatim as protobuf (schema in the file), MAVLink batches as one message per frame
 with a generated schema, and ground truth and events also as Foxglove's FrameTransforms and Log so
-Foxglove and rerun draw them. Zenoh callbacks only enqueue; one writer thread decodes and writes.
+Foxglove and rerun draw them. Zenoh fills one FIFO per subscription; one writer thread decodes and
+writes (per-tick streams arrive in batches of 10 ticks and are written one message per tick).
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ CHUNK_MARGIN = 4 * 1024  # the writer closes a chunk after the message that cros
 LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 TF_TOPIC, EVENTS_TOPIC, SETPOINTS_TOPIC = "/tf", "/events", "/setpoints"
 _STOP = None  # queue sentinel: everything before it is written, then the writer thread ends
+FIFO_CAPACITY = 1 << 20  # samples a subscription holds before zenoh's receive path waits (never, at 3000 msg/s)
+IDLE_WAIT_S = 0.002  # the writer thread's poll period when nothing is waiting
 
 
 def log_time_ns(t: float) -> int:
@@ -105,10 +108,12 @@ class Recorder:
         self._abandon = threading.Event()
         self._closed = False
         self._queue: queue.SimpleQueue[tuple[Callable[[bytes], None], bytes] | None] = queue.SimpleQueue()
+        # FIFO handlers, not callbacks: zenoh's receive path then never waits for the GIL, which this
+        # thread holds most of the time (callbacks starved it: a setpoint ack once waited over 10 s)
+        self._subscribers = [(session.declare_subscriber(topic.key, zenoh.handlers.FifoChannel(FIFO_CAPACITY)),
+                              self._handler(topic)) for topic in topics.STREAMS]
         self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
         self._thread.start()
-        self._subscribers = [session.declare_subscriber(topic.key, self._enqueuer(self._handler(topic)))
-                             for topic in topics.STREAMS]
 
     # ------------------------------------------------------------------ callers' side (any thread)
     def log_setpoint_chunk(self, data: bytes) -> None:
@@ -137,8 +142,6 @@ class Recorder:
         if self._closed:
             return self.counts()
         self._closed = True
-        for subscriber in self._subscribers:
-            subscriber.undeclare()
         self._queue.put(_STOP)
         self._thread.join(timeout_s)
         if self._thread.is_alive():
@@ -158,11 +161,6 @@ class Recorder:
             raise RuntimeError("the recorder is closed")
         self._queue.put((handler, data))
 
-    def _enqueuer(self, handler: Callable[[bytes], None]) -> Callable[[zenoh.Sample], None]:
-        """A zenoh callback that only copies the payload into the queue (no work on zenoh's threads)."""
-        put = self._queue.put
-        return lambda sample: put((handler, sample.payload.to_bytes()))
-
     def _handler(self, topic: topics.Topic) -> Callable[[bytes], None]:
         """What the writer thread does with one message of a stream."""
         if topic.message == "MavlinkFrames":
@@ -174,15 +172,41 @@ class Recorder:
 
     # ------------------------------------------------------------------ writer thread
     def _run(self) -> None:
-        """Write queued messages in arrival order up to the sentinel, then any that were in flight at close."""
-        while (item := self._queue.get()) is not _STOP:
-            self._handle(item)
+        """Write what the subscriptions and the callers deliver, in arrival order per stream, until the sentinel;
+        then everything still waiting (the subscriptions are drained once more), then undeclare them."""
+        stop = False
+        while not stop:
+            busy = self._drain_subscriptions()
+            while True:
+                try:
+                    item = self._queue.get(timeout=0 if busy else IDLE_WAIT_S)
+                except queue.Empty:
+                    break
+                if item is _STOP:
+                    stop = True
+                    break
+                self._handle(item)
+                busy = True
+        self._drain_subscriptions()
+        for subscriber, _ in self._subscribers:
+            subscriber.undeclare()
         while True:
             try:
-                self._handle(self._queue.get_nowait())
+                item = self._queue.get_nowait()
             except queue.Empty:
                 break
+            if item is not _STOP:
+                self._handle(item)
         self._guarded(self._write_held_chunks, self._origin or 0.0)
+
+    def _drain_subscriptions(self) -> bool:
+        """Handle every sample waiting in the subscriptions' FIFOs; True when there was any."""
+        any_sample = False
+        for subscriber, handler in self._subscribers:
+            while (sample := subscriber.try_recv()) is not None:
+                self._handle((handler, sample.payload.to_bytes()))
+                any_sample = True
+        return any_sample
 
     def _handle(self, item: tuple[Callable[[bytes], None], bytes]) -> None:
         """Write one queued message, or count it dropped when close gave up waiting."""

@@ -9,6 +9,7 @@ happens, the children are stopped and reaped and the MCAP is finished.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -19,14 +20,14 @@ import zenoh
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
 
-from cable_lift_common.errors import RuntimeFailure, UserError
+from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.flight.from_mcap import flight_log_from_mcap
 from cable_lift_common.flight.log import FlightLog
 from cable_lift_common.mission import Mission
 from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode
-from cable_lift_common.wire.ports import MAX_VEHICLES, PortMap, default_zenoh_endpoint
+from cable_lift_common.wire.ports import run_ports
 from cable_lift_common.wire.zenoh_session import open_session
 
 from .children import Children
@@ -35,8 +36,12 @@ from .uploader import SetpointUploader
 
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
 STALL_TIMEOUT_S = 10.0  # wall without a new onboard status while flying
-LINK_LOST_S = 1.0  # wall a vehicle's link may stay lost before the run ends
+LINK_LOST_S = 0.2  # wall a vehicle's link may stay lost (beyond link_timeout_s) before the run ends
 STOP_TIMEOUT_S = 10.0
+#: the recorder's thread holds the GIL most of the time; zenoh delivers every message through a callback that
+#: needs it, and at Python's default 5 ms switch interval that starved zenoh's receive path (a setpoint ack once
+#: waited over 10 s under a full test run): hand the GIL over ten times as often
+SWITCH_INTERVAL_S = 5e-4
 PROCESSES = ("sim_bridge", "onboard")
 
 
@@ -81,17 +86,9 @@ class SitlFlight:
 
     def __init__(self, mission: Mission, mission_path: Path, trajectory_path: Path, out: Path, opts: SitlOptions,
                  console: Console) -> None:
-        if mission.system.n > MAX_VEHICLES:
-            raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL takes at most "
-                            f"{MAX_VEHICLES}")
         self.mission, self.mission_path, self.trajectory_path = mission, mission_path, trajectory_path
         self.out, self.opts, self.console = out, opts, console
-        rt = mission.spec.runtime
-        try:
-            self.ports = PortMap(opts.port_base if opts.port_base is not None else rt.port_base)
-        except ValueError as exc:
-            raise UserError(f"--port-base: {exc}") from None
-        self.endpoint = opts.zenoh_endpoint or rt.zenoh_endpoint or default_zenoh_endpoint(self.ports)
+        self.ports, self.endpoint = run_ports(mission, opts.port_base, opts.zenoh_endpoint)
         self.trajectory = Trajectory.load(trajectory_path)
         self.rate = float(mission.spec.controller.rate_hz)
         self.flight_s = self.trajectory.duration + mission.spec.simulation.settle_time_s
@@ -186,6 +183,7 @@ class SitlFlight:
         """Run the whole flight; the children are reaped and the MCAP finished on every exit path."""
         mcap = self.out / "flight.mcap"
         mcap.unlink(missing_ok=True)
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         session = open_session(listen=[self.endpoint])
         recorder = None
         try:
