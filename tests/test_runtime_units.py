@@ -1,0 +1,142 @@
+"""The runtime's pieces on their own: vehicle mode rules, the mission sequence, the setpoint buffer, the codecs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from cable_lift_common.frames import rot_enu_flu_to_ned_frd
+from cable_lift_common.so3 import exp_so3, quat_wxyz_to_rot
+from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire.messages import decode
+from cable_lift_common.wire.setpoint_stream import decode_chunk, encode_chunks, sample_reference
+from onboard.sequence import MissionSequence, State, VehicleView
+from onboard.setpoint_buffer import SetpointBuffer
+from sim_bridge.vehicle import REASON_NO_STREAM, REASON_NOT_ARMED, VehicleModes
+
+OFFBOARD = (1.0, float(mav.MODE_OFFBOARD[0]), float(mav.MODE_OFFBOARD[1]))
+
+
+def test_offboard_needs_arming_and_a_stream_and_falls_back_to_hold_when_it_stops():
+    v = VehicleModes(0, 60.0, 26.0, offboard_timeout_s=0.5)
+    assert v.command(0.0, mav.CMD_DO_SET_MODE, OFFBOARD).reason == REASON_NOT_ARMED
+    assert v.command(0.0, mav.CMD_ARM_DISARM, (1.0,)).result == mav.RESULT_ACCEPTED
+    assert v.command(0.0, mav.CMD_DO_SET_MODE, OFFBOARD).reason == REASON_NO_STREAM
+    target = mav.AttitudeTarget(0, exp_so3([0.1, 0.0, 0.0]), 30.0, None)
+    for k in range(3):  # two setpoints in a second are not "faster than 2 Hz"; a third is
+        v.on_setpoint(0.1 * k, target)
+        if k < 2:
+            assert v.command(0.1 * k, mav.CMD_DO_SET_MODE, OFFBOARD).reason == REASON_NO_STREAM
+    assert v.command(0.2, mav.CMD_DO_SET_MODE, OFFBOARD).result == mav.RESULT_ACCEPTED
+    rotation, thrust, _ = v.output()
+    assert thrust == 30.0 and np.allclose(rotation, target.rotation)
+    assert v.check_offboard_loss(0.7) is None  # 0.5 s after the last setpoint: still in time
+    assert "offboard lost" in v.check_offboard_loss(0.71)
+    rotation, thrust, _ = v.output()
+    assert v.mode == mav.MODE_HOLD and thrust == 26.0 and np.allclose(rotation, np.eye(3))
+    v.command(1.0, mav.CMD_ARM_DISARM, (0.0,))
+    assert v.output()[1] == 0.0
+
+
+def test_attitude_target_round_trip_and_type_mask():
+    link = mav.UdpLink(200, 191, ("127.0.0.1", 0))
+    try:
+        r = exp_so3([0.3, -0.2, 1.1])
+        name, fields = mav.attitude_target(1, 1230, r, 24.0, 60.0)
+        decoded = mav.decode_fields(link.pack((name, fields)))
+        assert decoded is not None and decoded[0] == "SET_ATTITUDE_TARGET"
+        target = mav.attitude_target_to_enu(decoded[1], 60.0)
+        assert target.t_ms == 1230 and target.body_rates is None
+        assert np.allclose(target.rotation, r, atol=1e-6) and target.thrust_n == pytest.approx(24.0, rel=1e-6)
+        # the wire quaternion is NED/FRD: it is R's NED/FRD form, not R's own
+        assert np.allclose(quat_wxyz_to_rot(fields["q"]), rot_enu_flu_to_ned_frd(r))
+        masked = dict(decoded[1], type_mask=mav.IGNORE_ATTITUDE | mav.IGNORE_THRUST)
+        assert mav.attitude_target_to_enu(masked, 60.0).rotation is None
+        assert mav.attitude_target_to_enu(masked, 60.0).thrust_n is None
+    finally:
+        link.close()
+
+
+@pytest.fixture(scope="module")
+def chunks():
+    """The chunks of a 3 m rest-to-rest leg from quick_small's tracking start, and the reference itself."""
+    from cable_lift_common.analytic_reference import AnalyticReference, Line
+    from cable_lift_common.mission import load_mission
+
+    mission = load_mission(REPO / "missions" / "quick_small.toml")
+    ref = AnalyticReference([Line(mission.tracking_start, mission.tracking_start + [3.0, 0.0, 0.0])],
+                            mission.system, 2.0, 1.0)
+    return encode_chunks(sample_reference(ref, 100.0), 1.0, 100.0), ref
+
+
+def test_setpoint_buffer_refuses_bad_chunks_and_ignores_duplicates(chunks):
+    (ident, data), ref = chunks
+    buf = SetpointBuffer(3)
+    assert decode("ChunkAck", buf.add(b"garbage")).accepted is False
+    corrupted = bytearray(data[1])
+    corrupted[-20] ^= 0xFF
+    assert "checksum" in decode("ChunkAck", buf.add(bytes(corrupted))).reason
+    assert decode("ChunkAck", buf.add(data[1])).accepted  # out of order: held, not yet flyable
+    assert not buf.covers(0.0)
+    assert decode("ChunkAck", buf.add(data[0])).accepted
+    assert decode("ChunkAck", buf.add(data[0])).chunks_received == 2  # a duplicate changes nothing
+    assert buf.covers(1.5) and not buf.covers(2.5)
+    sp = buf.sample(1.23)  # a sample time: the very sample
+    assert np.array_equal(sp.position, decode_chunk(data[1]).samples.columns["position"][23])
+    half = buf.sample(1.235)  # between samples: interpolated
+    assert np.allclose(half.position, ref.sample(1.235).position, atol=1e-4)
+    foreign = data[2].replace(ident.encode(), b"0" * 16)  # another stream's chunk, while this one is buffered
+    assert "wrong trajectory id" in decode("ChunkAck", buf.add(foreign)).reason
+
+
+def test_sequence_runs_start_to_done_and_holds_on_abort(chunks):
+    (_, data), ref = chunks
+    from cable_lift_common.mission import load_mission
+
+    mission = load_mission(REPO / "missions" / "quick_small.toml")
+    buf = SetpointBuffer(3)
+    for c in data:
+        buf.add(c)
+    seq = MissionSequence(mission.system, 100.0, 1.0, 0.5, 2.0, 1.0, lambda p: (None, "no room"))
+    seq.start(buf.duration)
+    view = VehicleView([True] * 3, [False] * 3, [False] * 3, "")
+    states, tick = [], 0
+
+    def step(v: VehicleView):
+        nonlocal tick
+        plan = seq.step(tick, buf.first(), buf.sample, buf.covers, v)
+        states.append(seq.state)
+        tick += 1
+        return plan
+
+    plan = step(view)
+    assert seq.state == State.HOVER and plan.fresh_controller
+    while seq.state == State.HOVER:
+        plan = step(view)
+    assert seq.state == State.ARMING and plan.send_arm and tick == 101
+    plan = step(VehicleView([True] * 3, [True] * 3, [False] * 3, ""))
+    assert seq.state == State.OFFBOARD and plan.send_offboard
+    mode_tick = tick - 1
+    plan = step(VehicleView([True] * 3, [True] * 3, [True] * 3, ""))
+    assert seq.state == State.TRACK and not plan.fresh_controller
+    assert seq.release_tick == mode_tick and plan.mission_time == pytest.approx(0.01)
+    seq.pending = "abort"
+    plan = step(view)
+    assert seq.state == State.HOLD and np.allclose(plan.setpoint.velocity, 0.0)
+    hold = plan.setpoint.position
+    assert np.allclose(step(view).setpoint.position, hold)
+
+
+def test_a_denied_command_fails_the_sequence(chunks):
+    (_, data), _ = chunks
+    from cable_lift_common.mission import load_mission
+
+    mission = load_mission(REPO / "missions" / "quick_small.toml")
+    buf = SetpointBuffer(3)
+    buf.add(data[0])
+    seq = MissionSequence(mission.system, 100.0, 1.0, 0.5, 2.0, 1.0, lambda p: (None, ""))
+    seq.start(buf.duration)
+    seq.step(0, buf.first(), buf.sample, buf.covers, VehicleView([True] * 3, [False] * 3, [False] * 3,
+                                                                 "vehicle 2 denied command 400"))
+    assert seq.state == State.FAILED and "vehicle 2" in seq.failure
