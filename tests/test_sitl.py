@@ -248,3 +248,26 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
             log.close()
     assert code == 0
     assert not processes_with(f"--port-base {base}")
+
+
+def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(trajectory, tmp_path):
+    base = free_port_base()
+    cmd = [sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory", str(trajectory), "--out",
+           str(tmp_path / "run"), "--port-base", str(base)]
+    gs = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True)
+    try:
+        wait_for(lambda: (tmp_path / "run" / "onboard.log").exists()
+                 and (tmp_path / "run" / "onboard.log").read_text().strip(), 60, "the onboard to start")
+        time.sleep(2.0)
+        gs.send_signal(signal.SIGINT)
+        _, err = gs.communicate(timeout=30)
+    finally:
+        if gs.poll() is None:
+            os.killpg(gs.pid, signal.SIGKILL)
+            gs.wait()
+    assert gs.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    log = read_messages(tmp_path / "run" / "flight.mcap")
+    topics = {m.topic for m in log}
+    assert not log.truncated and "/onboard/status" in topics  # a finished, valid file with what was recorded
+    assert not processes_with(f"--port-base {base}")

@@ -39,7 +39,6 @@ from ..so3 import Array, quat_wxyz_to_rot  # noqa: E402
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 ONBOARD_SYSTEM, ONBOARD_COMPONENT = 200, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 TRACKER_SYSTEM, TRACKER_COMPONENT = 201, mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
-GCS_SYSTEM, GCS_COMPONENT = 255, mavlink2.MAV_COMP_ID_MISSIONPLANNER
 STATUSTEXT_MAX = 50  # characters in one STATUSTEXT
 
 MSG_ID = {name: getattr(mavlink2, f"MAVLINK_MSG_ID_{name}") for name in (
@@ -236,10 +235,6 @@ class LinkCounters:
             self.lost += (seq - self._last_seq - 1) % 256
         self._last_seq = seq
 
-    def as_dict(self) -> dict[str, int]:
-        """The figures for a JSON report."""
-        return {"sent": self.sent, "received": self.received, "lost": self.lost}
-
 
 class UdpLink:
     """One MAVLink endpoint: a UDP socket on 127.0.0.1:local (or host) talking to a fixed or learned peer.
@@ -426,7 +421,6 @@ CMD_ARM_DISARM = mavlink2.MAV_CMD_COMPONENT_ARM_DISARM
 CMD_DO_SET_MODE = mavlink2.MAV_CMD_DO_SET_MODE
 RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED = (mavlink2.MAV_RESULT_ACCEPTED, mavlink2.MAV_RESULT_DENIED,
                                                       mavlink2.MAV_RESULT_UNSUPPORTED)
-RESULT_TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
 
 
 def command_long(target_system: int, command: int, *params: float) -> Outgoing:
