@@ -66,3 +66,15 @@ def test_simulate_reports_a_bad_reference_from_the_child_process(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("is not a Stage II trajectory file") == 1
+
+
+def test_fly_refuses_a_bad_trajectory_file_before_starting_anything(tmp_path):
+    bad = tmp_path / "t.npz"
+    bad.write_bytes(b"not an archive")
+    base = free_port_base()
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(MISSIONS / "quick_small.toml"),
+                           "--trajectory", str(bad), "--out", str(tmp_path / "run"), "--port-base", str(base)],
+                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "is not a Stage II trajectory file" in proc.stderr
+    assert not (tmp_path / "run" / "sim_bridge.log").exists()  # no child was started
