@@ -24,18 +24,23 @@ imported, so the onboard controller can read the file.
 from __future__ import annotations
 
 import json
+import zipfile
 from bisect import bisect_right
 from dataclasses import dataclass
 from functools import cached_property
 from math import factorial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .errors import UserError
 from .reference import PayloadSetpoint
 from .so3 import Array, exp_so3, log_so3
+
+if TYPE_CHECKING:
+    from .mission import Mission
 
 FORMAT = "cable-lift-trajectory"
 VERSION = 1
@@ -194,3 +199,27 @@ class Trajectory:
         return PayloadSetpoint(t=t, position=d[0], velocity=d[1], acceleration=d[2], jerk=d[3], snap=d[4],
                                rotation=rotation, angular_velocity=lerp("angular_velocity"),
                                angular_acceleration=lerp("angular_acceleration"), cable_forces=lerp("cable_forces"))
+
+
+def load_for_mission(path: str | Path, mission: "Mission", what: str = "reference file") -> Trajectory:
+    """A trajectory file to fly on `mission`, or a UserError naming the file (`what` it was given as) and the fix."""
+    path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{what} {path} is a directory; give the trajectory.npz inside a run directory")
+    if not path.is_file():
+        raise UserError(f"{what} {path} not found; write one with `ground-station plan MISSION` "
+                        "(trajectory.npz in its run directory)")
+    try:
+        trajectory = Trajectory.load(path)
+    except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
+        raise UserError(f"{what} {path} is not a Stage II trajectory file ({exc}); give the trajectory.npz that "
+                        "`ground-station plan` wrote") from None
+    cables = int(trajectory.header.get("cables", 0))
+    if cables != mission.system.n:
+        raise UserError(f"{what} {path} plans {cables} cables but mission {mission.name} has {mission.system.n} "
+                        "UAVs; plan it again for this mission")
+    planned_for = trajectory.header.get("mission")
+    if planned_for not in (None, mission.name):
+        raise UserError(f"{what} {path} was planned for mission {planned_for!r}, not {mission.name!r}; plan it "
+                        "again for this mission")
+    return trajectory

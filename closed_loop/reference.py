@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,7 @@ from cable_lift_common.analytic_reference import AnalyticReference, Line, straig
 from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference
-from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.trajectory_file import load_for_mission
 
 #: longest and shortest straight leg of the default reference, m, and the most legs
 DEFAULT_LEG_MAX_M = 15.0
@@ -21,26 +20,7 @@ DEFAULT_LEGS = 4
 
 def load_reference(path: str | Path, mission: Mission) -> PayloadReference:
     """A Stage II trajectory file (cable_lift_common/trajectory_file.py) as a PayloadReference."""
-    path = Path(path)
-    if path.is_dir():
-        raise UserError(f"reference {path} is a directory; give the trajectory.npz inside a run directory")
-    if not path.is_file():
-        raise UserError(f"reference file {path} not found; write one with `ground-station plan MISSION` "
-                        "(trajectory.npz in its run directory)")
-    try:
-        reference = Trajectory.load(path)
-    except (ValueError, KeyError, TypeError, OSError, zipfile.BadZipFile) as exc:
-        raise UserError(f"reference file {path} is not a Stage II trajectory file ({exc}); give the "
-                        "trajectory.npz that `ground-station plan` wrote") from None
-    cables = int(reference.header.get("cables", 0))
-    if cables != mission.system.n:
-        raise UserError(f"reference file {path} plans {cables} cables but mission {mission.name} has "
-                        f"{mission.system.n} UAVs; plan it again for this mission")
-    planned_for = reference.header.get("mission")
-    if planned_for not in (None, mission.name):
-        raise UserError(f"reference file {path} was planned for mission {planned_for!r}, not {mission.name!r}; "
-                        "plan it again for this mission")
-    return reference
+    return load_for_mission(path, mission, "reference file")
 
 
 def free_tour(mission: Mission, legs: int = DEFAULT_LEGS) -> list[Line]:

@@ -6,6 +6,7 @@ checks that no process of its run is left behind.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -48,6 +49,20 @@ def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 18
     return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
                            str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout)
+
+
+@contextlib.contextmanager
+def fly_in_background(trajectory: Path, out: Path, base: int):
+    """`ground-station fly` as a running process (its own session); killed with its group if the test fails."""
+    gs = subprocess.Popen([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
+                           str(trajectory), "--out", str(out), "--port-base", str(base)], cwd=REPO,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        yield gs
+    finally:
+        if gs.poll() is None:
+            os.killpg(gs.pid, signal.SIGKILL)
+            gs.wait()
 
 
 def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
@@ -147,21 +162,13 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
 
 def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
     base = free_port_base()
-    cmd = [sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory", str(trajectory), "--out",
-           str(tmp_path / "run"), "--port-base", str(base)]
-    gs = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          start_new_session=True)
-    try:
+    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
         wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
         wait_for(lambda: (tmp_path / "run" / "flight.mcap").exists(), 60, "the recording")
         time.sleep(3.0)  # into the flight
         pid = int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0])
         os.kill(pid, signal.SIGKILL)
         _, err = gs.communicate(timeout=30)
-    finally:
-        if gs.poll() is None:
-            os.killpg(gs.pid, signal.SIGKILL)
-            gs.wait()
     assert gs.returncode == 5, err
     assert "onboard" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) <= 2, err  # one paragraph
@@ -252,20 +259,12 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
 
 def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(trajectory, tmp_path):
     base = free_port_base()
-    cmd = [sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory", str(trajectory), "--out",
-           str(tmp_path / "run"), "--port-base", str(base)]
-    gs = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          start_new_session=True)
-    try:
+    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
         wait_for(lambda: (tmp_path / "run" / "onboard.log").exists()
                  and (tmp_path / "run" / "onboard.log").read_text().strip(), 60, "the onboard to start")
         time.sleep(2.0)
         gs.send_signal(signal.SIGINT)
         _, err = gs.communicate(timeout=30)
-    finally:
-        if gs.poll() is None:
-            os.killpg(gs.pid, signal.SIGKILL)
-            gs.wait()
     assert gs.returncode == 130 and "interrupted" in err and "Traceback" not in err
     log = read_messages(tmp_path / "run" / "flight.mcap")
     topics = {m.topic for m in log}

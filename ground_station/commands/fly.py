@@ -60,9 +60,7 @@ def run(args: argparse.Namespace) -> int:
     console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
                   f"r_min {report['check']['r_min_m']:.3f} m")
     if args.trajectory:
-        trajectory = Path(args.trajectory)
-        if not trajectory.is_file():
-            raise UserError(f"--trajectory {trajectory} is not a file; give the trajectory.npz of a run directory")
+        trajectory = Path(args.trajectory)  # checked by SitlFlight before any child starts
     else:
         plan, stage2 = plan_and_smooth(mission, out, console)
         report["stage1"], report["stage2"] = plan.metrics, stage2.summary()

@@ -12,7 +12,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,11 +20,11 @@ import zenoh
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
 
-from cable_lift_common.errors import RuntimeFailure, UserError
+from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.flight.from_mcap import flight_log_from_mcap
 from cable_lift_common.flight.log import FlightLog
 from cable_lift_common.mission import Mission
-from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.trajectory_file import load_for_mission
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode
 from cable_lift_common.wire.ports import run_ports
@@ -82,20 +81,6 @@ class SitlResult:
     wall_time_s: float
 
 
-def _load_trajectory(path: Path, mission: Mission) -> Trajectory:
-    """The Stage II trajectory to fly, or a UserError naming the file and the fix."""
-    try:
-        trajectory = Trajectory.load(path)
-    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as exc:
-        raise UserError(f"--trajectory {path} is not a Stage II trajectory file ({exc}); give the trajectory.npz "
-                        "that `ground-station plan` wrote") from None
-    cables = int(trajectory.header.get("cables", 0))
-    if cables != mission.system.n:
-        raise UserError(f"--trajectory {path} plans {cables} cables but mission {mission.name} has "
-                        f"{mission.system.n} UAVs; plan it again for this mission")
-    return trajectory
-
-
 class SitlFlight:
     """One run: session, recorder, children, upload, watch."""
 
@@ -104,7 +89,7 @@ class SitlFlight:
         self.mission, self.mission_path, self.trajectory_path = mission, mission_path, trajectory_path
         self.out, self.opts, self.console = out, opts, console
         self.ports, self.endpoint = run_ports(mission, opts.port_base, opts.zenoh_endpoint)
-        self.trajectory = _load_trajectory(trajectory_path, mission)
+        self.trajectory = load_for_mission(trajectory_path, mission, "--trajectory")
         self.rate = float(mission.spec.controller.rate_hz)
         self.flight_s = self.trajectory.duration + mission.spec.simulation.settle_time_s
         self.watch = Watch()
