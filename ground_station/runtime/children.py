@@ -47,11 +47,15 @@ class Children:
         self.children: list[Child] = []
 
     def start(self, name: str, module: str, args: list[str]) -> Child:
-        """Start `python -m module args...` in a new session (its own process group), output to <name>.log."""
+        """Start `python -m module args...` in its own process group, output to <name>.log.
+
+        Its own group: a terminal's Ctrl-C reaches only the ground station, which then stops the children in
+        order. The same session: the scheduler weighs them with the ground station (see recorder.py).
+        """
         log_path = self.run_dir / f"{name}.log"
         with log_path.open("wb") as log:
             proc = subprocess.Popen([sys.executable, "-m", module, *args], stdin=subprocess.DEVNULL, stdout=log,
-                                    stderr=subprocess.STDOUT, start_new_session=True)
+                                    stderr=subprocess.STDOUT, process_group=0)
         child = Child(name, proc, log_path)
         self.children.append(child)
         return child
@@ -87,7 +91,7 @@ class Children:
 
 
 def _signal_group(proc: subprocess.Popen, sig: int) -> None:
-    """Signal a child's whole process group (it leads one: start_new_session)."""
+    """Signal a child's whole process group (it leads one: process_group=0)."""
     try:
         os.killpg(proc.pid, sig)
     except (ProcessLookupError, PermissionError):

@@ -9,6 +9,7 @@ writes (per-tick streams arrive in batches of 10 ticks and are written one messa
 from __future__ import annotations
 
 import hashlib
+import os
 import queue
 import threading
 from collections.abc import Callable, Sequence
@@ -38,7 +39,19 @@ LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.
 TF_TOPIC, EVENTS_TOPIC, SETPOINTS_TOPIC = "/tf", "/events", "/setpoints"
 _STOP = None  # queue sentinel: everything before it is written, then the writer thread ends
 FIFO_CAPACITY = 1 << 20  # samples a subscription holds before zenoh's receive path waits (never, at 3000 msg/s)
-IDLE_WAIT_S = 0.002  # the writer thread's poll period when nothing is waiting
+IDLE_WAIT_S = 0.002
+RECORDER_NICE = 19  # the writer thread's poll period when nothing is waiting
+
+
+def _lower_priority() -> None:
+    """Run this thread at the lowest CPU priority (nice 19; Linux sets it per thread), so the lockstep
+    processes get the cores first and the recorder writes in their gaps (the queue absorbs the lag; close()
+    drains it). `fly`'s children stay in its session (each in its own process group) so that Linux's
+    per-session scheduling groups (autogroup) weigh this nice against them (docs/benchmarks.md)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RECORDER_NICE)
+    except (OSError, AttributeError):  # not Linux, or not allowed: record at normal priority
+        pass
 
 
 def log_time_ns(t: float) -> int:
@@ -174,6 +187,7 @@ class Recorder:
     def _run(self) -> None:
         """Write what the subscriptions and the callers deliver, in arrival order per stream, until the sentinel;
         then everything still waiting (the subscriptions are drained once more), then undeclare them."""
+        _lower_priority()
         stop = False
         while not stop:
             busy = self._drain_subscriptions()
