@@ -13,7 +13,9 @@ from ground_station.smoothing.closed_form import min_derivative_trajectory
 from ground_station.smoothing.constraints import equality_constraints
 from ground_station.smoothing.hermite import knot_parameterization
 
-RNG = np.random.default_rng(7)
+def rng() -> np.random.Generator:
+    """A fresh seeded generator per use: each test draws the same numbers whatever ran before it (xdist)."""
+    return np.random.default_rng(7)
 WAYPOINTS = np.array([[0.0, 0.0, 5.0], [1.0, 2.0, 5.5], [30.0, 5.0, 8.0], [31.0, 6.0, 7.0], [33.0, 3.0, 6.0]])
 DURATIONS = np.array([1.0, 20.0, 0.8, 2.0])  # one long 20 s segment between short ones
 
@@ -32,7 +34,7 @@ def _integrate_rth_derivative_squared(poly: PiecewisePolynomial, r: int) -> floa
 
 @pytest.mark.parametrize("degree,r", [(9, 5), (11, 5), (13, 6)])
 def test_cost_matrix_matches_numerical_integration(degree: int, r: int) -> None:
-    coeffs = RNG.normal(size=(len(DURATIONS), degree + 1, 3))
+    coeffs = rng().normal(size=(len(DURATIONS), degree + 1, 3))
     poly = PiecewisePolynomial(coeffs, DURATIONS)
     q = cost_matrix(DURATIONS, degree, r)
     p = coeffs.reshape(-1, 3)
@@ -43,7 +45,7 @@ def test_cost_matrix_matches_numerical_integration(degree: int, r: int) -> None:
 
 @pytest.mark.parametrize("order", [0, 1, 2, 3, 4])
 def test_sampling_matrix_matches_evaluation(order: int) -> None:
-    coeffs = RNG.normal(size=(len(DURATIONS), 10, 3))
+    coeffs = rng().normal(size=(len(DURATIONS), 10, 3))
     poly = PiecewisePolynomial(coeffs, DURATIONS)
     seg, tau, times = segment_samples(DURATIONS, np.array([3, 7, 2, 5]))
     a = sampling_matrix(seg, tau, DURATIONS, 9, order)
@@ -62,7 +64,7 @@ def _segment_end_derivatives(poly: PiecewisePolynomial, s: int, end: float, q: i
 def test_knot_parameterization_continuity_waypoints_rest(degree: int) -> None:
     r = 5
     par = knot_parameterization(WAYPOINTS, DURATIONS, degree, r)
-    poly = par.polynomial(RNG.normal(size=(par.free_rows, 3)))  # any free rows
+    poly = par.polynomial(rng().normal(size=(par.free_rows, 3)))  # any free rows
     for s in range(len(DURATIONS)):
         np.testing.assert_allclose(_segment_end_derivatives(poly, s, 0.0, 0), WAYPOINTS[s], atol=1e-9)
         np.testing.assert_allclose(_segment_end_derivatives(poly, s, 1.0, 0), WAYPOINTS[s + 1], atol=1e-9)
@@ -103,6 +105,7 @@ def test_closed_form_long_segment_is_optimal() -> None:
     q = cost_matrix(DURATIONS, degree, r)
     cost = lambda p: 0.5 * float(np.trace(p.reshape(-1, 3).T @ (q @ p.reshape(-1, 3))))  # noqa: E731
     best = cost(poly.coefficients)
-    for _ in range(20):
-        bump = par.G @ (1e-3 * RNG.normal(size=(par.free_rows, 3)))
+    draws = rng()
+    for _ in range(20):  # 20 different bumps in the free directions
+        bump = par.G @ (1e-3 * draws.normal(size=(par.free_rows, 3)))
         assert cost(poly.coefficients.reshape(-1, 3) + bump) >= best * (1 - 1e-12)
