@@ -12,7 +12,6 @@ in real time it holds the last setpoint at zero velocity and counts an underrun.
 from __future__ import annotations
 
 import select
-import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -21,7 +20,7 @@ import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.mission import Mission
-from cable_lift_common.process_signals import run_until_stopped
+from cable_lift_common.process_signals import Waker, run_until_stopped
 from cable_lift_common.so3 import rot_to_quat_wxyz, rotation_error_angle
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
@@ -86,8 +85,7 @@ class Onboard:
         self.ticks = 0
         self._started = threading.Event()
         self._stop = threading.Event()
-        self._wake_r, self._wake_w = socket.socketpair()
-        self._wake_r.setblocking(False)
+        self._waker = Waker()
         self._lock = threading.Lock()
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self.t = 0.0
@@ -134,7 +132,7 @@ class Onboard:
                                    f"upload at least {lead:.2f} s first")
                 self.sequence.start(self.buffer.duration)
                 self._started.set()
-                self._wake()
+                self._waker.wake()
                 return True, f"starting: {self.buffer.duration:.2f} s trajectory"
             if name in ("abort", "land"):
                 if state not in FLYING - {State.LANDED}:
@@ -168,24 +166,15 @@ class Onboard:
     def stop(self) -> None:
         """End the loop (thread- and signal-safe)."""
         self._stop.set()
-        self._wake()
-
-    def _wake(self) -> None:
-        try:
-            self._wake_w.send(b"x")
-        except OSError:
-            pass
+        self._waker.wake()
 
     # ------------------------------------------------------------------ MAVLink in
     def receive(self, timeout: float) -> None:
         """Wait up to `timeout` s and handle every datagram waiting."""
-        socks = [self._wake_r, self.tracker.sock, *(link.sock for link in self.links)]
+        socks = [self._waker, self.tracker.sock, *(link.sock for link in self.links)]
         ready, _, _ = select.select(socks, [], [], timeout)
-        if self._wake_r in ready:
-            try:
-                self._wake_r.recv(64)
-            except BlockingIOError:
-                pass
+        if self._waker in ready:
+            self._waker.drain()
         now = time.perf_counter()
         for k, link in enumerate(self.links):
             if link.sock not in ready:
@@ -349,8 +338,7 @@ class Onboard:
             self.session.close()
             for link in (*self.links, self.tracker):
                 link.close()
-            self._wake_r.close()
-            self._wake_w.close()
+            self._waker.close()
 
 
 def run_onboard(mission: Mission, opts: OnboardOptions) -> int:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import os
 import select
-import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -24,7 +23,7 @@ import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.mission import Mission
-from cable_lift_common.process_signals import run_until_stopped
+from cable_lift_common.process_signals import Waker, run_until_stopped
 from cable_lift_common.so3 import rot_to_quat_wxyz
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.wire import mavlink as mav
@@ -143,8 +142,7 @@ class SimBridge:
         self._frames_batch: list[tuple] = []
         self._batch_t = 0.0
         self._stop = threading.Event()
-        self._wake_r, self._wake_w = socket.socketpair()
-        self._wake_r.setblocking(False)
+        self._waker = Waker()
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self._open_zenoh()
 
@@ -174,10 +172,7 @@ class SimBridge:
     def stop(self) -> None:
         """Ask the loop to end (thread- and signal-safe)."""
         self._stop.set()
-        try:
-            self._wake_w.send(b"x")
-        except OSError:
-            pass
+        self._waker.wake()
 
     def event(self, kind: str, text: str, level: str = "info", statustext: bool = True,
               severity: int = mav.SEVERITY_INFO, endpoint: VehicleEndpoint | None = None) -> None:
@@ -252,7 +247,7 @@ class SimBridge:
 
     # ------------------------------------------------------------------ MAVLink in
     def _sockets(self) -> list:
-        socks: list = [self._wake_r]
+        socks: list = [self._waker]
         for ep in (*self.endpoints, self.tracker):
             socks += [ep.offboard.sock, ep.gcs.sock]
         return socks
@@ -260,11 +255,8 @@ class SimBridge:
     def receive(self, timeout: float) -> None:
         """Wait up to `timeout` s for datagrams on any link and handle all that are waiting."""
         ready, _, _ = select.select(self._sockets(), [], [], max(0.0, timeout))
-        if self._wake_r in ready:
-            try:
-                self._wake_r.recv(64)
-            except BlockingIOError:
-                pass
+        if self._waker in ready:
+            self._waker.drain()
         for ep in (*self.endpoints, self.tracker):
             for name, link in ep.links():
                 if link.sock not in ready:
@@ -408,8 +400,8 @@ class SimBridge:
                     for frame in ep.offboard.receive():
                         if mav.frame_message_id(frame) == mav.MSG_ID["HEARTBEAT"]:
                             heard[k] = True
-            if self._wake_r in ready:
-                self._wake_r.recv(64)
+            if self._waker in ready:
+                self._waker.drain()
         for ep in self.endpoints:
             ep.offboard.counters = mav.LinkCounters()  # the announcement is not part of the flight
         self.event("clock_started", "onboard computer heard on every vehicle link: lockstep clock started",
@@ -487,8 +479,7 @@ class SimBridge:
             self.session.close()
             for ep in (*self.endpoints, self.tracker):
                 ep.close()
-            self._wake_r.close()
-            self._wake_w.close()
+            self._waker.close()
 
 
 def run_bridge(mission: Mission, state: SystemState, opts: BridgeOptions) -> int:
