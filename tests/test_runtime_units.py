@@ -140,3 +140,19 @@ def test_a_denied_command_fails_the_sequence(chunks):
     seq.step(0, buf.first(), buf.sample, buf.covers, VehicleView([True] * 3, [False] * 3, [False] * 3,
                                                                  "vehicle 2 denied command 400"))
     assert seq.state == State.FAILED and "vehicle 2" in seq.failure
+
+
+def test_pack_fields_gives_pymavlink_s_own_bytes_for_every_message_we_send():
+    ref = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
+    fast = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
+    q = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
+    ws = mav.wire_state(np.array([1.5, -2.0, 3.25]), q, np.array([0.1, -0.2, 0.3]), np.array([0.01, 0.0, -0.03]))
+    sent = [mav.odometry(123456789, ws, mav.ESTIMATOR_MOCAP), mav.attitude_quaternion(4321, ws),
+            mav.local_position_ned(4321, ws), mav.heartbeat(vehicle=True, armed=True, mode=mav.MODE_OFFBOARD),
+            mav.heartbeat(vehicle=False), mav.sys_status(), mav.arm_command(2, True), mav.set_mode_command(3),
+            mav.command_ack(mav.CMD_DO_SET_MODE, mav.RESULT_DENIED, 200, 191, 2),
+            mav.attitude_target(1, 1000, exp_so3([0.2, -0.1, 0.4]), 20.0, 60.0)]
+    for seq, (name, fields) in enumerate(sent):
+        ref.seq = fast.seq = seq * 37 % 256
+        expected = getattr(ref, f"{name.lower()}_encode")(**fields).pack(ref)
+        assert mav.pack_fields(fast, name, fields) == expected, name
