@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,9 +42,13 @@ class Wind:
     period: float = 4.0  # s
     uav_scale: float = 0.2
 
+    def __post_init__(self) -> None:
+        for name in ("steady", "gust"):  # float64 arrays: what the compiled plant (sim_bridge.plant) takes
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+
     def at(self, t: float, n: int) -> Wrenches:
-        """The wrenches at time t for n UAVs."""
-        f = np.asarray(self.steady, float) + np.asarray(self.gust, float) * np.sin(2.0 * np.pi * t / self.period)
+        """The wrenches at time t for n UAVs (math.sin: the C library's, as in the compiled plant)."""
+        f = self.steady + self.gust * math.sin(2.0 * math.pi * t / self.period)
         return Wrenches(f, np.zeros(3), np.tile(self.uav_scale * f, (n, 1)), np.zeros((n, 3)))
 
     @property

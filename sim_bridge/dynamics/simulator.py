@@ -41,7 +41,7 @@ class CascadedDynamics:
         self.t = 0.0
         self.slack_events = 0
         n = system.n
-        self._was_slack = np.zeros(n, dtype=bool)
+        self.was_slack = np.zeros(n, dtype=bool)  # per cable, at the end of the last step (new-event test)
         self._m0 = float(system.payload_mass)
         self._j0 = np.ascontiguousarray(system.payload_inertia, dtype=float)
         self._rho = np.ascontiguousarray(system.attach_points, dtype=float)
@@ -52,6 +52,10 @@ class CascadedDynamics:
         self.max_thrust = np.array([u.max_thrust for u in system.uavs])
         self._calm = Wrenches.zero(n)
         self._is_calm = self.wind.is_calm
+
+    def model_constants(self) -> tuple:
+        """(m0, J0, rho, m, l, J, J^-1, g): the model's arguments of the compiled kernels, in their order."""
+        return self._m0, self._j0, self._rho, self._m, self._l, self._j, self._jinv, self.gravity
 
     def wrenches(self, t: float) -> Wrenches:
         """Disturbance wrenches at time t (zero when calm)."""
@@ -76,7 +80,7 @@ class CascadedDynamics:
         new = advance(self.state.y, self.dt, int(steps), self._m0, self._j0, self._rho, self._m, self._l, self._j,
                       self._jinv, self.gravity, np.asarray(thrusts, dtype=float), self.max_thrust,
                       np.ascontiguousarray(moments, dtype=float), w.payload_force, w.payload_moment, w.uav_forces,
-                      w.uav_moments, self.slack_threshold, self._was_slack, t_min, t_max, t_last, saturated, slack)
+                      w.uav_moments, self.slack_threshold, self.was_slack, t_min, t_max, t_last, saturated, slack)
         self.t += steps * self.dt
         self.slack_events += new
         return StepReport(t_last, t_min, t_max, slack, new, saturated)
