@@ -39,18 +39,25 @@ LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.
 TF_TOPIC, EVENTS_TOPIC, SETPOINTS_TOPIC = "/tf", "/events", "/setpoints"
 _STOP = None  # queue sentinel: everything before it is written, then the writer thread ends
 FIFO_CAPACITY = 1 << 20  # samples a subscription holds before zenoh's receive path waits (never, at 3000 msg/s)
-IDLE_WAIT_S = 0.002
-RECORDER_NICE = 19  # the writer thread's poll period when nothing is waiting
+IDLE_WAIT_S = 0.02  # the writer thread's poll period when nothing is waiting (batches come every 10 ticks)
+RECORDER_NICE = 19  # where SCHED_IDLE is refused
 
 
 def _lower_priority() -> None:
-    """Run this thread at the lowest CPU priority (nice 19; Linux sets it per thread), so the lockstep
-    processes get the cores first and the recorder writes in their gaps (the queue absorbs the lag; close()
-    drains it). `fly`'s children stay in its session (each in its own process group) so that Linux's
-    per-session scheduling groups (autogroup) weigh this nice against them (docs/benchmarks.md)."""
+    """Run this thread only when a core would otherwise idle (Linux's SCHED_IDLE, per thread; nice 19 where that
+    is refused), so the lockstep processes get the cores first, at once on each wake-up, and the recorder writes
+    in their gaps (the queue absorbs the lag; close() drains it). `fly`'s children stay in its session (each in
+    its own process group) so that Linux's per-session scheduling groups (autogroup) weigh this thread against
+    them (docs/benchmarks.md)."""
+    tid = threading.get_native_id()
     try:
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), RECORDER_NICE)
-    except (OSError, AttributeError):  # not Linux, or not allowed: record at normal priority
+        os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+        return
+    except (OSError, AttributeError):  # not Linux, or not allowed
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, tid, RECORDER_NICE)
+    except (OSError, AttributeError):  # record at normal priority
         pass
 
 
