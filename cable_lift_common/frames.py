@@ -7,13 +7,14 @@ so the same matrix converts in either direction.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .compiled import njit, njit_no_arrays
 from .so3 import Array, quat_wxyz_to_rot, rot_to_quat_wxyz
+from .vec_kernels import quat_of_rot, rot_of_quat
 
 #: Maps ENU coordinates to NED coordinates (and back): (e, n, u) -> (n, e, -u).
 ENU_TO_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -61,63 +62,97 @@ def quat_ned_frd_to_enu_flu(q_wxyz: ArrayLike) -> Array:
     return rot_to_quat_wxyz(rot_ned_frd_to_enu_flu(quat_wxyz_to_rot(q_wxyz)))
 
 
-# Scalar forms of the same maps, for the per-tick MAVLink conversions (numpy costs ~1 us per tiny call).
-# ENU_TO_NED is the rotation by pi about (1, 1, 0) / sqrt(2), FLU_TO_FRD the rotation by pi about x.
-_H = math.sqrt(0.5)
-Q_ENU_TO_NED = (0.0, _H, _H, 0.0)
-Q_FLU_TO_FRD = (0.0, 1.0, 0.0, 0.0)
+# Compiled forms of the same maps for the per-tick MAVLink conversions, a whole tick's bodies per call (numpy
+# costs about 1 us per tiny call). A R B with A = ENU_TO_NED, B = FLU_TO_FRD swaps rows 0 and 1, negates row 2
+# and negates columns 1 and 2.
+@njit_no_arrays
+def _swap_rot(r, out):
+    """out = ENU_TO_NED r FLU_TO_FRD: an attitude from ENU/FLU to NED/FRD or back (an involution)."""
+    for j in range(3):
+        sign = 1.0 if j == 0 else -1.0
+        out[0, j] = sign * r[1, j]
+        out[1, j] = sign * r[0, j]
+        out[2, j] = -sign * r[2, j]
 
 
-def quat_multiply(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
-    """Hamilton product a * b of quaternions (w, x, y, z): the rotation R_a R_b."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+WIRE_ROW = 16  # p_ned (3), v_ned (3), v_frd (3), q_ned_frd (w, x, y, z), rates_frd (3)
 
 
-def _positive(q: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
-    return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+@njit(cache=True)
+def wire_rows(p, v, r, w):
+    """(m, WIRE_ROW) MAVLink quantities of m bodies given in ENU/FLU: positions p, velocities v (m, 3),
+    attitudes r (m, 3, 3) FLU -> ENU and body rates w (m, 3) FLU. v_frd = R_ned^T v_ned; q has w >= 0."""
+    m = p.shape[0]
+    out = np.empty((m, WIRE_ROW))
+    rn = np.empty((3, 3))
+    for i in range(m):
+        o = out[i]
+        o[0], o[1], o[2] = p[i, 1], p[i, 0], -p[i, 2]
+        o[3], o[4], o[5] = v[i, 1], v[i, 0], -v[i, 2]
+        _swap_rot(r[i], rn)
+        for a in range(3):
+            o[6 + a] = rn[0, a] * o[3] + rn[1, a] * o[4] + rn[2, a] * o[5]
+        quat_of_rot(rn, o[9:13])
+        o[13], o[14], o[15] = w[i, 0], -w[i, 1], -w[i, 2]
+    return out
 
 
-def quat_swap_frames(q_wxyz: Sequence[float]) -> tuple[float, float, float, float]:
-    """ENU/FLU attitude quaternion <-> NED/FRD (w >= 0): q' = q_A q q_B, the quaternion form of A R B (involution)."""
-    return _positive(quat_multiply(quat_multiply(Q_ENU_TO_NED, q_wxyz), Q_FLU_TO_FRD))
+ODOMETRY_ROW = 13  # x, y, z (NED), q (w, x, y, z; FRD -> NED), vx, vy, vz (FRD), rollspeed, pitchspeed, yawspeed
 
 
-def vec_enu_to_ned(v: Sequence[float]) -> list[float]:
-    """One world vector ENU -> NED (and back): (e, n, u) -> (n, e, -u)."""
-    return [float(v[1]), float(v[0]), -float(v[2])]
+@njit(cache=True)
+def enu_from_odometry_rows(rows):
+    """Inverse of wire_rows for ODOMETRY's fields (m, ODOMETRY_ROW): (p, R FLU -> ENU, v, omega FLU) in ENU/FLU;
+    each quaternion is normalized first (ODOMETRY carries float32)."""
+    m = rows.shape[0]
+    p, v, w = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    r = np.empty((m, 3, 3))
+    rn = np.empty((3, 3))
+    for i in range(m):
+        x = rows[i]
+        rot_of_quat(x[3:7], rn)
+        vn = (rn[0, 0] * x[7] + rn[0, 1] * x[8] + rn[0, 2] * x[9], rn[1, 0] * x[7] + rn[1, 1] * x[8]
+              + rn[1, 2] * x[9], rn[2, 0] * x[7] + rn[2, 1] * x[8] + rn[2, 2] * x[9])
+        p[i, 0], p[i, 1], p[i, 2] = x[1], x[0], -x[2]
+        v[i, 0], v[i, 1], v[i, 2] = vn[1], vn[0], -vn[2]
+        w[i, 0], w[i, 1], w[i, 2] = x[10], -x[11], -x[12]
+        _swap_rot(rn, r[i])
+    return p, r, v, w
 
 
-def vec_flu_to_frd(v: Sequence[float]) -> list[float]:
-    """One body vector FLU -> FRD (and back): (f, l, u) -> (f, -l, -u)."""
-    return [float(v[0]), -float(v[1]), -float(v[2])]
+@njit(cache=True)
+def wire_quats_of_rots(r):
+    """(m, 4) NED/FRD quaternions (w, x, y, z), w >= 0, of attitudes r (m, 3, 3) FLU -> ENU."""
+    out = np.empty((r.shape[0], 4))
+    rn = np.empty((3, 3))
+    for i in range(r.shape[0]):
+        _swap_rot(r[i], rn)
+        quat_of_rot(rn, out[i])
+    return out
 
 
-def quat_rotate(q_wxyz: Sequence[float], v: Sequence[float], inverse: bool = False) -> list[float]:
-    """R(q) v, or R(q)^T v with inverse, for a unit quaternion (w, x, y, z)."""
-    w, x, y, z = q_wxyz
-    if inverse:
-        x, y, z = -x, -y, -z
-    vx, vy, vz = v
-    tx, ty, tz = 2.0 * (y * vz - z * vy), 2.0 * (z * vx - x * vz), 2.0 * (x * vy - y * vx)  # t = 2 q_v x v
-    return [vx + w * tx + (y * tz - z * ty), vy + w * ty + (z * tx - x * tz), vz + w * tz + (x * ty - y * tx)]
+@njit(cache=True)
+def rot_of_wire_quat(q):
+    """The attitude FLU -> ENU of a NED/FRD quaternion q (w, x, y, z), normalized first."""
+    rn, out = np.empty((3, 3)), np.empty((3, 3))
+    rot_of_quat(q, rn)
+    _swap_rot(rn, out)
+    return out
+
+
+def normalized_thrust(thrust_n: float, max_thrust_n: float) -> float:
+    """Collective thrust as SET_ATTITUDE_TARGET carries it: linear in max_thrust, clipped to [0, 1]."""
+    return min(max(float(thrust_n) / max_thrust_n, 0.0), 1.0)
 
 
 def attitude_target_to_mavlink(r_enu_flu: ArrayLike, thrust_n: float, max_thrust_n: float) -> tuple[Array, float]:
-    """SET_ATTITUDE_TARGET payload from a controller command: NED/FRD quaternion (w, x, y, z), thrust in [0, 1].
-
-    The collective thrust is normalized linearly by the vehicle's maximum thrust and clipped to [0, 1].
-    """
-    q = quat_swap_frames(rot_to_quat_wxyz(r_enu_flu))
-    return np.array(q), min(max(float(thrust_n) / max_thrust_n, 0.0), 1.0)
+    """SET_ATTITUDE_TARGET payload from a controller command: NED/FRD quaternion (w, x, y, z), thrust in [0, 1]."""
+    return wire_quats_of_rots(np.asarray(r_enu_flu, dtype=float).reshape(1, 3, 3))[0], \
+        normalized_thrust(thrust_n, max_thrust_n)
 
 
 def attitude_target_from_mavlink(q_ned_frd_wxyz: Sequence[float], thrust_normalized: float,
                                  max_thrust_n: float) -> tuple[Array, float]:
     """Inverse of attitude_target_to_mavlink: (R FLU -> ENU, collective thrust in N); q is normalized first."""
-    w, x, y, z = (float(c) for c in q_ned_frd_wxyz)
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    return quat_wxyz_to_rot(quat_swap_frames((w / norm, x / norm, y / norm, z / norm))), \
+    return rot_of_wire_quat(np.asarray(q_ned_frd_wxyz, dtype=float).reshape(4)), \
         float(thrust_normalized) * max_thrust_n

@@ -3,9 +3,13 @@ process."""
 
 from __future__ import annotations
 
+import selectors
 import signal
 import socket
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
 
 
 def run_until_stopped(run: Callable[[], None], stop: Callable[[], None], close: Callable[[], None]) -> None:
@@ -49,3 +53,32 @@ class Waker:
         """Release both ends."""
         self._r.close()
         self._w.close()
+
+
+class ReadyWaiter(Generic[T]):
+    """Waits for any of a fixed set of sockets (each with a tag) or a Waker, registered once with the system's
+    selector (epoll on Linux) instead of handing select() every socket on every call; the per-tick loops wait a
+    few times per tick."""
+
+    def __init__(self, waker: Waker, sockets: Sequence[tuple[socket.socket, T]]) -> None:
+        self._waker = waker
+        self._selector = selectors.DefaultSelector()
+        self._selector.register(waker, selectors.EVENT_READ, None)
+        for order, (sock, tag) in enumerate(sockets):
+            self._selector.register(sock, selectors.EVENT_READ, (order, tag))
+
+    def wait(self, timeout: float) -> list[T]:
+        """The tags of the sockets readable within `timeout` s (none: timed out or woken), in registration order
+        (so what is handled first never depends on the kernel's event order)."""
+        ready = []
+        for key, _ in self._selector.select(max(0.0, timeout)):
+            if key.data is None:
+                self._waker.drain()
+            else:
+                ready.append(key.data)
+        ready.sort(key=lambda item: item[0])
+        return [tag for _, tag in ready]
+
+    def close(self) -> None:
+        """Release the selector (the sockets and the waker stay open)."""
+        self._selector.close()

@@ -11,7 +11,6 @@ in real time it holds the last setpoint at zero velocity and counts an underrun.
 
 from __future__ import annotations
 
-import select
 import threading
 import time
 from dataclasses import dataclass
@@ -19,9 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.frames import normalized_thrust, wire_quats_of_rots
 from cable_lift_common.mission import Mission
-from cable_lift_common.process_signals import Waker, run_until_stopped
+from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
 from cable_lift_common.so3 import rot_to_quat_wxyz, rotation_error_angle
+from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode, encode_batch
@@ -86,6 +87,8 @@ class Onboard:
         self._started = threading.Event()
         self._stop = threading.Event()
         self._waker = Waker()
+        self._ready = ReadyWaiter(self._waker, [(link.sock, k) for k, link in enumerate(self.links)]
+                                  + [(self.tracker.sock, PAYLOAD_SLOT)])
         self._lock = threading.Lock()
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self.t = 0.0
@@ -171,32 +174,28 @@ class Onboard:
     # ------------------------------------------------------------------ MAVLink in
     def receive(self, timeout: float) -> None:
         """Wait up to `timeout` s and handle every datagram waiting."""
-        socks = [self._waker, self.tracker.sock, *(link.sock for link in self.links)]
-        ready, _, _ = select.select(socks, [], [], timeout)
-        if self._waker in ready:
-            self._waker.drain()
+        ready = self._ready.wait(timeout)
         now = time.perf_counter()
-        for k, link in enumerate(self.links):
-            if link.sock not in ready:
+        for k in ready:
+            if k == PAYLOAD_SLOT:
+                for frame in self.tracker.receive():
+                    if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"]:
+                        decoded = mav.decode_fields(frame)
+                        if decoded is not None:
+                            self.assembler.add(-1, *mav.odometry_row(decoded[1]))
                 continue
             veh = self.vehicles[k]
-            for frame in link.receive():
+            for frame in self.links[k].receive():
                 veh.last_frame_wall = now
                 if mav.frame_message_id(frame) in USED and mav.frame_sender(frame) == (veh.system,
                                                                                       mav.VEHICLE_COMPONENT):
                     decoded = mav.decode_fields(frame)
                     if decoded is not None:
                         self._handle_vehicle(k, veh, *decoded)
-        if self.tracker.sock in ready:
-            for frame in self.tracker.receive():
-                if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"]:
-                    decoded = mav.decode_fields(frame)
-                    if decoded is not None:
-                        self.assembler.add(-1, mav.odometry_to_enu(decoded[1]))
 
     def _handle_vehicle(self, k: int, veh: VehicleLinkState, kind: str, f: dict) -> None:
         if kind == "ODOMETRY":
-            self.assembler.add(k, mav.odometry_to_enu(f))
+            self.assembler.add(k, *mav.odometry_row(f))
         elif kind == "HEARTBEAT":
             veh.heard = True
             veh.armed = bool(f["base_mode"] & mav.mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -236,19 +235,19 @@ class Onboard:
 
     def _send_commands(self, tick: int, plan: TickPlan, out: ControlOutput) -> None:
         t_ms = int(round(self.t * 1e3))
-        burst = []  # packed first, then sent back to back: the bridge wakes once per tick
-        for k, link in enumerate(self.links):
+        quats = wire_quats_of_rots(out.rotations).tolist()
+        for k, link in enumerate(self.links):  # queued, then sent: the bridge reads a vehicle's tick at once
             system = self.vehicles[k].system
             if tick % int(round(self.rate)) == 0:
-                burst.append((link, link.pack(mav.heartbeat(vehicle=False))))
+                link.queue(mav.heartbeat(vehicle=False))
             if plan.send_arm:
-                burst.append((link, link.pack(mav.arm_command(system, True))))
+                link.queue(mav.arm_command(system, True))
             if plan.send_offboard:
-                burst.append((link, link.pack(mav.set_mode_command(system, mav.MODE_OFFBOARD))))
-            burst.append((link, link.pack(mav.attitude_target(system, t_ms, out.rotations[k], float(out.thrusts[k]),
-                                                              self.max_thrust[k]))))
-        for link, frame in burst:
-            link.transmit(frame)
+                link.queue(mav.set_mode_command(system, mav.MODE_OFFBOARD))
+            link.queue(mav.attitude_target(system, t_ms, quats[k], normalized_thrust(out.thrusts[k],
+                                                                                    self.max_thrust[k])))
+        for link in self.links:
+            link.flush()
 
     def _publish(self, tick: int, plan: TickPlan, out: ControlOutput, est: SystemEstimate) -> None:
         sp = plan.setpoint
@@ -259,7 +258,7 @@ class Onboard:
             cable_directions_desired=out.cable_directions_desired.ravel().tolist(),
             cable_forces_desired=out.cable_forces_desired.ravel().tolist(),
             cable_directions=out.cable_directions.ravel().tolist(),
-            uav_quaternions_desired_wxyz=np.array([rot_to_quat_wxyz(r) for r in out.rotations]).ravel().tolist(),
+            uav_quaternions_desired_wxyz=quats_of_rots(out.rotations).ravel().tolist(),
             thrusts=out.thrusts.tolist(), force=out.force.tolist(), moment=out.moment.tolist(),
             position_error_integral=self.controller.position_error_integral.tolist()))
         if len(self._control_batch) >= topics.BATCH_TICKS or plan.transitions:
@@ -309,6 +308,7 @@ class Onboard:
                     last_announce = now
             self.receive(0.05 if self.ticks == 0 else 0.5)
             ticks = self.assembler.complete()
+
             if not self._started.is_set():
                 continue  # a real-time bridge ticks before the start: nothing to answer yet
             if ticks and self.ticks == 0:
@@ -336,6 +336,7 @@ class Onboard:
         finally:
             self.token.undeclare()
             self.session.close()
+            self._ready.close()
             for link in (*self.links, self.tracker):
                 link.close()
             self._waker.close()

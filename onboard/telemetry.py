@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cable_lift_common.frames import enu_from_odometry_rows
 from cable_lift_common.wire import mavlink as mav
 
 from .controller import SystemEstimate
@@ -50,16 +51,16 @@ class TickAssembler:
 
     def __init__(self, vehicles: int) -> None:
         self.vehicles = vehicles
-        self._pending: dict[int, dict[int, mav.Odometry]] = {}
+        self._pending: dict[int, dict[int, list[float]]] = {}
         self.last_complete = -1
 
-    def add(self, source: int, odom: mav.Odometry) -> None:
-        """source: vehicle index 0..n-1, or -1 for the payload tracker."""
-        if odom.t_us <= self.last_complete:
+    def add(self, source: int, t_us: int, row: list[float]) -> None:
+        """An ODOMETRY's fields (mav.odometry_row) from source: vehicle index 0..n-1, or -1 for the tracker."""
+        if t_us <= self.last_complete:
             return  # a resent tick already flown
-        self._pending.setdefault(odom.t_us, {})[source] = odom
+        self._pending.setdefault(t_us, {})[source] = row
 
-    def complete(self) -> list[tuple[int, dict[int, mav.Odometry]]]:
+    def complete(self) -> list[tuple[int, dict[int, list[float]]]]:
         """Ticks now complete, oldest first; older incomplete ticks are dropped (their packets were lost)."""
         done = []
         for stamp in sorted(self._pending):
@@ -72,10 +73,7 @@ class TickAssembler:
         return done
 
 
-def estimate_from(parts: dict[int, mav.Odometry], vehicles: int) -> SystemEstimate:
-    """The SystemEstimate of one complete tick (ENU/FLU)."""
-    payload = parts[-1]
-    uav = [parts[k] for k in range(vehicles)]
-    return SystemEstimate(payload.position, payload.velocity, payload.rotation, payload.omega,
-                          np.array([u.position for u in uav]), np.array([u.velocity for u in uav]),
-                          np.array([u.rotation for u in uav]), np.array([u.omega for u in uav]))
+def estimate_from(parts: dict[int, list[float]], vehicles: int) -> SystemEstimate:
+    """The SystemEstimate of one complete tick (ENU/FLU), every body converted in one call."""
+    p, r, v, w = enu_from_odometry_rows(np.array([parts[k] for k in range(vehicles)] + [parts[-1]]))
+    return SystemEstimate(p[-1], v[-1], r[-1], w[-1], p[:-1], v[:-1], r[:-1], w[:-1])

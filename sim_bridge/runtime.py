@@ -14,7 +14,6 @@ initial state (the pre-flight hold), so the flight starts exactly where the in-p
 from __future__ import annotations
 
 import os
-import select
 import threading
 import time
 from dataclasses import dataclass
@@ -22,10 +21,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.frames import wire_rows
 from cable_lift_common.mission import Mission
-from cable_lift_common.process_signals import Waker, run_until_stopped
-from cable_lift_common.so3 import rot_to_quat_wxyz
+from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
 from cable_lift_common.system_model import hover_equilibrium
+from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode, encode_batch
@@ -33,6 +33,7 @@ from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
 from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
 
 from .dynamics import SystemState
+from .dynamics.layout import body_states
 from .plant import PeriodReport, Plant, nested_ratio
 from .vehicle import VehicleModes
 
@@ -55,13 +56,12 @@ class BridgeOptions:
 
 @dataclass(frozen=True)
 class Snapshot:
-    """One tick's state as the wire needs it: UAV positions and velocities, attitudes as quaternions."""
+    """One tick's bodies as the wire and the truth need them: the n UAVs, then the payload (n + 1 rows)."""
 
-    uav_positions: np.ndarray  # (n, 3) ENU
-    uav_velocities: np.ndarray  # (n, 3)
-    uav_q: list[np.ndarray]  # n quaternions (w, x, y, z), FLU -> ENU
-    payload_q: np.ndarray
-    wire: list[mav.WireState]  # the n vehicles, then the payload
+    positions: np.ndarray  # (n + 1, 3) ENU
+    velocities: np.ndarray  # (n + 1, 3)
+    quaternions: np.ndarray  # (n + 1, 4) (w, x, y, z), FLU -> ENU
+    wire: list[list[float]]  # n + 1 rows of frames.wire_rows (NED/FRD)
 
 
 @dataclass(frozen=True)
@@ -119,6 +119,8 @@ class SimBridge:
         self.vehicles = [VehicleModes(k, u.max_thrust, hover.thrusts[k], rt.offboard_loss_timeout_s)
                          for k, u in enumerate(sysp.uavs)]
         self.max_thrust = [u.max_thrust for u in sysp.uavs]
+        self._attach_points = np.ascontiguousarray(sysp.attach_points, dtype=float)
+        self._cable_lengths = np.ascontiguousarray(sysp.cable_lengths, dtype=float)
         self.endpoints: list[VehicleEndpoint] = []
         try:
             for k in range(self.n):
@@ -137,12 +139,13 @@ class SimBridge:
         self._echoed = [False] * self.n
         self._last_report: PeriodReport | None = None
         self._snapshot: Snapshot | None = None
-        self._outbox: list[tuple[VehicleEndpoint, str, mav.UdpLink, bytes]] = []
         self._truth_batch: list[bytes] = []
         self._frames_batch: list[tuple] = []
         self._batch_t = 0.0
         self._stop = threading.Event()
         self._waker = Waker()
+        self._ready = ReadyWaiter(self._waker, [(link.sock, (ep, name, link)) for ep in (*self.endpoints, self.tracker)
+                                                for name, link in ep.links()])
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self._open_zenoh()
 
@@ -179,8 +182,8 @@ class SimBridge:
         """Publish an event on zenoh and (optionally) as STATUSTEXT from the vehicle it concerns."""
         self.pub_events.put(encode("Event", t=self.t, source=PROCESS, level=level, kind=kind, text=text))
         if statustext and endpoint is not None:
-            for name, link in endpoint.links():
-                self._send(endpoint, name, link, mav.statustext(severity, text))
+            for _, link in endpoint.links():
+                link.queue(mav.statustext(severity, text))
 
     # ------------------------------------------------------------------ time
     @property
@@ -189,28 +192,17 @@ class SimBridge:
         return self.tick / self.rate
 
     # ------------------------------------------------------------------ MAVLink out
-    def _send(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, msg: mav.Outgoing) -> None:
-        """Pack now, transmit with the rest of the burst (flush_sends): the peer wakes once per tick."""
-        self._outbox.append((ep, name, link, link.pack(msg)))
-
     def flush_sends(self) -> None:
-        """Transmit every packed frame, back to back."""
-        for ep, name, link, frame in self._outbox:
-            if link.transmit(frame) is not None:
-                self.frames.append((name, False, ep.system, frame))
-        self._outbox = []
+        """Transmit every link's queued frames (a link's tick leaves at once) and keep them for the log."""
+        for ep in (*self.endpoints, self.tracker):
+            for name, link in ep.links():
+                self.frames.extend((name, False, ep.system, frame) for frame in link.flush())
 
     def snapshot(self) -> Snapshot:
-        """The current state's derived quantities, computed once per tick for the telemetry and the truth."""
+        """The current state's derived quantities, computed once per tick (compiled) for the telemetry and the truth."""
         if self._snapshot is None:
-            s, sysp = self.plant.state, self.mission.system
-            positions = s.uav_positions(sysp.attach_points, sysp.cable_lengths)
-            velocities = s.uav_velocities(sysp.attach_points, sysp.cable_lengths)
-            uav_q = [rot_to_quat_wxyz(r) for r in s.uav_rotations]
-            payload_q = rot_to_quat_wxyz(s.payload_rotation)
-            wire = [mav.wire_state(positions[k], uav_q[k], velocities[k], s.uav_omegas[k]) for k in range(self.n)]
-            wire.append(mav.wire_state(s.payload_position, payload_q, s.payload_velocity, s.payload_omega))
-            self._snapshot = Snapshot(positions, velocities, uav_q, payload_q, wire)
+            p, v, r, w = body_states(self.plant.state.y, self._attach_points, self._cable_lengths)
+            self._snapshot = Snapshot(p, v, quats_of_rots(r), wire_rows(p, v, r, w).tolist())
         return self._snapshot
 
     def send_telemetry(self) -> None:
@@ -221,23 +213,22 @@ class SimBridge:
         to_gcs = self.tick % self.gcs_every == 0
         telemetry = self.tick % self.telemetry_every == 0
         for k, (ep, veh) in enumerate(zip(self.endpoints, self.vehicles)):
-            ws = snap.wire[k]
+            row = snap.wire[k]
             for name, link in ep.links():
                 if heartbeat:
-                    self._send(ep, name, link, mav.heartbeat(vehicle=True, armed=veh.armed, mode=veh.mode,
-                                                             state=self._mav_state(veh)))
-                    self._send(ep, name, link, mav.sys_status())
+                    link.queue(mav.heartbeat(vehicle=True, armed=veh.armed, mode=veh.mode, state=self._mav_state(veh)))
+                    link.queue(mav.sys_status())
                 if (name == OFFBOARD and telemetry) or (name == GCS and to_gcs):
-                    self._send(ep, name, link, mav.attitude_quaternion(t_ms, ws))
-                    self._send(ep, name, link, mav.local_position_ned(t_ms, ws))
+                    link.queue(mav.attitude_quaternion(t_ms, row))
+                    link.queue(mav.local_position_ned(t_ms, row))
                 if name == OFFBOARD or to_gcs:
-                    self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_AUTOPILOT))
-        ep, ws = self.tracker, snap.wire[-1]
+                    link.queue(mav.odometry(t_us, row, mav.ESTIMATOR_AUTOPILOT))
+        ep, row = self.tracker, snap.wire[-1]
         for name, link in ep.links():
             if heartbeat:
-                self._send(ep, name, link, mav.heartbeat(vehicle=False))
+                link.queue(mav.heartbeat(vehicle=False))
             if name == OFFBOARD or to_gcs:
-                self._send(ep, name, link, mav.odometry(t_us, ws, mav.ESTIMATOR_MOCAP))
+                link.queue(mav.odometry(t_us, row, mav.ESTIMATOR_MOCAP))
         self.flush_sends()
         self._sent_wall = time.perf_counter()
 
@@ -246,28 +237,16 @@ class SimBridge:
         return mav.mavlink2.MAV_STATE_ACTIVE if veh.armed else mav.mavlink2.MAV_STATE_STANDBY
 
     # ------------------------------------------------------------------ MAVLink in
-    def _sockets(self) -> list:
-        socks: list = [self._waker]
-        for ep in (*self.endpoints, self.tracker):
-            socks += [ep.offboard.sock, ep.gcs.sock]
-        return socks
-
     def receive(self, timeout: float) -> None:
         """Wait up to `timeout` s for datagrams on any link and handle all that are waiting."""
-        ready, _, _ = select.select(self._sockets(), [], [], max(0.0, timeout))
-        if self._waker in ready:
-            self._waker.drain()
-        for ep in (*self.endpoints, self.tracker):
-            for name, link in ep.links():
-                if link.sock not in ready:
-                    continue
-                for frame in link.receive():
-                    self.frames.append((name, True, ep.system, frame))
-                    if ep is self.tracker:
-                        continue  # the tracker only sends; what reaches it is logged and dropped
-                    decoded = mav.decode_fields(frame)
-                    if decoded is not None:
-                        self._handle(ep, name, link, frame, *decoded)
+        for ep, name, link in self._ready.wait(timeout):
+            for frame in link.receive():
+                self.frames.append((name, True, ep.system, frame))
+                if ep is self.tracker:
+                    continue  # the tracker only sends; what reaches it is logged and dropped
+                decoded = mav.decode_fields(frame)
+                if decoded is not None:
+                    self._handle(ep, name, link, frame, *decoded)
 
     def _handle(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, frame: bytes, kind: str, f: dict) -> None:
         k = ep.slot
@@ -287,7 +266,7 @@ class SimBridge:
             sender_system, sender_component = mav.frame_sender(frame)
             params = tuple(f[f"param{i}"] for i in range(1, 8))
             res = veh.command(self.t, f["command"], params)
-            self._send(ep, name, link, mav.command_ack(f["command"], res.result, sender_system,
+            link.queue(mav.command_ack(f["command"], res.result, sender_system,
                                                        sender_component, res.reason))
             ok = res.result == mav.RESULT_ACCEPTED
             self.event("command" if ok else "command_denied", f"{res.text} (from system {sender_system} "
@@ -324,11 +303,11 @@ class SimBridge:
         self._truth_batch.append(encode(
             "GroundTruth", t=r.t, tick=r.tick, released=r.released,
             payload_position=s.payload_position.tolist(), payload_velocity=s.payload_velocity.tolist(),
-            payload_quaternion_wxyz=snap.payload_q.tolist(),
+            payload_quaternion_wxyz=snap.quaternions[-1].tolist(),
             payload_omega=s.payload_omega.tolist(), cable_directions=s.cable_directions.ravel().tolist(),
             cable_omegas=s.cable_omegas.ravel().tolist(), tensions=r.tensions.tolist(),
-            uav_positions=snap.uav_positions.ravel().tolist(), uav_velocities=snap.uav_velocities.ravel().tolist(),
-            uav_quaternions_wxyz=np.concatenate(snap.uav_q).tolist(),
+            uav_positions=snap.positions[:-1].ravel().tolist(), uav_velocities=snap.velocities[:-1].ravel().tolist(),
+            uav_quaternions_wxyz=snap.quaternions[:-1].ravel().tolist(),
             uav_omegas=s.uav_omegas.ravel().tolist(), thrusts=r.thrusts.tolist(),
             slack=(rep.slack if rep else zeros.astype(bool)).tolist(),
             saturated=(rep.saturated if rep else zeros.astype(bool)).tolist(),
@@ -394,14 +373,12 @@ class SimBridge:
                                      f"{missing} within {timeout_s:.0f} s (it listens on UDP "
                                      f"{self.opts.onboard_host}:{self.opts.ports.offboard(0)}...); start `onboard` "
                                      "with the same --port-base")
-            ready, _, _ = select.select(self._sockets(), [], [], min(left, 0.2))
-            for k, ep in enumerate(self.endpoints):
-                if ep.offboard.sock in ready:
-                    for frame in ep.offboard.receive():
-                        if mav.frame_message_id(frame) == mav.MSG_ID["HEARTBEAT"]:
-                            heard[k] = True
-            if self._waker in ready:
-                self._waker.drain()
+            for ep, name, link in self._ready.wait(min(left, 0.2)):
+                if name != OFFBOARD or ep is self.tracker:
+                    continue  # a GCS's commands wait in their socket for the first tick
+                for frame in link.receive():
+                    if mav.frame_message_id(frame) == mav.MSG_ID["HEARTBEAT"]:
+                        heard[ep.slot] = True
         for ep in self.endpoints:
             ep.offboard.counters = mav.LinkCounters()  # the announcement is not part of the flight
         self.event("clock_started", "onboard computer heard on every vehicle link: lockstep clock started",
@@ -477,6 +454,7 @@ class SimBridge:
         finally:
             self.token.undeclare()
             self.session.close()
+            self._ready.close()
             for ep in (*self.endpoints, self.tracker):
                 ep.close()
             self._waker.close()

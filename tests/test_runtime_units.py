@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from conftest import REPO
 
-from cable_lift_common.frames import rot_enu_flu_to_ned_frd
+from cable_lift_common.frames import (
+    attitude_target_to_mavlink,
+    enu_from_odometry_rows,
+    enu_to_ned,
+    flu_to_frd,
+    rot_enu_flu_to_ned_frd,
+    wire_rows,
+)
 from cable_lift_common.so3 import exp_so3, quat_wxyz_to_rot
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire.messages import decode
@@ -43,7 +50,7 @@ def test_attitude_target_round_trip_and_type_mask():
     link = mav.UdpLink(200, 191, ("127.0.0.1", 0))
     try:
         r = exp_so3([0.3, -0.2, 1.1])
-        name, fields = mav.attitude_target(1, 1230, r, 24.0, 60.0)
+        name, fields = mav.attitude_target(1, 1230, *attitude_target_to_mavlink(r, 24.0, 60.0))
         decoded = mav.decode_fields(link.pack((name, fields)))
         assert decoded is not None and decoded[0] == "SET_ATTITUDE_TARGET"
         target = mav.attitude_target_to_enu(decoded[1], 60.0)
@@ -146,13 +153,43 @@ def test_pack_fields_gives_pymavlink_s_own_bytes_for_every_message_we_send():
     ref = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
     fast = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
     q = np.array([0.9, 0.1, -0.2, 0.3]) / np.linalg.norm([0.9, 0.1, -0.2, 0.3])
-    ws = mav.wire_state(np.array([1.5, -2.0, 3.25]), q, np.array([0.1, -0.2, 0.3]), np.array([0.01, 0.0, -0.03]))
-    sent = [mav.odometry(123456789, ws, mav.ESTIMATOR_MOCAP), mav.attitude_quaternion(4321, ws),
-            mav.local_position_ned(4321, ws), mav.heartbeat(vehicle=True, armed=True, mode=mav.MODE_OFFBOARD),
+    row = wire_rows(np.array([[1.5, -2.0, 3.25]]), np.array([[0.1, -0.2, 0.3]]), quat_wxyz_to_rot(q)[None],
+                    np.array([[0.01, 0.0, -0.03]]))[0].tolist()
+    sent = [mav.odometry(123456789, row, mav.ESTIMATOR_MOCAP), mav.attitude_quaternion(4321, row),
+            mav.local_position_ned(4321, row), mav.heartbeat(vehicle=True, armed=True, mode=mav.MODE_OFFBOARD),
             mav.heartbeat(vehicle=False), mav.sys_status(), mav.arm_command(2, True), mav.set_mode_command(3),
             mav.command_ack(mav.CMD_DO_SET_MODE, mav.RESULT_DENIED, 200, 191, 2),
-            mav.attitude_target(1, 1000, exp_so3([0.2, -0.1, 0.4]), 20.0, 60.0)]
+            mav.attitude_target(1, 1000, *attitude_target_to_mavlink(exp_so3([0.2, -0.1, 0.4]), 20.0, 60.0))]
     for seq, (name, fields) in enumerate(sent):
         ref.seq = fast.seq = seq * 37 % 256
         expected = getattr(ref, f"{name.lower()}_encode")(**fields).pack(ref)
         assert mav.pack_fields(fast, name, fields) == expected, name
+
+
+def test_telemetry_rows_follow_the_reference_maps_and_odometry_inverts_them():
+    """wire_rows against frames' matrix definitions; ODOMETRY packed, decoded and converted back (float32)."""
+    rng = np.random.default_rng(5)
+    m = 4
+    p, v, w = rng.normal(scale=5.0, size=(m, 3)), rng.normal(size=(m, 3)), rng.normal(size=(m, 3))
+    r = np.array([exp_so3(rng.normal(size=3)) for _ in range(m)])
+    rows = wire_rows(p, v, r, w)
+    link = mav.UdpLink(1, 1, ("127.0.0.1", 0))
+    try:
+        odometry_rows = []
+        for i in range(m):
+            r_ned = rot_enu_flu_to_ned_frd(r[i])
+            np.testing.assert_allclose(rows[i, 0:3], enu_to_ned(p[i]), atol=1e-15)
+            np.testing.assert_allclose(rows[i, 3:6], enu_to_ned(v[i]), atol=1e-15)
+            np.testing.assert_allclose(rows[i, 6:9], r_ned.T @ enu_to_ned(v[i]), atol=1e-14)  # body FRD velocity
+            np.testing.assert_allclose(quat_wxyz_to_rot(rows[i, 9:13]), r_ned, atol=1e-14)
+            assert rows[i, 9] >= 0.0
+            np.testing.assert_allclose(rows[i, 13:16], flu_to_frd(w[i]), atol=1e-15)
+            decoded = mav.decode_fields(link.pack(mav.odometry(77 + i, rows[i].tolist(), mav.ESTIMATOR_MOCAP)))
+            t_us, row = mav.odometry_row(decoded[1])
+            assert t_us == 77 + i
+            odometry_rows.append(row)
+    finally:
+        link.close()
+    p2, r2, v2, w2 = enu_from_odometry_rows(np.array(odometry_rows))
+    for got, want in ((p2, p), (r2, r), (v2, v), (w2, w)):
+        np.testing.assert_allclose(got, want, atol=2e-6 * max(1.0, np.abs(want).max()))

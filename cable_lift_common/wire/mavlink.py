@@ -6,7 +6,9 @@ vehicle and of the payload are in one shared frame: the mission's world frame, a
 
 System ids: vehicle k is k + 1 (component 1, the autopilot); the payload tracker (the motion
 capture that measures the payload) is TRACKER_SYSTEM; the onboard computer ONBOARD_SYSTEM with
-component 191; a GCS uses 255. Each UDP datagram carries one frame.
+component 191; a GCS uses 255. A link sends what one tick queued in as few datagrams as fit
+MAX_DATAGRAM (MAVLink parsers read a byte stream, and PX4's UDP transport also packs several frames
+per datagram), and splits what it receives back into frames.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import math
 import os
 import socket
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
@@ -26,15 +29,8 @@ import numpy as np  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from pymavlink.generator import mavcrc  # noqa: E402
 
-from ..frames import (  # noqa: E402  # noqa: E402
-    attitude_target_from_mavlink,
-    attitude_target_to_mavlink,
-    quat_rotate,
-    quat_swap_frames,
-    vec_enu_to_ned,
-    vec_flu_to_frd,
-)
-from ..so3 import Array, quat_wxyz_to_rot  # noqa: E402
+from ..frames import flu_to_frd, rot_of_wire_quat  # noqa: E402
+from ..so3 import Array  # noqa: E402
 
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 ONBOARD_SYSTEM, ONBOARD_COMPONENT = 200, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -99,6 +95,25 @@ def frame_sequence(frame: bytes) -> int | None:
     return frame[4] if len(frame) >= 12 and frame[0] == 0xFD else None
 
 
+MAX_DATAGRAM = 1472  # bytes: an Ethernet MTU less the IPv4 and UDP headers, so no datagram is fragmented
+
+
+def split_frames(datagram: bytes) -> list[bytes]:
+    """The MAVLink 2 frames of one datagram, in order, by their headers' lengths; bytes that do not start a
+    MAVLink 2 header end the walk and are returned as one last piece, which no decoder accepts (counted bad)."""
+    frames = []
+    start, size = 0, len(datagram)
+    while start < size:
+        if datagram[start] != 0xFD or size - start < 12:
+            frames.append(datagram[start:])
+            break
+        end = start + 12 + datagram[start + 1] + (
+            mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if datagram[start + 2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0)
+        frames.append(datagram[start:end])
+        start = end
+    return frames
+
+
 def parser() -> mavlink2.MAVLink:
     """A MAVLink 2 parser (one per peer: it tracks sequence numbers and partial frames)."""
     return mavlink2.MAVLink(None, srcSystem=0, srcComponent=0)
@@ -141,7 +156,7 @@ def _layout(msg_id: int) -> _Layout | None:
 
 def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
     """The frame's X.25 checksum over header and payload plus the message's CRC extra (MAVLink 2)."""
-    return mavlink2.x25crc(frame[1:end] + bytes((crc_extra,))).crc == frame[end] | (frame[end + 1] << 8)
+    return _crc16(frame[1:end] + bytes((crc_extra,))) == frame[end] | (frame[end + 1] << 8)
 
 
 def decode_fields(frame: bytes) -> tuple[str, dict[str, Any]] | None:
@@ -256,14 +271,16 @@ class UdpLink:
                           "port base: choose another --port-base") from None
         self.sock.setblocking(False)
         self.counters = LinkCounters()
+        self._queued: list[bytes] = []
 
     def fileno(self) -> int:
         """For select()."""
         return self.sock.fileno()
 
     def send(self, msg: Outgoing) -> bytes | None:
-        """Pack and transmit; returns the frame, or None with no peer yet."""
-        return self.transmit(self.pack(msg))
+        """Pack and transmit now (with anything queued before); returns the frame, or None with no peer yet."""
+        frame = self.queue(msg)
+        return frame if self.flush() else None
 
     def pack(self, msg: Outgoing) -> bytes:
         """The frame of `msg` with this link's next sequence number (per-tick messages by `pack_fields`; text
@@ -276,19 +293,36 @@ class UdpLink:
         self.mav.seq = (self.mav.seq + 1) % 256  # as pymavlink's MAVLink.send does after packing
         return frame
 
-    def transmit(self, frame: bytes) -> bytes | None:
-        """Send a packed frame to the peer; returns it, or None with no peer yet."""
-        if self.remote is None:
-            return None
-        try:
-            self.sock.sendto(frame, self.remote)
-        except (BlockingIOError, ConnectionRefusedError):
-            return frame  # like a radio: the frame left, nobody took it (counted as sent)
-        self.counters.sent += 1
+    def queue(self, msg: Outgoing) -> bytes:
+        """Pack `msg` now and hold it for the next `flush`; returns the frame."""
+        frame = self.pack(msg)
+        self._queued.append(frame)
         return frame
 
+    def flush(self) -> list[bytes]:
+        """Send the queued frames, as many per datagram as fit MAX_DATAGRAM: the peer reads a tick in one or a few
+        system calls. Returns the frames that left (none with no peer yet: they are dropped)."""
+        frames, self._queued = self._queued, []
+        if self.remote is None or not frames:
+            return []
+        datagram = b""
+        for frame in frames:
+            if datagram and len(datagram) + len(frame) > MAX_DATAGRAM:
+                self._sendto(datagram)
+                datagram = b""
+            datagram += frame
+        self._sendto(datagram)
+        self.counters.sent += len(frames)
+        return frames
+
+    def _sendto(self, datagram: bytes) -> None:
+        try:
+            self.sock.sendto(datagram, self.remote)
+        except (BlockingIOError, ConnectionRefusedError):
+            pass  # like a radio: the frames left, nobody took them (counted as sent)
+
     def receive(self) -> list[bytes]:
-        """Every datagram waiting now (non-blocking); learns the peer when none is fixed."""
+        """Every frame of every datagram waiting now (non-blocking); learns the peer when none is fixed."""
         frames = []
         while True:
             try:
@@ -297,8 +331,9 @@ class UdpLink:
                 return frames
             if self.remote is None:
                 self.remote = addr
-            self.counters.count_received(data)
-            frames.append(data)
+            for frame in split_frames(data):
+                self.counters.count_received(frame)
+                frames.append(frame)
 
     def close(self) -> None:
         """Release the port."""
@@ -335,47 +370,31 @@ def sys_status() -> Outgoing:
                               onboard_control_sensors_health_extended=0)
 
 
-@dataclass(frozen=True)
-class WireState:
-    """One body's state as MAVLink carries it (converted once per tick, sent on every link)."""
-
-    p_ned: list[float]  # m, world frame as NED
-    v_ned: list[float]  # m/s, NED
-    v_frd: list[float]  # m/s, in the body's FRD axes (ODOMETRY's twist frame)
-    q_ned_frd: list[float]  # (w, x, y, z), FRD body -> NED
-    rates_frd: list[float]  # rad/s, FRD body rates
+TelemetryRow = list  # one body's WIRE_ROW floats (frames.wire_rows): p_ned, v_ned, v_frd, q_ned_frd, rates_frd
 
 
-def wire_state(p_enu: Array, q_enu_flu: Array, v_enu: Array, omega_flu: Array) -> WireState:
-    """The project's ENU/FLU state (attitude as a quaternion) as MAVLink's NED/FRD quantities (through frames)."""
-    q_ned = quat_swap_frames(q_enu_flu)
-    v_ned = vec_enu_to_ned(v_enu)
-    return WireState(vec_enu_to_ned(p_enu), v_ned, quat_rotate(q_ned, v_ned, inverse=True), list(q_ned),
-                     vec_flu_to_frd(omega_flu))
-
-
-def attitude_quaternion(t_ms: int, ws: WireState) -> Outgoing:
+def attitude_quaternion(t_ms: int, row: TelemetryRow) -> Outgoing:
     """ATTITUDE_QUATERNION: NED/FRD quaternion (w, x, y, z) and FRD body rates."""
-    (q1, q2, q3, q4), (p, q, r) = ws.q_ned_frd, ws.rates_frd
-    return "ATTITUDE_QUATERNION", dict(time_boot_ms=t_ms, q1=q1, q2=q2, q3=q3, q4=q4, rollspeed=p, pitchspeed=q,
-                                       yawspeed=r, repr_offset_q=(0.0, 0.0, 0.0, 0.0))
+    return "ATTITUDE_QUATERNION", dict(time_boot_ms=t_ms, q1=row[9], q2=row[10], q3=row[11], q4=row[12],
+                                       rollspeed=row[13], pitchspeed=row[14], yawspeed=row[15],
+                                       repr_offset_q=(0.0, 0.0, 0.0, 0.0))
 
 
-def local_position_ned(t_ms: int, ws: WireState) -> Outgoing:
+def local_position_ned(t_ms: int, row: TelemetryRow) -> Outgoing:
     """LOCAL_POSITION_NED in the mission's world frame as NED."""
-    (x, y, z), (vx, vy, vz) = ws.p_ned, ws.v_ned
-    return "LOCAL_POSITION_NED", dict(time_boot_ms=t_ms, x=x, y=y, z=z, vx=vx, vy=vy, vz=vz)
+    return "LOCAL_POSITION_NED", dict(time_boot_ms=t_ms, x=row[0], y=row[1], z=row[2], vx=row[3], vy=row[4],
+                                      vz=row[5])
 
 
 _UNKNOWN_COVARIANCE = (float("nan"),) + (0.0,) * 20  # MAVLink: NaN in the first element = unknown
 
 
-def odometry(t_us: int, ws: WireState, estimator: int) -> Outgoing:
+def odometry(t_us: int, row: TelemetryRow, estimator: int) -> Outgoing:
     """ODOMETRY: pose in LOCAL_NED (the world frame), velocity and rates in BODY_FRD."""
-    (x, y, z), (vx, vy, vz), (p, q, r) = ws.p_ned, ws.v_frd, ws.rates_frd
     return "ODOMETRY", dict(time_usec=t_us, frame_id=mavlink2.MAV_FRAME_LOCAL_NED,
-                            child_frame_id=mavlink2.MAV_FRAME_BODY_FRD, x=x, y=y, z=z, q=ws.q_ned_frd, vx=vx, vy=vy,
-                            vz=vz, rollspeed=p, pitchspeed=q, yawspeed=r, pose_covariance=_UNKNOWN_COVARIANCE,
+                            child_frame_id=mavlink2.MAV_FRAME_BODY_FRD, x=row[0], y=row[1], z=row[2], q=row[9:13],
+                            vx=row[6], vy=row[7], vz=row[8], rollspeed=row[13], pitchspeed=row[14],
+                            yawspeed=row[15], pose_covariance=_UNKNOWN_COVARIANCE,
                             velocity_covariance=_UNKNOWN_COVARIANCE, reset_counter=0, estimator_type=estimator,
                             quality=100)
 
@@ -384,26 +403,10 @@ ESTIMATOR_AUTOPILOT = mavlink2.MAV_ESTIMATOR_TYPE_AUTOPILOT
 ESTIMATOR_MOCAP = mavlink2.MAV_ESTIMATOR_TYPE_MOCAP
 
 
-@dataclass(frozen=True)
-class Odometry:
-    """An ODOMETRY message in the project's frames: time, ENU position and velocity, FLU->ENU attitude, FLU rates."""
-
-    t_us: int
-    position: Array
-    rotation: Array
-    velocity: Array
-    omega: Array
-
-
-def odometry_to_enu(f: dict[str, Any]) -> Odometry:
-    """Inverse of `odometry`, from decoded fields (`decode_fields`); the float32 quaternion is normalized."""
-    w, x, y, z = f["q"]
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    q_ned = (w / norm, x / norm, y / norm, z / norm)
-    v_ned = quat_rotate(q_ned, (f["vx"], f["vy"], f["vz"]))
-    return Odometry(int(f["time_usec"]), np.array(vec_enu_to_ned((f["x"], f["y"], f["z"]))),
-                    quat_wxyz_to_rot(quat_swap_frames(q_ned)), np.array(vec_enu_to_ned(v_ned)),
-                    np.array(vec_flu_to_frd((f["rollspeed"], f["pitchspeed"], f["yawspeed"]))))
+def odometry_row(f: dict[str, Any]) -> tuple[int, list[float]]:
+    """(time_usec, the ODOMETRY_ROW floats that frames.enu_from_odometry_rows converts) from decoded fields."""
+    return int(f["time_usec"]), [f["x"], f["y"], f["z"], *f["q"], f["vx"], f["vy"], f["vz"], f["rollspeed"],
+                                 f["pitchspeed"], f["yawspeed"]]
 
 
 def statustext(severity: int, text: str) -> Outgoing:
@@ -446,12 +449,11 @@ def command_ack(command: int, result: int, target_system: int, target_component:
                                target_system=target_system, target_component=target_component)
 
 
-def attitude_target(target_system: int, t_ms: int, r_enu_flu: Array, thrust_n: float,
-                    max_thrust_n: float) -> Outgoing:
-    """SET_ATTITUDE_TARGET: attitude + collective thrust normalized by max_thrust to [0, 1], body rates ignored."""
-    q, thrust = attitude_target_to_mavlink(r_enu_flu, thrust_n, max_thrust_n)
+def attitude_target(target_system: int, t_ms: int, q_ned_frd: Sequence[float], thrust: float) -> Outgoing:
+    """SET_ATTITUDE_TARGET: NED/FRD attitude quaternion (frames.wire_quats_of_rots) and collective thrust in
+    [0, 1] of max_thrust (frames.normalized_thrust); body rates ignored."""
     return "SET_ATTITUDE_TARGET", dict(time_boot_ms=t_ms, target_system=target_system,
-                                       target_component=VEHICLE_COMPONENT, type_mask=IGNORE_BODY_RATES, q=q.tolist(),
+                                       target_component=VEHICLE_COMPONENT, type_mask=IGNORE_BODY_RATES, q=q_ned_frd,
                                        body_roll_rate=0.0, body_pitch_rate=0.0, body_yaw_rate=0.0, thrust=thrust)
 
 
@@ -472,14 +474,13 @@ def attitude_target_to_enu(f: dict[str, Any], max_thrust_n: float) -> AttitudeTa
     norm = math.sqrt(sum(c * c for c in q))
     rotation = thrust = None
     if not mask & IGNORE_ATTITUDE and math.isfinite(norm) and norm > 0.5:
-        rotation, _ = attitude_target_from_mavlink(q, 0.0, max_thrust_n)
+        rotation = rot_of_wire_quat(np.array(q))
     if not mask & IGNORE_THRUST and math.isfinite(f["thrust"]):
         thrust = min(max(float(f["thrust"]), 0.0), 1.0) * max_thrust_n
     rates = None
     if mask & IGNORE_BODY_RATES != IGNORE_BODY_RATES:
         raw = [f["body_roll_rate"], f["body_pitch_rate"], f["body_yaw_rate"]]
-        rates = np.array(vec_flu_to_frd([0.0 if mask & (1 << i) or not math.isfinite(v) else v
-                                         for i, v in enumerate(raw)]))
+        rates = flu_to_frd([0.0 if mask & (1 << i) or not math.isfinite(v) else v for i, v in enumerate(raw)])
     return AttitudeTarget(int(f["time_boot_ms"]), rotation, thrust, rates)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cable_lift_common.compiled import njit
 from cable_lift_common.so3 import Array, cross
 
 PAYLOAD_SIZE = 18
@@ -65,3 +66,31 @@ class SystemState:
         arm = cross(self.payload_omega, attach_points) @ self.payload_rotation.T
         dq = cross(self.cable_omegas, self.cable_directions)
         return self.payload_velocity + arm + cable_lengths[:, None] * dq
+
+
+@njit(cache=True)
+def body_states(y, rho, lengths):
+    """Each body's (position, velocity, attitude FLU -> ENU, body rates), the n UAVs then the payload (n + 1 rows):
+    what SystemState.uav_positions and uav_velocities give, with the payload appended, in one call per tick."""
+    n = (y.shape[0] - PAYLOAD_SIZE) // CABLE_SIZE
+    p, v, w = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
+    r = np.empty((n + 1, 3, 3))
+    r0 = y[R0:R0 + 9].reshape(3, 3)
+    w0 = y[W0:W0 + 3]
+    for i in range(n):
+        o = PAYLOAD_SIZE + CABLE_SIZE * i
+        arm = np.array([w0[1] * rho[i, 2] - w0[2] * rho[i, 1], w0[2] * rho[i, 0] - w0[0] * rho[i, 2],
+                        w0[0] * rho[i, 1] - w0[1] * rho[i, 0]])  # Omega_0 x rho_i
+        q, om = y[o + Q:o + Q + 3], y[o + W:o + W + 3]
+        dq = np.array([om[1] * q[2] - om[2] * q[1], om[2] * q[0] - om[0] * q[2], om[0] * q[1] - om[1] * q[0]])
+        for a in range(3):
+            p[i, a] = y[X0 + a] + r0[a, 0] * rho[i, 0] + r0[a, 1] * rho[i, 1] + r0[a, 2] * rho[i, 2] + lengths[i] * q[a]
+            v[i, a] = y[V0 + a] + r0[a, 0] * arm[0] + r0[a, 1] * arm[1] + r0[a, 2] * arm[2] + lengths[i] * dq[a]
+            w[i, a] = y[o + OM + a]
+            for b in range(3):
+                r[i, a, b] = y[o + R + 3 * a + b]
+    for a in range(3):
+        p[n, a], v[n, a], w[n, a] = y[X0 + a], y[V0 + a], w0[a]
+        for b in range(3):
+            r[n, a, b] = r0[a, b]
+    return p, v, r, w
