@@ -9,7 +9,6 @@ samples (linear; geodesic for the attitude), and the last sample after the end.
 
 from __future__ import annotations
 
-import bisect
 import threading
 
 import numpy as np
@@ -36,8 +35,10 @@ class SetpointBuffer:
         self.chunks_total = 0
         self.duration = 0.0
         self._chunks: dict[int, SetpointSamples] = {}
-        self._times: list[float] = []  # sample times of the contiguous prefix
-        self._samples: SetpointSamples | None = None  # the contiguous prefix, as one block
+        self._storage: dict[str, np.ndarray] = {}  # the contiguous prefix's columns, capacity doubling as it grows
+        self._count = 0  # samples in the prefix
+        self._prefix_chunks = 0  # chunks 0 .. _prefix_chunks - 1 are in it
+        self._samples: SetpointSamples | None = None  # views of the prefix (never written again once made)
         self._lock = threading.Condition()
         self.drop_once: set[int] = set()  # test hook: chunk indices whose first arrival is ignored
 
@@ -63,7 +64,7 @@ class SetpointBuffer:
                                                                         chunk.duration)
             if chunk.index not in self._chunks:
                 self._chunks[chunk.index] = chunk.samples
-                self._rebuild_prefix()
+                self._extend_prefix()
                 self._lock.notify_all()
             return self._ack(chunk.trajectory_id, chunk.index, True, "")
 
@@ -71,15 +72,25 @@ class SetpointBuffer:
         return encode("ChunkAck", trajectory_id=ident, index=index, accepted=accepted, reason=reason,
                       chunks_received=len(self._chunks))
 
-    def _rebuild_prefix(self) -> None:
-        """Join the chunks 0, 1, 2, ... present without a gap into one block (called under the lock)."""
-        parts = []
-        while len(parts) in self._chunks:
-            parts.append(self._chunks[len(parts)])
-        if not parts:
-            return
-        self._samples = SetpointSamples({k: np.concatenate([p.columns[k] for p in parts]) for k in COLUMNS})
-        self._times = self._samples.columns["t"].tolist()
+    def _extend_prefix(self) -> None:
+        """Append the chunks that now continue the contiguous prefix (called under the lock). Each sample is
+        copied about twice in all: the zenoh thread that runs this holds the GIL the control loop needs."""
+        while self._prefix_chunks in self._chunks:
+            block = self._chunks[self._prefix_chunks].columns
+            end = self._count + block["t"].shape[0]
+            for key in COLUMNS:
+                column = self._storage.get(key)
+                if column is None or column.shape[0] < end:
+                    grown = np.empty((max(end, 2 * (0 if column is None else column.shape[0])),
+                                      *block[key].shape[1:]), dtype=block[key].dtype)
+                    if column is not None:
+                        grown[:self._count] = column[:self._count]
+                    self._storage[key] = column = grown
+                column[self._count:end] = block[key]
+            self._count = end
+            self._prefix_chunks += 1
+        if self._count:
+            self._samples = SetpointSamples({k: v[:self._count] for k, v in self._storage.items()})
 
     # ------------------------------------------------------------------ control side
     @property
@@ -92,7 +103,7 @@ class SetpointBuffer:
     def covered_until(self) -> float:
         """Mission time up to which the buffer holds the stream without a gap (-1 when empty)."""
         with self._lock:
-            return self._times[-1] if self._times else -1.0
+            return float(self._samples.columns["t"][-1]) if self._samples is not None else -1.0
 
     def covers(self, tau: float) -> bool:
         """The setpoint at tau is known: inside the contiguous prefix, or after the end of a complete stream."""
@@ -101,7 +112,8 @@ class SetpointBuffer:
     def wait_for(self, tau: float, timeout_s: float) -> bool:
         """Block until the buffer covers tau (True) or timeout_s of wall time passed (False)."""
         with self._lock:
-            return self._lock.wait_for(lambda: (self._times and self._times[-1] >= tau - EXACT_S)
+            return self._lock.wait_for(lambda: (self._samples is not None
+                                                and self._samples.columns["t"][-1] >= tau - EXACT_S)
                                        or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total),
                                        timeout=timeout_s)
 
@@ -113,10 +125,11 @@ class SetpointBuffer:
     def sample(self, tau: float) -> PayloadSetpoint:
         """The setpoint at mission time tau within the prefix (clamped to its ends)."""
         with self._lock:
-            s, times = self._samples, self._times
+            s = self._samples
         if s is None:
             raise LookupError("no setpoint buffered")
-        j = bisect.bisect_right(times, tau + EXACT_S) - 1
+        times = s.columns["t"]
+        j = int(np.searchsorted(times, tau + EXACT_S, side="right")) - 1
         if j < 0:
             return s.setpoint(0)
         if j >= len(times) - 1 or abs(tau - times[j]) <= EXACT_S:
