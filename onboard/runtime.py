@@ -284,7 +284,7 @@ class Onboard:
             trajectory_id=self.buffer.trajectory_id, buffered_until=covered,
             buffer_depth=max(covered - mission_time, 0.0), stream_complete=self.buffer.complete,
             underruns=self.underruns, position_error=pos_err, attitude_error_deg=att_err,
-            vehicle_link_ok=[v.heard and now - v.last_frame_wall < timeout for v in self.vehicles],
+            vehicle_link_ok=[v.link_ok(now, timeout) for v in self.vehicles],
             vehicle_mode=[v.mode for v in self.vehicles], vehicle_armed=[v.armed for v in self.vehicles],
             frames_to_vehicle=[link.counters.sent for link in self.links],
             frames_from_vehicle=[link.counters.received for link in self.links],
@@ -319,13 +319,15 @@ class Onboard:
                 self.run_tick(stamp, estimate_from(parts, self.n))
 
     def _load_kernels(self) -> None:
-        """Run the controller once on a hover estimate so numba's loading is not inside the first tick."""
+        """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log
+        quaternions) on a hover estimate, so numba's loading is not inside the first tick."""
         sysp = self.mission.system
-        z = np.zeros(3)
-        uavs = sysp.attach_points + sysp.cable_lengths[:, None] * np.array([0.0, 0.0, 1.0])
-        est = SystemEstimate(z, z, np.eye(3), z, uavs, np.zeros((self.n, 3)), np.tile(np.eye(3), (self.n, 1, 1)),
-                             np.zeros((self.n, 3)))
-        CentralizedController(sysp, self.mission.spec.controller).step(est, self.sequence.hover_at(z, np.eye(3)))
+        level = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # at the origin, identity attitude
+        est = estimate_from({k: level for k in (*range(self.n), -1)}, self.n)
+        out = CentralizedController(sysp, self.mission.spec.controller).step(
+            est, self.sequence.hover_at(np.zeros(3), np.eye(3)))
+        wire_quats_of_rots(out.rotations)
+        quats_of_rots(out.rotations)
 
     def close(self) -> None:
         """Final status, release sockets and the session."""

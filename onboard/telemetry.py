@@ -34,6 +34,11 @@ class VehicleLinkState:
     offboard_acked: bool = False
     denied: str = ""
 
+    def link_ok(self, now: float, timeout_s: float) -> bool:
+        """Any frame from the vehicle within the timeout: the link is up even before its first HEARTBEAT (1 Hz),
+        which only the mission sequence waits for."""
+        return now - self.last_frame_wall < timeout_s
+
     def on_ack(self, f: dict) -> None:
         """COMMAND_ACK (decoded fields) for our arm or mode command."""
         ok = f["result"] == mav.RESULT_ACCEPTED

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
-from cable_lift_common.frames import wire_rows
+from cable_lift_common.frames import rot_of_wire_quat, wire_rows
 from cable_lift_common.mission import Mission
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
 from cable_lift_common.system_model import hover_equilibrium
@@ -139,6 +139,7 @@ class SimBridge:
         self._echoed = [False] * self.n
         self._last_report: PeriodReport | None = None
         self._snapshot: Snapshot | None = None
+        self._unpublished: TickRecord | None = None  # real time: the last tick's truth, published after its commands
         self._truth_batch: list[bytes] = []
         self._frames_batch: list[tuple] = []
         self._batch_t = 0.0
@@ -359,6 +360,13 @@ class SimBridge:
         self._echoed = [False] * self.n
 
     # ------------------------------------------------------------------ loops
+    def load_kernels(self) -> None:
+        """Run the tick's compiled code once (plant, body states and wire rows, command decoding) so numba's
+        loading is not inside the flight."""
+        self.plant.load_kernels()
+        self.snapshot()
+        rot_of_wire_quat(np.array([1.0, 0.0, 0.0, 0.0]))
+
     def wait_for_onboard(self, timeout_s: float) -> None:
         """Lockstep: the clock starts when the onboard computer's HEARTBEAT has reached every vehicle."""
         heard = [False] * self.n
@@ -414,9 +422,15 @@ class SimBridge:
         self._step_and_send()
 
     def realtime_tick(self, wall_start: float) -> None:
-        """Take whatever commands arrive until this tick's wall deadline, apply, advance, send the next tick."""
+        """Take whatever commands arrive until this tick's wall deadline, apply, advance, send the next tick.
+
+        The previous tick's truth is published once every vehicle's command for this tick is in (or at the
+        deadline), so that its encoding never delays reading them: the round trip is the onboard's.
+        """
         deadline = wall_start + (self.tick + 1) / (self.rate * self.opts.speed)
         while not self._stop.is_set():
+            if self._unpublished is not None and all(self._echoed):
+                self._publish_pending()
             left = deadline - time.perf_counter()
             if left <= 0:
                 break
@@ -428,11 +442,20 @@ class SimBridge:
         record = self.record()
         self.advance()
         self.send_telemetry()
-        self.publish(record)
+        self._publish_pending()  # real time: a tick whose commands did not all come
+        if self.opts.lockstep:
+            self.publish(record)  # while the onboard computes this tick
+        else:
+            self._unpublished = record
+
+    def _publish_pending(self) -> None:
+        if self._unpublished is not None:
+            self.publish(self._unpublished)
+            self._unpublished = None
 
     def run(self) -> None:
         """Until stopped: lockstep or real-time ticks."""
-        self.plant.load_kernels()
+        self.load_kernels()
         if self.opts.lockstep:
             self.wait_for_onboard(self.mission.spec.runtime.startup_timeout_s)
             self.send_telemetry()
@@ -448,6 +471,7 @@ class SimBridge:
         """Final statistics, then release sockets and the zenoh session."""
         try:
             self.flush_sends()
+            self._publish_pending()
             self.flush()
             self.publish_stats(final=True)
             self.event("stopped", f"sim bridge stopped at t = {self.t:.3f} s after {self.tick} ticks", statustext=False)

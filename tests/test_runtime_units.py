@@ -20,6 +20,7 @@ from cable_lift_common.wire.messages import decode
 from cable_lift_common.wire.setpoint_stream import decode_chunk, encode_chunks, sample_reference
 from onboard.sequence import MissionSequence, State, VehicleView
 from onboard.setpoint_buffer import SetpointBuffer
+from onboard.telemetry import VehicleLinkState
 from sim_bridge.vehicle import REASON_NO_STREAM, REASON_NOT_ARMED, VehicleModes
 
 OFFBOARD = (1.0, float(mav.MODE_OFFBOARD[0]), float(mav.MODE_OFFBOARD[1]))
@@ -193,3 +194,12 @@ def test_telemetry_rows_follow_the_reference_maps_and_odometry_inverts_them():
     p2, r2, v2, w2 = enu_from_odometry_rows(np.array(odometry_rows))
     for got, want in ((p2, p), (r2, r), (v2, v), (w2, w)):
         np.testing.assert_allclose(got, want, atol=2e-6 * max(1.0, np.abs(want).max()))
+
+
+def test_a_vehicle_link_is_up_while_frames_flow_even_before_its_first_heartbeat():
+    """A real-time bridge may send its 1 Hz HEARTBEAT before the onboard listens: telemetry alone keeps the link up
+    (a run once failed with "lost the MAVLink link" 0.2 s after start because of that)."""
+    veh = VehicleLinkState(1, last_frame_wall=10.0)
+    assert not veh.heard
+    assert veh.link_ok(10.9, 1.0)
+    assert not veh.link_ok(11.1, 1.0)
