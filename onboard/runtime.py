@@ -294,7 +294,7 @@ class Onboard:
     # ------------------------------------------------------------------ loop
     def run(self) -> None:
         """Until stopped: wait for start, announce, then fly every complete tick."""
-        self._load_kernels()
+        self.load_kernels()
         last_idle_status = last_announce = 0.0
         while not self._stop.is_set():
             now = time.perf_counter()
@@ -318,7 +318,7 @@ class Onboard:
             for stamp, parts in ticks:
                 self.run_tick(stamp, estimate_from(parts, self.n))
 
-    def _load_kernels(self) -> None:
+    def load_kernels(self) -> None:
         """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log
         quaternions) on a hover estimate, so numba's loading is not inside the first tick."""
         sysp = self.mission.system

@@ -352,6 +352,11 @@ class SimBridge:
             round_trip_p99_ms=float(np.percentile(rtt, 99)), round_trip_samples=len(self.round_trips_ms),
             cpu_s=time.process_time() - self._cpu0, wall_s=time.perf_counter() - self._wall0, final=final))
 
+    @property
+    def commands_complete(self) -> bool:
+        """Every vehicle's SET_ATTITUDE_TARGET echoing the current tick has arrived."""
+        return all(self._echoed)
+
     def advance(self) -> None:
         """Integrate one controller period (not during the pre-flight hold) and move to the next tick."""
         self._last_report = self.plant.advance() if self.released else None
@@ -401,7 +406,7 @@ class SimBridge:
         rt = self.mission.spec.runtime
         tries = 0
         deadline = time.perf_counter() + rt.lockstep_resend_s
-        while not all(self._echoed):
+        while not self.commands_complete:
             if self._stop.is_set():
                 return
             left = deadline - time.perf_counter()
@@ -419,7 +424,7 @@ class SimBridge:
                 deadline = time.perf_counter() + rt.lockstep_resend_s
                 continue
             self.receive(left)
-        self._step_and_send()
+        self.step_and_send()
 
     def realtime_tick(self, wall_start: float) -> None:
         """Take whatever commands arrive until this tick's wall deadline, apply, advance, send the next tick.
@@ -429,15 +434,16 @@ class SimBridge:
         """
         deadline = wall_start + (self.tick + 1) / (self.rate * self.opts.speed)
         while not self._stop.is_set():
-            if self._unpublished is not None and all(self._echoed):
+            if self._unpublished is not None and self.commands_complete:
                 self._publish_pending()
             left = deadline - time.perf_counter()
             if left <= 0:
                 break
             self.receive(left)
-        self._step_and_send()
+        self.step_and_send()
 
-    def _step_and_send(self) -> None:
+    def step_and_send(self) -> None:
+        """Apply the commands, keep the tick's truth, advance the plant, send the next tick's telemetry."""
         self._apply_commands()
         record = self.record()
         self.advance()
