@@ -44,9 +44,21 @@ def trajectory(tmp_path_factory) -> Path:
     return out / "trajectory.npz"
 
 
-def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 180) -> subprocess.CompletedProcess:
-    """`ground-station fly quick_small --trajectory T` on private ports."""
-    return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
+@pytest.fixture(scope="module")
+def quick_with_errors(tmp_path_factory) -> Path:
+    """quick_small starting off its reference: the pre-flight ticks then see a tracking error, so the onboard
+    must start its controller anew when tracking starts (no integral from the hover) to match the in-process
+    loop."""
+    path = tmp_path_factory.mktemp("mission") / "quick_small_errors.toml"
+    path.write_text(QUICK.read_text() + "\n[simulation]\ninitial_position_error = [0.04, -0.03, 0.02]\n"
+                    "initial_cable_error_deg = 3.0\n")
+    return path
+
+
+def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 180,
+        mission: Path = QUICK) -> subprocess.CompletedProcess:
+    """`ground-station fly MISSION --trajectory T` on private ports (quick_small unless told)."""
+    return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(mission), "--trajectory",
                            str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
                           capture_output=True, text=True, timeout=timeout)
 
@@ -78,27 +90,28 @@ def done_time_ns(by_topic: dict[str, list[tuple[int, bytes]]]) -> int:
     return min(ns for ns, data in by_topic["/onboard/control"] if decode("ControlOutput", data).state == "done")
 
 
-def in_process(trajectory: Path) -> dict:
+def in_process(trajectory: Path, path: Path = QUICK) -> dict:
     """The in-process loop's tracking metrics for the same mission and trajectory."""
-    mission = load_mission(QUICK)
+    mission = load_mission(path)
     return tracking_metrics(mission, run_closed_loop(mission, Trajectory.load(trajectory)))["tracking"]
 
 
-def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs(trajectory, tmp_path):
+def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs(trajectory, quick_with_errors,
+                                                                                   tmp_path):
     base = free_port_base()
     gcs = Gcs(PortMap(base).gcs)
     try:
-        first = fly(trajectory, tmp_path / "a", base)
+        first = fly(trajectory, tmp_path / "a", base, mission=quick_with_errors)
     finally:
         gcs.close()
     assert first.returncode == 0, first.stderr + first.stdout[-2000:]
-    second = fly(trajectory, tmp_path / "b", free_port_base())
+    second = fly(trajectory, tmp_path / "b", free_port_base(), mission=quick_with_errors)
     assert second.returncode == 0, second.stderr
 
     report = json.loads((tmp_path / "a" / "fly.json").read_text())
-    ref = in_process(trajectory)
+    ref = in_process(trajectory, quick_with_errors)
     sitl = report["tracking"]
-    assert abs(sitl["pos_rms_m"] - ref["pos_rms_m"]) < 1e-3
+    assert abs(sitl["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6  # float32 on the wire: about 1e-8 m apart
     assert (sitl["slack_events"], sitl["collision_free"]) == (ref["slack_events"], ref["collision_free"])
     assert report["runtime"]["lockstep_resends"] == 0
 
