@@ -237,6 +237,13 @@ def load_mission(path: str | Path) -> Mission:
         raise MissionError(path, "", "file not found", "check the path; missions live in missions/*.toml") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise MissionError(path, "", f"cannot be read ({exc})", "give a readable UTF-8 TOML file") from None
+    return mission_from_text(text, path)
+
+
+def mission_from_text(text: str, path: str | Path) -> Mission:
+    """Validate and build a mission from its TOML text (a file's, or one stored in a run's log); `path` names
+    it in errors."""
+    path = Path(path)
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

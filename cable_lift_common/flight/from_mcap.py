@@ -10,7 +10,9 @@ tension extremes and slack events cover the physics steps between the window's f
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +21,8 @@ from ..wire.messages import decode
 from .log import FlightLog
 from .mcap_reader import read_messages
 
-TRUTH_TOPIC, CONTROL_TOPIC = "/sim/truth", "/onboard/control"
+TRUTH_TOPIC, CONTROL_TOPIC, STATUS_TOPIC, SETPOINTS_TOPIC = ("/sim/truth", "/onboard/control", "/onboard/status",
+                                                            "/setpoints")
 TRACKING_STATES = ("track", "done")
 
 
@@ -32,21 +35,71 @@ def _rotations(flat, n: int) -> np.ndarray:
     return np.array([quat_wxyz_to_rot(qi) for qi in q])
 
 
+@dataclass
+class RunRecord:
+    """What a run's MCAP holds, read in one pass: per-tick truth and control by tick, events in order, the
+    uploaded setpoint chunks, the last onboard status, each topic's message count and log times."""
+
+    truth: dict[int, Any] = field(default_factory=dict)  # tick -> GroundTruth
+    control: dict[int, Any] = field(default_factory=dict)  # tick -> ControlOutput
+    events: list[Any] = field(default_factory=list)  # Event, as logged by every process
+    setpoints: list[Any] = field(default_factory=list)  # SetpointChunk
+    status: Any = None  # the last OnboardStatus
+    counts: dict[str, int] = field(default_factory=dict)
+    times_ns: dict[str, list[int]] = field(default_factory=dict)
+    truncated: bool = False  # the file ended early (a killed writer): only its complete chunks were read
+
+
+_DECODED = {TRUTH_TOPIC: "GroundTruth", CONTROL_TOPIC: "ControlOutput", STATUS_TOPIC: "OnboardStatus",
+            SETPOINTS_TOPIC: "SetpointChunk"}
+
+
+def read_run(path: str | Path, topics: list[str] | None = None) -> RunRecord:
+    """One pass over a run's MCAP (or only `topics`), decoding the streams a review and the metrics need."""
+    run = RunRecord()
+    messages = read_messages(path, topics=topics)
+    for m in messages:
+        run.counts[m.topic] = run.counts.get(m.topic, 0) + 1
+        run.times_ns.setdefault(m.topic, []).append(m.log_time_ns)
+        kind = _DECODED.get(m.topic) or ("Event" if m.topic.endswith("/events") and m.schema_name.endswith(".Event")
+                                         else None)
+        if kind is None:
+            continue
+        msg = decode(kind, m.data)
+        if kind == "GroundTruth":
+            run.truth[int(msg.tick)] = msg
+        elif kind == "ControlOutput":
+            run.control[int(msg.tick)] = msg
+        elif kind == "OnboardStatus":
+            run.status = msg
+        elif kind == "SetpointChunk":
+            run.setpoints.append(msg)
+        else:
+            run.events.append(msg)
+    run.truncated = messages.truncated
+    run.events.sort(key=lambda e: e.t)
+    return run
+
+
 def flight_log_from_mcap(path: str | Path, duration_s: float, rate_hz: float, wall_time_s: float = 0.0) -> FlightLog:
     """The tracked window (mission time 0 .. duration_s) of a run's MCAP as a FlightLog."""
-    truth, control = {}, {}
-    for m in read_messages(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]):
-        if m.topic == TRUTH_TOPIC:
-            g = decode("GroundTruth", m.data)
-            truth[int(g.tick)] = g
-        else:
-            c = decode("ControlOutput", m.data)
-            control[int(c.tick)] = c
-    tracking = [c for c in control.values() if c.state in TRACKING_STATES]
+    return flight_log(read_run(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]), duration_s, rate_hz, wall_time_s, path)
+
+
+def tracking_release(run: RunRecord, rate_hz: float, path: str | Path = "") -> int:
+    """The tick on which the vehicles entered OFFBOARD (mission time 0), from the first ControlOutput tracking."""
+    tracking = [c for c in run.control.values() if c.state in TRACKING_STATES]
     if not tracking:
         raise FlightLogError(f"{path}: no ControlOutput in TRACK: the flight never started tracking")
     first = min(tracking, key=lambda c: c.tick)
-    release = int(first.tick) - int(round(first.mission_time * rate_hz))  # the tick the vehicles entered OFFBOARD
+    return int(first.tick) - int(round(first.mission_time * rate_hz))
+
+
+def flight_log(run: RunRecord, duration_s: float, rate_hz: float, wall_time_s: float = 0.0,
+               path: str | Path = "") -> FlightLog:
+    """The tracked window (mission time 0 .. duration_s) of a read run as a FlightLog."""
+    truth, control = run.truth, run.control
+    release = tracking_release(run, rate_hz, path)
     ticks = int(round(duration_s * rate_hz))
     window = range(release, release + ticks + 1)
     missing = [k for k in window if k not in truth or k not in control]

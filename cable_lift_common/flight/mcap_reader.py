@@ -89,6 +89,26 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Mcap
     return McapMessages(path, topics)
 
 
+def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
+    """The file's metadata records by name (the recorder writes "run" and "mission" first), also from a file
+    whose writer was killed."""
+    found: dict[str, dict[str, str]] = {}
+    with Path(path).open("rb") as f:
+        try:
+            for record in make_reader(f).iter_metadata():
+                found[record.name] = dict(record.metadata)
+            return found
+        except Exception:  # no footer or a cut summary: stream the records instead
+            pass
+        f.seek(0)
+        try:
+            for record in NonSeekingReader(_WholeReads(f)).iter_metadata():
+                found[record.name] = dict(record.metadata)
+        except (EndOfFile, RecordLengthLimitExceeded):
+            pass
+    return found
+
+
 def _add_files(pool: descriptor_pool.DescriptorPool, fds: descriptor_pb2.FileDescriptorSet) -> None:
     """Add every file of a set to a pool, each after the files it imports."""
     pending = {f.name: f for f in fds.file}
