@@ -1,0 +1,180 @@
+"""A run as a rerun recording, built from its MCAP alone: the 3D scene on simulated time and the paper's time
+series (Figs. 4 to 8), laid out by a blueprint.
+
+Entities: `world/obstacles` and `world/workspace` (boxes), `world/reference` and `world/flown` (the payload's
+planned and flown paths), `world/payload` and `world/uav<i>` (Transform3D per tick, with a box each),
+`world/cables` (a line per cable and tick, coloured by tension from T_l green to T_u red); `plots/position`,
+`plots/attitude`, `plots/config_errors` (log10), `plots/swing`, `plots/tension` (with T_l and T_u),
+`plots/thrust`; `events` (TextLog). Everything per tick goes in with `send_columns`, one call per entity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from cable_lift_common.flight.from_mcap import RunRecord
+from cable_lift_common.flight.metrics import swing_angles_rad
+from cable_lift_common.mission import Mission
+from cable_lift_common.vec_kernels import quats_of_rots
+
+TIMELINE = "sim_time"
+UAV_HALF_SIZE = (0.25, 0.25, 0.05)  # m: a drawn quadrotor body, not a collision volume
+LEVELS = {"info": "INFO", "warning": "WARN", "error": "ERROR"}
+
+
+def quaternions_to_rotations(q_wxyz: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) rotation matrices of (K, 4) quaternions (w, x, y, z), normalized first."""
+    q = q_wxyz / np.linalg.norm(q_wxyz, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    return np.concatenate([q_wxyz[..., 1:], q_wxyz[..., :1]], axis=-1)
+
+
+def tension_colors(tensions: np.ndarray, t_low: float, t_high: float) -> np.ndarray:
+    """RGBA (..., 4) uint8: green at T_l, red at T_u, clipped outside."""
+    s = np.clip((tensions - t_low) / (t_high - t_low), 0.0, 1.0)
+    rgba = np.empty((*np.shape(tensions), 4), dtype=np.uint8)
+    rgba[..., 0], rgba[..., 1], rgba[..., 2], rgba[..., 3] = 255 * s, 200 * (1 - s), 40, 255
+    return rgba
+
+
+class _Series:
+    """Per-tick arrays of the run, over the ticks that have truth (and control, for the reference)."""
+
+    def __init__(self, run: RunRecord) -> None:
+        ticks = sorted(run.truth)
+        g = [run.truth[k] for k in ticks]
+        self.n = len(g[0].tensions)
+        self.t = np.array([x.t for x in g])
+        self.position = np.array([x.payload_position for x in g])
+        self.quaternion = np.array([x.payload_quaternion_wxyz for x in g])
+        self.uav_positions = np.array([x.uav_positions for x in g]).reshape(-1, self.n, 3)
+        self.uav_quaternions = np.array([x.uav_quaternions_wxyz for x in g]).reshape(-1, self.n, 4)
+        self.cable_directions = np.array([x.cable_directions for x in g]).reshape(-1, self.n, 3)
+        self.tensions = np.array([x.tensions for x in g])
+        self.thrusts = np.array([x.thrusts for x in g])
+        both = [k for k in ticks if k in run.control]
+        c = [run.control[k] for k in both]
+        index = {k: i for i, k in enumerate(ticks)}
+        self.ref_rows = np.array([index[k] for k in both], dtype=int)  # rows of the truth arrays with control
+        self.ref_position = np.array([x.setpoint_position for x in c]).reshape(-1, 3)
+        self.ref_quaternion = np.array([x.setpoint_quaternion_wxyz for x in c]).reshape(-1, 4)
+        self.cable_desired = np.array([x.cable_directions_desired for x in c]).reshape(-1, self.n, 3)
+        self.uav_quaternions_desired = np.array([x.uav_quaternions_desired_wxyz for x in c]).reshape(-1, self.n, 4)
+
+
+def _times(t: np.ndarray) -> list[rr.TimeColumn]:
+    return [rr.TimeColumn(TIMELINE, duration=t)]
+
+
+def _scene(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
+    world, sysp, lim = mission.world, mission.system, mission.limits
+    if len(world.boxes):
+        rec.log("world/obstacles", rr.Boxes3D(centers=world.centers, half_sizes=world.half_sizes,
+                                              quaternions=_xyzw(_quats(world.rotations)),
+                                              colors=[150, 150, 160, 255], fill_mode="solid"), static=True)
+    rec.log("world/workspace", rr.Boxes3D(centers=[(world.lower + world.upper) / 2],
+                                          half_sizes=[(world.upper - world.lower) / 2], colors=[90, 90, 90, 255]),
+            static=True)
+    if len(s.ref_position):
+        rec.log("world/reference", rr.LineStrips3D([s.ref_position], colors=[40, 40, 40, 255], radii=0.02),
+                static=True)
+    rec.log("world/flown", rr.LineStrips3D([s.position], colors=[30, 110, 220, 255], radii=0.02), static=True)
+    rec.log("world/payload", rr.Boxes3D(half_sizes=[np.asarray(sysp.payload_size) / 2], colors=[230, 160, 40, 255],
+                                        fill_mode="solid"), static=True)
+    rec.send_columns("world/payload", _times(s.t),
+                     rr.Transform3D.columns(translation=s.position, quaternion=_xyzw(s.quaternion)))
+    for i in range(s.n):
+        rec.log(f"world/uav{i + 1}", rr.Boxes3D(half_sizes=[UAV_HALF_SIZE], colors=[60, 60, 60, 255],
+                                                fill_mode="solid"), static=True)
+        rec.send_columns(f"world/uav{i + 1}", _times(s.t),
+                         rr.Transform3D.columns(translation=s.uav_positions[:, i],
+                                                quaternion=_xyzw(s.uav_quaternions[:, i])))
+    rotations = quaternions_to_rotations(s.quaternion)
+    attach = s.position[:, None, :] + np.einsum("kab,ib->kia", rotations, np.asarray(sysp.attach_points))
+    strips = np.stack([attach, s.uav_positions], axis=2).reshape(-1, 2, 3)
+    colors = tension_colors(s.tensions, lim.tension_min, lim.tension_max).reshape(-1, 4)
+    rec.send_columns("world/cables", _times(s.t),
+                     rr.LineStrips3D.columns(strips=strips, colors=colors, radii=np.full(len(strips), 0.015))
+                     .partition([s.n] * len(s.t)))
+
+
+def _quats(rotations: np.ndarray) -> np.ndarray:
+    """(m, 4) quaternions (w, x, y, z) of rotation matrices (m, 3, 3)."""
+    return quats_of_rots(np.ascontiguousarray(rotations, dtype=float)) if len(rotations) else np.zeros((0, 4))
+
+
+def _series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray, name: str,
+            color: tuple[int, int, int] | None = None) -> None:
+    rec.log(path, rr.SeriesLines(names=name, colors=None if color is None else [color]), static=True)
+    rec.send_columns(path, _times(t), rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _plots(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
+    lim = mission.limits
+    rows, t_ref = s.ref_rows, s.t[s.ref_rows]
+    for k, axis in enumerate("xyz"):
+        _series(rec, f"plots/position/{axis}/payload", s.t, s.position[:, k], f"{axis} payload")
+        if len(rows):
+            _series(rec, f"plots/position/{axis}/reference", t_ref, s.ref_position[:, k], f"{axis} reference",
+                    (40, 40, 40))
+    if len(rows):
+        r, r_ref = quaternions_to_rotations(s.quaternion[rows]), quaternions_to_rotations(s.ref_quaternion)
+        cos = np.clip((np.einsum("kab,kab->k", r_ref, r) - 1.0) / 2.0, -1.0, 1.0)
+        _series(rec, "plots/attitude/error_deg", t_ref, np.degrees(np.arccos(cos)), "payload attitude error (deg)")
+        cable_err = 1.0 - np.einsum("kia,kia->ki", s.cable_desired, s.cable_directions[rows])
+        r_u = quaternions_to_rotations(s.uav_quaternions[rows])
+        r_ud = quaternions_to_rotations(s.uav_quaternions_desired)
+        uav_err = (3.0 - np.einsum("kiab,kiab->ki", r_ud, r_u)) / 2.0
+        for i in range(s.n):
+            _series(rec, f"plots/config_errors/cable{i + 1}", t_ref, np.log10(np.maximum(cable_err[:, i], 1e-12)),
+                    f"log10 cable {i + 1}: 1 - q_d.q")
+            _series(rec, f"plots/config_errors/uav{i + 1}", t_ref, np.log10(np.maximum(uav_err[:, i], 1e-12)),
+                    f"log10 UAV {i + 1}: tr(I - R_d^T R)/2")
+    swing = np.degrees(swing_angles_rad(s.cable_directions))
+    for i in range(s.n):
+        _series(rec, f"plots/swing/cable{i + 1}", s.t, swing[:, i], f"cable {i + 1} swing (deg)")
+        _series(rec, f"plots/tension/cable{i + 1}", s.t, s.tensions[:, i], f"T_{i + 1} (N)")
+        _series(rec, f"plots/thrust/uav{i + 1}", s.t, s.thrusts[:, i], f"f_{i + 1} (N)")
+    for name, value in (("T_l", lim.tension_min), ("T_u", lim.tension_max)):
+        _series(rec, f"plots/tension/{name}", s.t[[0, -1]], [value, value], f"{name} (N)", (200, 0, 0))
+
+
+def _events(rec: rr.RecordingStream, run: RunRecord) -> None:
+    if run.events:
+        rec.send_columns("events", _times(np.array([e.t for e in run.events])),
+                         rr.TextLog.columns(text=[f"{e.source}: {e.kind}: {e.text}" for e in run.events],
+                                            level=[LEVELS.get(e.level, "INFO") for e in run.events]))
+
+
+def blueprint() -> rrb.Blueprint:
+    """The layout: the 3D scene beside the time series of the paper's figures, the events below."""
+    return rrb.Blueprint(rrb.Horizontal(
+        rrb.Vertical(rrb.Spatial3DView(origin="/world", name="scene"), rrb.TextLogView(origin="/events",
+                                                                                        name="events"),
+                     row_shares=[4, 1]),
+        rrb.Vertical(rrb.TimeSeriesView(origin="/plots/position", name="payload position (cf. Fig. 4a)"),
+                     rrb.TimeSeriesView(origin="/plots/attitude", name="payload attitude error (cf. Fig. 4b)"),
+                     rrb.TimeSeriesView(origin="/plots/config_errors", name="configuration errors, log10 (Figs. 6-7)"),
+                     rrb.TimeSeriesView(origin="/plots/swing", name="swing angles (cf. Fig. 8)"),
+                     rrb.TimeSeriesView(origin="/plots/tension", name="tensions with T_l, T_u (cf. Fig. 5)"),
+                     rrb.TimeSeriesView(origin="/plots/thrust", name="thrusts")),
+        column_shares=[3, 2]))
+
+
+def record_run(rec: rr.RecordingStream, run: RunRecord, mission: Mission) -> None:
+    """Log the whole run into `rec` (which already has its sink: a file or a viewer)."""
+    if not run.truth:
+        raise ValueError("the log holds no ground truth")
+    rec.send_blueprint(blueprint())
+    s = _Series(run)
+    _scene(rec, s, mission)
+    _plots(rec, s, mission)
+    _events(rec, run)

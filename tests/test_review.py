@@ -1,0 +1,144 @@
+"""`ground-station review`: a real flight's MCAP to a summary, figures and a rerun recording read back with
+rerun's own reader; a log cut short, a writer killed with SIGKILL, and files that are not flight logs."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import rerun as rr
+from conftest import REPO
+from mcap.reader import make_reader
+from sitl_helpers import free_port_base
+
+from cable_lift_common.flight.from_mcap import read_run
+from cable_lift_common.flight.mcap_reader import read_messages
+
+QUICK = REPO / "missions" / "quick_small.toml"
+FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
+           "swing_tension.png", "trajectory_views.png")
+
+
+def ground_station(*args: str, timeout: float = 180) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "ground_station.cli", *args], cwd=REPO, capture_output=True,
+                          text=True, timeout=timeout, env={**os.environ, "DISPLAY": "", "WAYLAND_DISPLAY": ""})
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory) -> Path:
+    """A lockstep SITL flight of quick_small on the stored Stage I path: its run directory."""
+    out = tmp_path_factory.mktemp("review")
+    smooth = ground_station("smooth", str(QUICK), "--path", str(REPO / "tests" / "data" / "quick_small_path.json"),
+                            "--out", str(out / "plan"))
+    assert smooth.returncode == 0, smooth.stderr
+    fly = ground_station("fly", str(QUICK), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
+                         str(out / "run"), "--port-base", str(free_port_base()))
+    assert fly.returncode == 0, fly.stderr
+    return out / "run"
+
+
+def rrd_rows(path: Path) -> tuple[Counter, set[str]]:
+    """(rows per (entity, archetype field) over the time-varying chunks, entities with static data), read with
+    rerun's own reader."""
+    rows, static = Counter(), set()
+    for chunk in rr.chunk.RrdReader(path).store().stream():
+        if chunk.is_static:
+            static.add(chunk.entity_path)
+            continue
+        for name in chunk.to_record_batch().schema.names:
+            if ":" in name:
+                rows[(chunk.entity_path, name)] += chunk.num_rows
+    return rows, static
+
+
+def mcap_counts(path: Path) -> dict[str, int]:
+    """Messages per topic from the file's own statistics (mcap's reader, no project code)."""
+    with path.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    return {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+
+
+def test_review_of_a_flight_writes_a_recording_rerun_reads_back_and_the_figures(flight, tmp_path):
+    alone = tmp_path / "alone"  # the MCAP by itself: figures and recording come from the log, not the run dir
+    alone.mkdir()
+    shutil.copy(flight / "flight.mcap", alone / "flight.mcap")
+    rrd = tmp_path / "flight.rrd"
+    proc = ground_station("review", str(alone), "--png", "--rrd", str(rrd))
+    assert proc.returncode == 0, proc.stderr
+    assert "/sim/truth" in proc.stdout and "transition" in proc.stdout and "cut short" not in proc.stdout
+    for name in FIGURES:
+        assert (alone / "review" / name).stat().st_size > 10_000, name
+    counts = mcap_counts(flight / "flight.mcap")
+    ticks = counts["/sim/truth"]
+    rows, static = rrd_rows(rrd)
+    assert rows[("/world/payload", "Transform3D:translation")] == ticks
+    assert rows[("/world/uav3", "Transform3D:quaternion")] == ticks
+    assert rows[("/world/cables", "LineStrips3D:strips")] == ticks  # one row per tick, three strips each
+    assert rows[("/plots/tension/cable2", "Scalars:scalars")] == ticks
+    run = read_run(flight / "flight.mcap")
+    assert rows[("/plots/position/x/reference", "Scalars:scalars")] == len(run.truth.keys() & run.control.keys())
+    events = sum(n for topic, n in counts.items() if topic.endswith("/events") and topic != "/events")
+    assert rows[("/events", "TextLog:text")] == events
+    assert {"/world/obstacles", "/world/payload", "/world/reference", "/world/flown"} <= static
+
+
+def test_a_log_cut_short_is_reviewed_as_far_as_it_goes_with_a_warning(flight, tmp_path):
+    data = (flight / "flight.mcap").read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[:int(0.6 * len(data))])
+    rrd = tmp_path / "cut.rrd"
+    proc = ground_station("review", str(cut), "--png", "--rrd", str(rrd), "--out", str(tmp_path / "figures"))
+    assert proc.returncode == 0, proc.stderr
+    assert "cut short" in " ".join(proc.stdout.split())
+    rows, _ = rrd_rows(rrd)
+    kept = sum(1 for m in read_messages(cut, topics=["/sim/truth"]))
+    assert 0 < rows[("/world/payload", "Transform3D:translation")] == kept < mcap_counts(flight / "flight.mcap")[
+        "/sim/truth"]
+    assert (tmp_path / "figures" / "payload_position.png").is_file()
+
+
+def test_a_recorder_killed_with_sigkill_loses_at_most_its_open_chunk(tmp_path):
+    out = tmp_path / "killed.mcap"
+    child = subprocess.Popen([sys.executable, str(REPO / "tests" / "crash_writer.py"), str(out), str(QUICK),
+                              "40000"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True)
+    try:
+        line = child.stdout.readline()  # blocks until the child reports (or dies)
+        assert line.startswith("written "), child.stderr.read()
+        written = int(line.split()[1])
+    finally:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.wait(timeout=30)
+    stream = read_messages(out)
+    recovered = sum(1 for _ in stream)
+    assert stream.truncated and 0.99 * written <= recovered <= written
+    proc = ground_station("review", str(out), "--rrd", str(tmp_path / "killed.rrd"))
+    assert proc.returncode == 0, proc.stderr
+    assert "cut short" in " ".join(proc.stdout.split())
+    rows, _ = rrd_rows(tmp_path / "killed.rrd")
+    truth = sum(1 for _ in read_messages(out, topics=["/sim/truth"]))
+    assert rows[("/world/payload", "Transform3D:translation")] == truth > 0.49 * recovered  # truth and /tf per tick
+
+
+@pytest.mark.parametrize("make", ["missing", "directory", "garbage", "not_a_flight"])
+def test_what_is_not_a_flight_log_gets_one_clear_error(make, tmp_path):
+    target = tmp_path / "x.mcap"
+    if make == "directory":
+        target = tmp_path
+    elif make == "garbage":
+        target.write_bytes(os.urandom(5000))
+    elif make == "not_a_flight":
+        from mcap.writer import Writer
+        with target.open("wb") as f:
+            w = Writer(f)
+            w.start()
+            w.finish()
+    proc = ground_station("review", str(target), "--rrd", str(tmp_path / "o.rrd"))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "review:" in proc.stderr and len(proc.stderr.strip().splitlines()) <= 4
