@@ -3,6 +3,7 @@ rerun's own reader; a log cut short, a writer killed with SIGKILL, and files tha
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -15,6 +16,7 @@ import pytest
 import rerun as rr
 from conftest import REPO
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 from sitl_helpers import free_port_base
 
 from cable_lift_common.flight.from_mcap import read_run
@@ -37,6 +39,9 @@ def flight(tmp_path_factory) -> Path:
     smooth = ground_station("smooth", str(QUICK), "--path", str(REPO / "tests" / "data" / "quick_small_path.json"),
                             "--out", str(out / "plan"))
     assert smooth.returncode == 0, smooth.stderr
+    path_json = out / "plan" / "path.json"  # beside the trajectory, as `plan` leaves it: the log then holds the tube
+    if not path_json.exists():
+        shutil.copy(REPO / "tests" / "data" / "quick_small_path.json", path_json)
     fly = ground_station("fly", str(QUICK), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
                          str(out / "run"), "--port-base", str(free_port_base()))
     assert fly.returncode == 0, fly.stderr
@@ -85,7 +90,33 @@ def test_review_of_a_flight_writes_a_recording_rerun_reads_back_and_the_figures(
     assert rows[("/plots/position/x/reference", "Scalars:scalars")] == len(run.truth.keys() & run.control.keys())
     events = sum(n for topic, n in counts.items() if topic.endswith("/events") and topic != "/events")
     assert rows[("/events", "TextLog:text")] == events
-    assert {"/world/obstacles", "/world/payload", "/world/reference", "/world/flown"} <= static
+    assert {"/world/obstacles", "/world/payload", "/world/reference", "/world/flown", "/world/plan/tube",
+            "/world/plan/stage1_path", "/world/plan/cable_forces"} <= static
+
+
+def test_every_channel_decodes_with_its_own_schema_by_mcap_s_decoder_and_foxglove_draws_the_plan(flight):
+    """mcap-protobuf-support decodes each message from the schema in the file (no project code); Foxglove's
+    messages carry Foxglove's own schema names; the plan and the cables are SceneUpdates with their parts."""
+    path = flight / "flight.mcap"
+    seen, plan, cables = Counter(), None, None
+    with path.open("rb") as f:
+        for schema, channel, _, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            seen[channel.topic] += 1
+            assert type(decoded).DESCRIPTOR.full_name == schema.name
+            if channel.topic == "/plan/scene":
+                plan = decoded
+            elif channel.topic == "/scene/cables" and cables is None:
+                cables = decoded
+    assert seen == mcap_counts(path)
+    assert seen["/scene/cables"] == seen["/sim/truth"] and seen["/plan/scene"] == 1
+    parts = {e.id: e for e in plan.entities}
+    mission_boxes = QUICK.read_text().count("[[obstacles.box]]")
+    path_json = json.loads((REPO / "tests" / "data" / "quick_small_path.json").read_text())
+    assert len(parts["obstacles"].cubes) == mission_boxes
+    assert len(parts["tube"].spheres) == len(path_json["waypoints"])
+    assert parts["tube"].spheres[0].size.x == pytest.approx(2 * path_json["radii"][0])
+    assert len(parts["reference"].lines[0].points) > 10 and len(parts["workspace"].lines[0].points) == 24
+    assert len(cables.entities[0].lines[0].points) == 6  # three cables, two ends each
 
 
 def test_a_log_cut_short_is_reviewed_as_far_as_it_goes_with_a_warning(flight, tmp_path):

@@ -19,10 +19,11 @@ import numpy as np
 from ..so3 import quat_wxyz_to_rot
 from ..wire.messages import decode
 from .log import FlightLog
-from .mcap_reader import read_messages
+from .mcap_reader import decode_with_schema, read_messages
 
 TRUTH_TOPIC, CONTROL_TOPIC, STATUS_TOPIC, SETPOINTS_TOPIC = ("/sim/truth", "/onboard/control", "/onboard/status",
                                                             "/setpoints")
+PLAN_TOPIC = "/plan/scene"
 TRACKING_STATES = ("track", "done")
 
 
@@ -45,6 +46,7 @@ class RunRecord:
     events: list[Any] = field(default_factory=list)  # Event, as logged by every process
     setpoints: list[Any] = field(default_factory=list)  # SetpointChunk
     status: Any = None  # the last OnboardStatus
+    plan: Any = None  # the plan's foxglove.SceneUpdate (/plan/scene), decoded with the schema in the file
     counts: dict[str, int] = field(default_factory=dict)
     times_ns: dict[str, list[int]] = field(default_factory=dict)
     truncated: bool = False  # the file ended early (a killed writer): only its complete chunks were read
@@ -61,6 +63,9 @@ def read_run(path: str | Path, topics: list[str] | None = None) -> RunRecord:
     for m in messages:
         run.counts[m.topic] = run.counts.get(m.topic, 0) + 1
         run.times_ns.setdefault(m.topic, []).append(m.log_time_ns)
+        if m.topic == PLAN_TOPIC:
+            run.plan = decode_with_schema(messages.schemas[m.schema_name], m.schema_name, m.data)
+            continue
         kind = _DECODED.get(m.topic) or ("Event" if m.topic.endswith("/events") and m.schema_name.endswith(".Event")
                                          else None)
         if kind is None:

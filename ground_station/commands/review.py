@@ -20,7 +20,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from cable_lift_common.errors import UserError
-from cable_lift_common.flight.from_mcap import flight_log
+from cable_lift_common.flight.from_mcap import FlightLogError, flight_log
 from cable_lift_common.flight.plots import write_plots
 
 from ..review.load import ReviewedRun, open_run
@@ -87,8 +87,12 @@ def _print_summary(console: Console, reviewed: ReviewedRun, summary: LogSummary)
 
 
 def _figures(console: Console, reviewed: ReviewedRun, out: Path) -> None:
-    duration = reviewed.tracked_duration()
-    log = flight_log(reviewed.record, duration, reviewed.rate_hz, path=reviewed.mcap)
+    try:
+        duration = reviewed.tracked_duration()
+        log = flight_log(reviewed.record, duration, reviewed.rate_hz, path=reviewed.mcap)
+    except FlightLogError as exc:
+        console.print(f"[yellow]warning:[/yellow] no figures: {escape(str(exc))}")
+        return
     for path in write_plots(reviewed.mission, log, out):
         console.print(f"wrote {escape(str(path))}")
 

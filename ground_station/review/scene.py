@@ -3,12 +3,15 @@ series (Figs. 4 to 8), laid out by a blueprint.
 
 Entities: `world/obstacles` and `world/workspace` (boxes), `world/reference` and `world/flown` (the payload's
 planned and flown paths), `world/payload` and `world/uav<i>` (Transform3D per tick, with a box each),
-`world/cables` (a line per cable and tick, coloured by tension from T_l green to T_u red); `plots/position`,
+`world/cables` (a line per cable and tick, coloured by tension from T_l green to T_u red), `world/plan/...`
+(the Stage I path, its tube and the planned cable forces, when the log holds the plan); `plots/position`,
 `plots/attitude`, `plots/config_errors` (log10), `plots/swing`, `plots/tension` (with T_l and T_u),
 `plots/thrust`; `events` (TextLog). Everything per tick goes in with `send_columns`, one call per entity.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -117,6 +120,28 @@ def _series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarra
     rec.send_columns(path, _times(t), rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
 
 
+def _points(line: Any) -> np.ndarray:
+    return np.array([[p.x, p.y, p.z] for p in line.points], dtype=float).reshape(-1, 3)
+
+
+def _plan(rec: rr.RecordingStream, plan: Any) -> None:
+    """The plan the log recorded (/plan/scene): Stage I path and tube, the planned cable forces."""
+    entities = {e.id: e for e in plan.entities}
+    if "tube" in entities:
+        spheres = entities["tube"].spheres
+        rec.log("world/plan/tube", rr.Ellipsoids3D(
+            centers=[[s.pose.position.x, s.pose.position.y, s.pose.position.z] for s in spheres],
+            half_sizes=[[s.size.x / 2, s.size.y / 2, s.size.z / 2] for s in spheres], colors=[50, 180, 80, 40],
+            fill_mode="solid"), static=True)
+    if "stage1_path" in entities:
+        rec.log("world/plan/stage1_path", rr.LineStrips3D([_points(entities["stage1_path"].lines[0])],
+                                                          colors=[30, 130, 30, 255], radii=0.03), static=True)
+    if "planned_cable_forces" in entities:
+        segments = _points(entities["planned_cable_forces"].lines[0]).reshape(-1, 2, 3)
+        rec.log("world/plan/cable_forces", rr.LineStrips3D(segments, colors=[200, 80, 0, 255], radii=0.01),
+                static=True)
+
+
 def _plots(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
     lim = mission.limits
     rows, t_ref = s.ref_rows, s.t[s.ref_rows]
@@ -176,5 +201,7 @@ def record_run(rec: rr.RecordingStream, run: RunRecord, mission: Mission) -> Non
     rec.send_blueprint(blueprint())
     s = _Series(run)
     _scene(rec, s, mission)
+    if run.plan is not None:
+        _plan(rec, run.plan)
     _plots(rec, s, mission)
     _events(rec, run)

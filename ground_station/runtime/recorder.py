@@ -19,7 +19,7 @@ from typing import Any
 
 import foxglove
 import zenoh
-from foxglove.channels import FrameTransformsChannel, LogChannel
+from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
 from foxglove.messages import (
     FrameTransform,
     FrameTransforms,
@@ -32,6 +32,8 @@ from foxglove.messages import (
 
 from cable_lift_common.wire import mavlink_schema, messages, topics
 from cable_lift_common.wire.mavlink import TRACKER_SYSTEM
+
+from .scene_messages import CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
 
 CHUNK_SIZE = 64 * 1024  # uncompressed chunk bound: at most this much is lost when the process dies
 CHUNK_MARGIN = 4 * 1024  # the writer closes a chunk after the message that crosses its target, so aim below
@@ -77,11 +79,6 @@ def mavlink_topic(system_id: int, link: str, to_vehicle: bool, msg_type: str) ->
     return f"/mavlink/{who}/{link}/{'rx' if to_vehicle else 'tx'}/{msg_type}"
 
 
-def _timestamp(ns: int) -> Timestamp:
-    """A Foxglove timestamp from ns of simulated time."""
-    return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
-
-
 def _transform(stamp: Timestamp, child: str, position: Sequence[float], quat_wxyz: Sequence[float]) -> FrameTransform:
     """world -> child (Foxglove's quaternion is x, y, z, w)."""
     w, x, y, z = quat_wxyz
@@ -92,7 +89,7 @@ def _transform(stamp: Timestamp, child: str, position: Sequence[float], quat_wxy
 
 def frame_transforms(truth: Any, ns: int) -> FrameTransforms:
     """world -> payload and world -> uav<i> (i = 1..n) from one GroundTruth."""
-    stamp = _timestamp(ns)
+    stamp = foxglove_timestamp(ns)
     tfs = [_transform(stamp, "payload", truth.payload_position, truth.payload_quaternion_wxyz)]
     for i in range(len(truth.uav_positions) // 3):
         tfs.append(_transform(stamp, f"uav{i + 1}", truth.uav_positions[3 * i:3 * i + 3],
@@ -102,14 +99,15 @@ def frame_transforms(truth: Any, ns: int) -> FrameTransforms:
 
 def event_log(event: Any, ns: int) -> Log:
     """An Event as a Foxglove Log: name = source, message = [kind] text."""
-    return Log(timestamp=_timestamp(ns), level=LEVELS.get(event.level, LogLevel.Unknown), name=event.source,
+    return Log(timestamp=foxglove_timestamp(ns), level=LEVELS.get(event.level, LogLevel.Unknown), name=event.source,
                message=f"[{event.kind}] {event.text}")
 
 
 class Recorder:
     """One MCAP file per run, fed by zenoh subscriptions to every stream and by the ground station's calls."""
 
-    def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None) -> None:
+    def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None,
+                 cables: CableScene | None = None) -> None:
         self._context = foxglove.Context()  # our own: nothing logged here reaches another sink of the process
         options = foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_SIZE - CHUNK_MARGIN,
                                                  compression=foxglove.mcap.MCAPCompression.Zstd)
@@ -121,6 +119,8 @@ class Recorder:
         self._counts_lock = threading.Lock()
         self._tf = FrameTransformsChannel(TF_TOPIC, context=self._context)
         self._events = LogChannel(EVENTS_TOPIC, context=self._context)
+        self._cables = cables  # with it, every GroundTruth also draws the cables on /scene/cables
+        self._cable_channel = SceneUpdateChannel(CABLES_TOPIC, context=self._context) if cables else None
         self._origin: float | None = None
         self._held_chunks: list[bytes] = []
         self._error: BaseException | None = None
@@ -151,6 +151,12 @@ class Recorder:
             raise RuntimeError("the recorder is closed")
         sha256 = hashlib.sha256(text.encode("utf-8")).hexdigest()
         self._writer.write_metadata("mission", {"text": text, "sha256": sha256, "path": path})
+
+    def log_plan(self, scene: Any) -> None:
+        """Record the plan's SceneUpdate (scene_messages.plan_scene) once, on /plan/scene at log time 0."""
+        if self._closed:
+            raise RuntimeError("the recorder is closed")
+        self._log(PLAN_TOPIC, SceneUpdateChannel(PLAN_TOPIC, context=self._context), scene, 0)
 
     def counts(self) -> dict[str, int]:
         """Messages written so far, per MCAP topic."""
@@ -221,13 +227,20 @@ class Recorder:
         self._guarded(self._write_held_chunks, self._origin or 0.0)
 
     def _drain_subscriptions(self) -> bool:
-        """Handle every sample waiting in the subscriptions' FIFOs; True when there was any."""
+        """Handle every sample waiting in the subscriptions' FIFOs, one per stream in turn, so the file stays in
+        about simulated-time order across streams even when the writer lags (a file cut by a crash then holds
+        every stream up to about the same time); True when there was any."""
         any_sample = False
-        for subscriber, handler in self._subscribers:
-            while (sample := subscriber.try_recv()) is not None:
-                self._handle((handler, sample.payload.to_bytes()))
-                any_sample = True
-        return any_sample
+        while True:
+            got = False
+            for subscriber, handler in self._subscribers:
+                sample = subscriber.try_recv()
+                if sample is not None:
+                    self._handle((handler, sample.payload.to_bytes()))
+                    got = True
+            if not got:
+                return any_sample
+            any_sample = True
 
     def _handle(self, item: tuple[Callable[[bytes], None], bytes]) -> None:
         """Write one queued message, or count it dropped when close gave up waiting."""
@@ -277,6 +290,8 @@ class Recorder:
         for truth in messages.decode("GroundTruthBatch", data).ticks:
             ns = self._write_verbatim(topic, "GroundTruth", truth.SerializeToString(), truth.t)
             self._log(TF_TOPIC, self._tf, frame_transforms(truth, ns), ns)
+            if self._cables is not None:
+                self._log(CABLES_TOPIC, self._cable_channel, self._cables.update(truth, ns), ns)
 
     def _on_control(self, topic: str, data: bytes) -> None:
         """Each ControlOutput of a batch as its own message; the first one tracking fixes the mission origin."""

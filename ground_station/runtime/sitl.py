@@ -32,6 +32,7 @@ from cable_lift_common.wire.zenoh_session import open_session
 
 from .children import Children
 from .recorder import Recorder
+from .scene_messages import CableScene, plan_scene
 from .uploader import SetpointUploader
 
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
@@ -187,10 +188,14 @@ class SitlFlight:
         session = open_session(listen=[self.endpoint])
         recorder = None
         try:
+            lim = self.mission.limits
             recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
                                                          "trajectory": str(self.trajectory_path),
-                                                         "mode": "realtime" if self.opts.realtime else "lockstep"})
+                                                         "mode": "realtime" if self.opts.realtime else "lockstep"},
+                                cables=CableScene(self.mission.system.attach_points, lim.tension_min,
+                                                  lim.tension_max))
             recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
+            recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json"))
             subscriptions = self._subscribe(session)
             if not self.opts.attach:
                 self._start_children()
