@@ -21,6 +21,7 @@ from sitl_helpers import free_port_base
 
 from cable_lift_common.flight.from_mcap import read_run
 from cable_lift_common.flight.mcap_reader import read_messages
+from ground_station.runtime.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
 FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
@@ -108,7 +109,7 @@ def test_every_channel_decodes_with_its_own_schema_by_mcap_s_decoder_and_foxglov
             elif channel.topic == "/scene/cables" and cables is None:
                 cables = decoded
     assert seen == mcap_counts(path)
-    assert seen["/scene/cables"] == seen["/sim/truth"] and seen["/plan/scene"] == 1
+    assert seen["/scene/cables"] == len(range(0, seen["/sim/truth"], CABLE_EVERY)) and seen["/plan/scene"] == 1
     parts = {e.id: e for e in plan.entities}
     mission_boxes = QUICK.read_text().count("[[obstacles.box]]")
     path_json = json.loads((REPO / "tests" / "data" / "quick_small_path.json").read_text())

@@ -125,8 +125,9 @@ def _add_files(pool: descriptor_pool.DescriptorPool, fds: descriptor_pb2.FileDes
 
 
 @cache
-def _message_class(schema_data: bytes, schema_name: str) -> Any:
-    """The protobuf class of `schema_name` built from a FileDescriptorSet alone (its own pool: no clashes)."""
+def protobuf_class(schema_data: bytes, schema_name: str) -> Any:
+    """The protobuf class of `schema_name` built from a FileDescriptorSet alone (its own pool: no clashes): how
+    a file's schema decodes, and how a writer fills a Foxglove schema with protobuf's fast encoder."""
     fds = descriptor_pb2.FileDescriptorSet.FromString(schema_data)
     pool = descriptor_pool.DescriptorPool()
     _add_files(pool, fds)
@@ -135,4 +136,4 @@ def _message_class(schema_data: bytes, schema_name: str) -> Any:
 
 def decode_with_schema(schema_data: bytes, schema_name: str, data: bytes) -> Any:
     """Decode one protobuf message from its MCAP schema (a serialized FileDescriptorSet) and schema name."""
-    return _message_class(bytes(schema_data), schema_name).FromString(bytes(data))
+    return protobuf_class(bytes(schema_data), schema_name).FromString(bytes(data))

@@ -33,7 +33,7 @@ from foxglove.messages import (
 from cable_lift_common.wire import mavlink_schema, messages, topics
 from cable_lift_common.wire.mavlink import TRACKER_SYSTEM
 
-from .scene_messages import CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
+from .scene_messages import CABLE_EVERY, CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
 
 CHUNK_SIZE = 64 * 1024  # uncompressed chunk bound: at most this much is lost when the process dies
 CHUNK_MARGIN = 4 * 1024  # the writer closes a chunk after the message that crosses its target, so aim below
@@ -119,8 +119,9 @@ class Recorder:
         self._counts_lock = threading.Lock()
         self._tf = FrameTransformsChannel(TF_TOPIC, context=self._context)
         self._events = LogChannel(EVENTS_TOPIC, context=self._context)
-        self._cables = cables  # with it, every GroundTruth also draws the cables on /scene/cables
-        self._cable_channel = SceneUpdateChannel(CABLES_TOPIC, context=self._context) if cables else None
+        self._cables = cables  # with it, every CABLE_EVERY-th GroundTruth also draws the cables on /scene/cables
+        self._cable_channel = None if cables is None else self._channel(CABLES_TOPIC, CableScene.SCHEMA.name,
+                                                                          bytes(CableScene.SCHEMA.data))
         self._origin: float | None = None
         self._held_chunks: list[bytes] = []
         self._error: BaseException | None = None
@@ -290,7 +291,7 @@ class Recorder:
         for truth in messages.decode("GroundTruthBatch", data).ticks:
             ns = self._write_verbatim(topic, "GroundTruth", truth.SerializeToString(), truth.t)
             self._log(TF_TOPIC, self._tf, frame_transforms(truth, ns), ns)
-            if self._cables is not None:
+            if self._cables is not None and truth.tick % CABLE_EVERY == 0:
                 self._log(CABLES_TOPIC, self._cable_channel, self._cables.update(truth, ns), ns)
 
     def _on_control(self, topic: str, data: bytes) -> None:

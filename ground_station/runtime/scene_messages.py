@@ -4,8 +4,10 @@
   Stage I path and its tube (a sphere per waypoint, of its clearance radius) when the run has a path.json,
   the Stage II reference (a line) and its planned cable forces (a segment per cable every second, from the
   payload along T_i q_i at FORCE_SCALE m/N).
-- `CableScene.update`, per tick on /scene/cables: each cable from its attach point to its UAV, coloured from
-  T_l (green) to T_u (red).
+- `CableScene.update`, every CABLE_EVERY-th tick on /scene/cables: each cable from its attach point to its
+  UAV, coloured from T_l (green) to T_u (red), as protobuf bytes of Foxglove's schema. Every tick cost the
+  lockstep flight about 15 % of its speed (x10.0 to x10.8 against x11.5 to x12.4 without, paper mission);
+  the poses on /tf stay at every tick.
 All in frame "world" (ENU), the parent of /tf's payload and uav<i> frames.
 """
 
@@ -32,6 +34,7 @@ from foxglove.messages import (
 )
 
 from cable_lift_common.flight.from_mcap import PLAN_TOPIC as FROM_MCAP_PLAN_TOPIC
+from cable_lift_common.flight.mcap_reader import protobuf_class
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference
 from cable_lift_common.so3 import quat_wxyz_to_rot
@@ -40,6 +43,7 @@ from cable_lift_common.vec_kernels import quats_of_rots
 PLAN_TOPIC, CABLES_TOPIC = FROM_MCAP_PLAN_TOPIC, "/scene/cables"
 FORCE_SCALE = 0.05  # m per N of planned cable force
 REFERENCE_RATE_HZ = 10.0  # samples of the reference line
+CABLE_EVERY = 10  # ticks between two cable scenes (10 Hz at the default 100 Hz controller)
 FRAME = "world"
 
 OBSTACLE, WORKSPACE, TUBE = Color(r=0.6, g=0.6, b=0.65, a=0.9), Color(r=0.4, g=0.4, b=0.4, a=1.0), \
@@ -109,20 +113,37 @@ def plan_scene(mission: Mission, reference: PayloadReference, path_json: Path | 
 
 
 class CableScene:
-    """The cables of one tick as a SceneUpdate: attach point (payload pose and rho_i) to UAV, tension-coloured."""
+    """The cables of one tick as an encoded SceneUpdate: attach point (payload pose and rho_i) to UAV, coloured
+    from T_l to T_u. Filled into one protobuf message built from Foxglove's own schema and serialized by
+    protobuf's encoder: a fifth of the cost of building foxglove-sdk's objects each tick (measured)."""
+
+    SCHEMA = SceneUpdate.get_schema()
 
     def __init__(self, attach_points: np.ndarray, tension_min: float, tension_max: float) -> None:
         self.attach_points = np.asarray(attach_points, dtype=float)
         self.low, self.high = float(tension_min), float(tension_max)
+        self._message = protobuf_class(bytes(self.SCHEMA.data), self.SCHEMA.name)()
+        entity = self._message.entities.add(frame_id=FRAME, id="cables")
+        self._stamp = entity.timestamp
+        self._line = entity.lines.add(thickness=0.03, scale_invariant=False)
+        self._line.type = self._line.LINE_LIST
+        n = len(self.attach_points)
+        for _ in range(2 * n):
+            self._line.points.add()
+            self._line.colors.add(b=0.15, a=1.0)
 
-    def update(self, truth: Any, ns: int) -> SceneUpdate:
-        """From one GroundTruth (payload pose, UAV positions, tensions)."""
+    def update(self, truth: Any, ns: int) -> bytes:
+        """The encoded SceneUpdate of one GroundTruth (payload pose, UAV positions, tensions)."""
         r = quat_wxyz_to_rot(truth.payload_quaternion_wxyz)
-        attach = np.asarray(truth.payload_position) + self.attach_points @ r.T
-        uavs = np.asarray(truth.uav_positions).reshape(-1, 3)
-        points = np.stack([attach, uavs], axis=1).reshape(-1, 3)
-        share = np.clip((np.asarray(truth.tensions) - self.low) / (self.high - self.low), 0.0, 1.0)
-        colors = [Color(r=float(s), g=0.8 * (1.0 - float(s)), b=0.15, a=1.0) for s in share for _ in range(2)]
-        line = LinePrimitive(type=LinePrimitiveLineType.LineList, points=_points(points), colors=colors,
-                             thickness=0.03, scale_invariant=False)
-        return SceneUpdate(entities=[_entity("cables", ns, lines=[line])])
+        attach = (np.asarray(truth.payload_position) + self.attach_points @ r.T).tolist()
+        uavs = truth.uav_positions
+        share = np.clip((np.asarray(truth.tensions) - self.low) / (self.high - self.low), 0.0, 1.0).tolist()
+        self._stamp.seconds, self._stamp.nanos = ns // 1_000_000_000, ns % 1_000_000_000
+        points, colors = self._line.points, self._line.colors
+        for i, s in enumerate(share):
+            a, u = points[2 * i], points[2 * i + 1]
+            a.x, a.y, a.z = attach[i]
+            u.x, u.y, u.z = uavs[3 * i], uavs[3 * i + 1], uavs[3 * i + 2]
+            for c in (colors[2 * i], colors[2 * i + 1]):
+                c.r, c.g = s, 0.8 * (1.0 - s)
+        return self._message.SerializeToString()
