@@ -12,6 +12,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
 import rerun as rr
 from conftest import REPO
@@ -20,7 +21,7 @@ from mcap_protobuf.decoder import DecoderFactory
 from sitl_helpers import free_port_base
 
 from cable_lift_common.flight.from_mcap import read_run
-from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
 from ground_station.runtime.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
@@ -174,3 +175,22 @@ def test_what_is_not_a_flight_log_gets_one_clear_error(make, tmp_path):
     proc = ground_station("review", str(target), "--rrd", str(tmp_path / "o.rrd"))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "review:" in proc.stderr and len(proc.stderr.strip().splitlines()) <= 4
+
+
+def test_the_plan_scene_holds_the_stage1_tree_when_the_run_planned():
+    from cable_lift_common.analytic_reference import AnalyticReference, Line
+    from cable_lift_common.mission import load_mission
+    from ground_station.runtime.scene_messages import plan_scene
+
+    mission = load_mission(QUICK)
+    reference = AnalyticReference([Line(mission.tracking_start, mission.tracking_start + [2.0, 0.0, 0.0])],
+                                  mission.system, 2.0, 1.0)
+    segments = np.array([[[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]], [[1.0, 0.0, 1.0], [1.0, 2.0, 1.0]]])
+    def entities(scene) -> dict:
+        schema = scene.get_schema()
+        return {e.id: e for e in decode_with_schema(bytes(schema.data), schema.name, scene.encode()).entities}
+
+    parts = entities(plan_scene(mission, reference, None, segments))
+    tree = parts["stage1_tree"].lines[0]
+    assert [(p.x, p.y, p.z) for p in tree.points] == [tuple(p) for p in segments.reshape(-1, 3)]
+    assert "tube" not in parts and "stage1_tree" not in entities(plan_scene(mission, reference, None))

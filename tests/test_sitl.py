@@ -186,7 +186,8 @@ def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orp
     assert "onboard" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) <= 2, err  # one paragraph
     assert (tmp_path / "run" / "check.json").is_file()
-    assert read_messages(tmp_path / "run" / "flight.mcap") is not None
+    stream = read_messages(tmp_path / "run" / "flight.mcap")  # a run that ends in an error still finishes its file
+    assert sum(1 for _ in stream) > 0 and not stream.truncated
     assert not processes_with(f"--port-base {base}")
 
 

@@ -59,15 +59,17 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "check.json", report["check"])
     console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
                   f"r_min {report['check']['r_min_m']:.3f} m")
+    tree_segments = None
     if args.trajectory:
         trajectory = Path(args.trajectory)  # checked by SitlFlight before any child starts
     else:
         plan, stage2 = plan_and_smooth(mission, out, console)
         report["stage1"], report["stage2"] = plan.metrics, stage2.summary()
         trajectory = Path(stage2.files["trajectory"])
+        tree_segments = plan.tree.positions[plan.tree.edges()]  # (E, 2, 3), for the plan in the log
     opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
                        zenoh_endpoint=args.zenoh)
-    result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console).fly()
+    result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console, tree_segments).fly()
     metrics = tracking_metrics(mission, result.log)
     report["tracking"] = metrics["tracking"]
     report["runtime"] = result.runtime

@@ -4,7 +4,7 @@ series (Figs. 4 to 8), laid out by a blueprint.
 Entities: `world/obstacles` and `world/workspace` (boxes), `world/reference` and `world/flown` (the payload's
 planned and flown paths), `world/payload` and `world/uav<i>` (Transform3D per tick, with a box each),
 `world/cables` (a line per cable and tick, coloured by tension from T_l green to T_u red), `world/plan/...`
-(the Stage I path, its tube and the planned cable forces, when the log holds the plan); `plots/position`,
+(the Stage I tree, path and tube and the planned cable forces, when the log holds the plan); `plots/position`,
 `plots/attitude`, `plots/config_errors` (log10), `plots/swing`, `plots/tension` (with T_l and T_u),
 `plots/thrust`; `events` (TextLog). Everything per tick goes in with `send_columns`, one call per entity.
 """
@@ -125,7 +125,7 @@ def _points(line: Any) -> np.ndarray:
 
 
 def _plan(rec: rr.RecordingStream, plan: Any) -> None:
-    """The plan the log recorded (/plan/scene): Stage I path and tube, the planned cable forces."""
+    """The plan the log recorded (/plan/scene): Stage I tree, path and tube, the planned cable forces."""
     entities = {e.id: e for e in plan.entities}
     if "tube" in entities:
         spheres = entities["tube"].spheres
@@ -136,6 +136,10 @@ def _plan(rec: rr.RecordingStream, plan: Any) -> None:
     if "stage1_path" in entities:
         rec.log("world/plan/stage1_path", rr.LineStrips3D([_points(entities["stage1_path"].lines[0])],
                                                           colors=[30, 130, 30, 255], radii=0.03), static=True)
+    if "stage1_tree" in entities:
+        segments = _points(entities["stage1_tree"].lines[0]).reshape(-1, 2, 3)
+        rec.log("world/plan/stage1_tree", rr.LineStrips3D(segments, colors=[80, 130, 200, 120], radii=0.005),
+                static=True)
     if "planned_cable_forces" in entities:
         segments = _points(entities["planned_cable_forces"].lines[0]).reshape(-1, 2, 3)
         rec.log("world/plan/cable_forces", rr.LineStrips3D(segments, colors=[200, 80, 0, 255], radii=0.01),

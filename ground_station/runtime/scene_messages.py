@@ -1,13 +1,14 @@
 """Foxglove SceneUpdates for the run's log, so Foxglove's 3D panel draws what rerun's review draws.
 
-- `plan_scene`, once per run on /plan/scene: the obstacles (oriented cubes) and the workspace (edges), the
-  Stage I path and its tube (a sphere per waypoint, of its clearance radius) when the run has a path.json,
-  the Stage II reference (a line) and its planned cable forces (a segment per cable every second, from the
-  payload along T_i q_i at FORCE_SCALE m/N).
-- `CableScene.update`, every CABLE_EVERY-th tick on /scene/cables: each cable from its attach point to its
-  UAV, coloured from T_l (green) to T_u (red), as protobuf bytes of Foxglove's schema. Every tick cost the
-  lockstep flight about 15 % of its speed (x10.0 to x10.8 against x11.5 to x12.4 without, paper mission);
-  the poses on /tf stay at every tick.
+- `plan_scene`, once per run on /plan/scene: the obstacles (oriented cubes) and the workspace (edges);
+  the Stage I tree (its edges, when the run planned); the Stage I path and its tube (a sphere per
+  waypoint, of its clearance radius) when the run has a path.json; the Stage II reference (a line)
+  and its planned cable forces (a segment per cable every second, from the payload along T_i q_i at
+  FORCE_SCALE m/N).
+- `CableScene.update`, every CABLE_EVERY-th tick on /scene/cables: each cable from its attach point to
+  its UAV, coloured from T_l (green) to T_u (red), as protobuf bytes of Foxglove's schema. Every tick
+  cost the lockstep flight about 15 % of its speed (x10.0 to x10.8 against x11.5 to x12.4 without,
+  paper mission); the poses on /tf stay at every tick.
 All in frame "world" (ENU), the parent of /tf's payload and uav<i> frames.
 """
 
@@ -50,6 +51,7 @@ OBSTACLE, WORKSPACE, TUBE = Color(r=0.6, g=0.6, b=0.65, a=0.9), Color(r=0.4, g=0
     Color(r=0.2, g=0.7, b=0.3, a=0.15)
 PATH, REFERENCE, FORCE = Color(r=0.1, g=0.5, b=0.1, a=1.0), Color(r=0.1, g=0.1, b=0.1, a=1.0), \
     Color(r=0.8, g=0.3, b=0.0, a=1.0)
+TREE = Color(r=0.3, g=0.5, b=0.8, a=0.5)
 
 
 def foxglove_timestamp(ns: int) -> Timestamp:
@@ -81,8 +83,10 @@ def _workspace_edges(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     return np.array([c[j] for edge in edges for j in edge])
 
 
-def plan_scene(mission: Mission, reference: PayloadReference, path_json: Path | None, ns: int = 0) -> SceneUpdate:
-    """The plan as Foxglove draws it (see the module docstring)."""
+def plan_scene(mission: Mission, reference: PayloadReference, path_json: Path | None,
+               tree_segments: np.ndarray | None = None, ns: int = 0) -> SceneUpdate:
+    """The plan as Foxglove draws it (see the module docstring); `tree_segments` (E, 2, 3): the Stage I tree's
+    edges, when this run planned."""
     world = mission.world
     quats = quats_of_rots(np.ascontiguousarray(world.rotations)) if len(world.boxes) else np.zeros((0, 4))
     cubes = [CubePrimitive(pose=_pose(c, q), size=Vector3(x=float(2 * h[0]), y=float(2 * h[1]), z=float(2 * h[2])),
@@ -99,6 +103,10 @@ def plan_scene(mission: Mission, reference: PayloadReference, path_json: Path | 
                    for p, r in zip(waypoints, radii)]
         entities += [_entity("stage1_path", ns, lines=[_line(LinePrimitiveLineType.LineStrip, waypoints, PATH, 0.04)]),
                      _entity("tube", ns, spheres=spheres)]
+    if tree_segments is not None and len(tree_segments):
+        entities.append(_entity("stage1_tree", ns, lines=[_line(LinePrimitiveLineType.LineList,
+                                                                np.asarray(tree_segments).reshape(-1, 3), TREE,
+                                                                0.01)]))
     times = np.append(np.arange(0.0, reference.duration, 1.0 / REFERENCE_RATE_HZ), reference.duration)
     samples = [reference.sample(float(t)) for t in times]
     line = np.array([s.position for s in samples])

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
@@ -86,8 +87,9 @@ class SitlFlight:
     """One run: session, recorder, children, upload, watch."""
 
     def __init__(self, mission: Mission, mission_path: Path, trajectory_path: Path, out: Path, opts: SitlOptions,
-                 console: Console) -> None:
+                 console: Console, tree_segments: np.ndarray | None = None) -> None:
         self.mission, self.mission_path, self.trajectory_path = mission, mission_path, trajectory_path
+        self.tree_segments = tree_segments  # the Stage I tree's edges (E, 2, 3) for the log, when fly planned
         self.out, self.opts, self.console = out, opts, console
         self.ports, self.endpoint = run_ports(mission, opts.port_base, opts.zenoh_endpoint)
         self.trajectory = load_for_mission(trajectory_path, mission, "--trajectory")
@@ -195,7 +197,8 @@ class SitlFlight:
                                 cables=CableScene(self.mission.system.attach_points, lim.tension_min,
                                                   lim.tension_max))
             recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
-            recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json"))
+            recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json",
+                                         self.tree_segments))
             subscriptions = self._subscribe(session)
             if not self.opts.attach:
                 self._start_children()
