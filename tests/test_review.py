@@ -194,3 +194,9 @@ def test_the_plan_scene_holds_the_stage1_tree_when_the_run_planned():
     tree = parts["stage1_tree"].lines[0]
     assert [(p.x, p.y, p.z) for p in tree.points] == [tuple(p) for p in segments.reshape(-1, 3)]
     assert "tube" not in parts and "stage1_tree" not in entities(plan_scene(mission, reference, None))
+
+
+def test_spawn_without_a_display_says_how_to_save_instead(flight):
+    proc = ground_station("review", str(flight), "--spawn")  # ground_station() clears DISPLAY and WAYLAND_DISPLAY
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "no display" in proc.stderr and "--rrd FILE" in proc.stderr

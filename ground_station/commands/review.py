@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 from pathlib import Path
 
 import rerun as rr
@@ -62,8 +63,9 @@ def _print_summary(console: Console, reviewed: ReviewedRun, summary: LogSummary)
                   f"{escape(meta.get('mode', '?'))}, {summary.messages} messages over {summary.duration_s:.2f} s "
                   f"of simulated time ({summary.first_s:.2f} .. {summary.last_s:.2f} s)")
     table = Table(title="channels")
-    for column in ("topic", "messages", "rate Hz", "gaps > 2 periods", "longest gap s"):
-        table.add_column(column, justify="left" if column == "topic" else "right")
+    table.add_column("topic", overflow="fold")
+    for column in ("messages", "rate Hz", "gaps > 2 periods", "longest gap s"):
+        table.add_column(column, justify="right")
     for c in summary.channels:
         table.add_row(escape(c.topic), str(c.count), f"{1.0 / c.period_s:.1f}" if c.period_s else "-",
                       str(c.gaps) if c.period_s else "-", f"{c.longest_gap_s:.3f}" if c.gaps else "-")
@@ -97,20 +99,35 @@ def _figures(console: Console, reviewed: ReviewedRun, out: Path) -> None:
         console.print(f"wrote {escape(str(path))}")
 
 
+def _spawn_viewer(rec: rr.RecordingStream) -> None:
+    """Open a rerun viewer for `rec`: the one installed beside this Python (rerun-sdk ships it), else PATH's."""
+    if not _has_display():
+        raise UserError("review --spawn: no display here (DISPLAY and WAYLAND_DISPLAY are unset) for a viewer; "
+                        "save the recording with --rrd FILE and open it with `rerun FILE` where one runs")
+    beside = Path(sys.executable).with_name("rerun")
+    try:
+        rr.spawn(executable_path=str(beside) if beside.is_file() else None, recording=rec)
+    except RuntimeError as exc:
+        raise UserError(f"review --spawn: cannot start a rerun viewer ({str(exc).splitlines()[0]}); save the "
+                        "recording with --rrd FILE instead") from None
+
+
 def _recording(console: Console, args: argparse.Namespace, reviewed: ReviewedRun, out: Path) -> None:
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=reviewed.mcap.resolve().as_posix())
-    if args.spawn:
-        rec.spawn()
     target = Path(args.rrd) if args.rrd else (None if args.spawn or _has_display() else out / "review.rrd")
-    if target is None and not args.spawn:
-        rec.spawn()
+    if args.spawn or target is None:
+        _spawn_viewer(rec)
     if target is not None:
         if target.is_dir():
             raise UserError(f"review: --rrd {target} is a directory; give a file name such as review.rrd")
         target.parent.mkdir(parents=True, exist_ok=True)
         rec.save(str(target))
-    record_run(rec, reviewed.record, reviewed.mission)
-    rec.flush()
+    try:
+        record_run(rec, reviewed.record, reviewed.mission)
+        rec.flush()
+    except RuntimeError as exc:  # a viewer that died (no window) or never listened
+        raise UserError(f"review: the rerun viewer did not take the recording ({str(exc).splitlines()[0]}); save "
+                        "it with --rrd FILE instead") from None
     if target is not None:
         rec.disconnect()
         console.print(f"wrote {escape(str(target))} (open it with `rerun {escape(str(target))}`)")
