@@ -284,3 +284,12 @@ def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(tr
     topics = {m.topic for m in log}
     assert not log.truncated and "/onboard/status" in topics  # a finished, valid file with what was recorded
     assert not processes_with(f"--port-base {base}")
+
+
+def test_no_record_flies_without_a_log_and_reports_only_the_runtime(trajectory, tmp_path):
+    proc = fly(trajectory, tmp_path / "run", free_port_base(), "--no-record")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "run" / "fly.json").read_text())
+    assert not (tmp_path / "run" / "flight.mcap").exists() and report["tracking"] is None
+    assert report["files"]["mcap"] is None and report["runtime"]["real_time_factor"] > 1.0
+    assert report["runtime"]["setpoint_chunks"]["acknowledged"] == report["runtime"]["setpoint_chunks"]["sent"]

@@ -42,6 +42,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime")
     p.add_argument("--attach", action="store_true", help="use a sim-bridge and an onboard already running "
                    "(started with the same mission and --port-base)")
+    p.add_argument("--no-record", action="store_true", help="fly without writing flight.mcap, so without tracking "
+                   "metrics or plots (they come from the log): to measure what recording costs")
     add_port_arguments(p, "the zenoh endpoint this ground station listens on")
     p.set_defaults(run=run)
 
@@ -68,14 +70,13 @@ def run(args: argparse.Namespace) -> int:
         trajectory = Path(stage2.files["trajectory"])
         tree_segments = plan.tree.positions[plan.tree.edges()]  # (E, 2, 3), for the plan in the log
     opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
-                       zenoh_endpoint=args.zenoh)
+                       zenoh_endpoint=args.zenoh, record=not args.no_record)
     result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console, tree_segments).fly()
-    metrics = tracking_metrics(mission, result.log)
-    report["tracking"] = metrics["tracking"]
+    report["tracking"] = tracking_metrics(mission, result.log)["tracking"] if result.log is not None else None
     report["runtime"] = result.runtime
     report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
-    plots = write_plots(mission, result.log, out)
-    report["files"] = {"mcap": str(result.mcap), "plots": [str(p) for p in plots]}
+    plots = write_plots(mission, result.log, out) if result.log is not None else []
+    report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
     if args.json:
         write_json(args.json, report)
@@ -97,9 +98,12 @@ def _summary(report: dict, out: Path) -> Table:
         t.add_row("Stage II", f"{s2['status']}, {'verified' if s2['verified'] else 'NOT verified'}, "
                   f"{s2['duration_s']:.1f} s, tension {s2['min_tension_n']:.1f}..{s2['max_tension_n']:.1f} N")
     tr, rt = report["tracking"], report["runtime"]
-    t.add_row("SITL flight", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "
-              f"attitude RMS {tr['att_rms_deg']:.2f} deg, swing max {tr['max_swing_deg']:.1f} deg, "
-              f"slack {tr['slack_events']}, collision-free {tr['collision_free']}")
+    if tr is None:
+        t.add_row("SITL flight", "not recorded (--no-record): no tracking figures")
+    else:
+        t.add_row("SITL flight", f"position RMS {100 * tr['pos_rms_m']:.2f} cm (max {100 * tr['pos_max_m']:.2f}), "
+                  f"attitude RMS {tr['att_rms_deg']:.2f} deg, swing max {tr['max_swing_deg']:.1f} deg, "
+                  f"slack {tr['slack_events']}, collision-free {tr['collision_free']}")
     chunks = rt["setpoint_chunks"]
     t.add_row("runtime", f"{rt['mode']}, x{rt['real_time_factor']:.1f} real time ({report['sim_time_s']:.1f} s in "
               f"{report['wall_time_s']:.1f} s); setpoint chunks {chunks['acknowledged']}/{chunks['sent']} "

@@ -56,6 +56,7 @@ class SitlOptions:
     attach: bool = False
     port_base: int | None = None
     zenoh_endpoint: str | None = None
+    record: bool = True  # False: no flight.mcap (and so no tracking metrics): how the recorder's cost is measured
 
 
 @dataclass
@@ -74,11 +75,11 @@ class Watch:
 
 @dataclass
 class SitlResult:
-    """A finished SITL flight: the FlightLog (from the MCAP) and the runtime figures."""
+    """A finished SITL flight: the FlightLog (from the MCAP) and the runtime figures (no log without a recording)."""
 
-    log: FlightLog
+    log: FlightLog | None
     runtime: dict[str, Any]
-    mcap: Path
+    mcap: Path | None
     sim_time_s: float
     wall_time_s: float
 
@@ -190,15 +191,8 @@ class SitlFlight:
         session = open_session(listen=[self.endpoint])
         recorder = None
         try:
-            lim = self.mission.limits
-            recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
-                                                         "trajectory": str(self.trajectory_path),
-                                                         "mode": "realtime" if self.opts.realtime else "lockstep"},
-                                cables=CableScene(self.mission.system.attach_points, lim.tension_min,
-                                                  lim.tension_max))
-            recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
-            recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json",
-                                         self.tree_segments))
+            if self.opts.record:
+                recorder = self._open_recorder(session, mcap)
             subscriptions = self._subscribe(session)
             if not self.opts.attach:
                 self._start_children()
@@ -216,6 +210,8 @@ class SitlFlight:
                 raise RuntimeFailure(f"children exited with {bad} after the flight (logs in {self.out})")
             for s in subscriptions:
                 s.undeclare()
+            if recorder is None:
+                return SitlResult(None, self._runtime(uploader, wall), None, self.flight_s, wall)
             recorder.close()
             log = flight_log_from_mcap(mcap, self.flight_s, self.rate, wall)
             return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall)
@@ -228,11 +224,27 @@ class SitlFlight:
                     self.console.print(f"[yellow]warning:[/yellow] the recorder reported: {exc}")
             session.close()
 
-    def _run(self, session: zenoh.Session, recorder: Recorder) -> tuple[float, Any]:
+    def _open_recorder(self, session: zenoh.Session, mcap: Path) -> Recorder:
+        """The run's recorder, with the mission, the plan and the cable scene."""
+        lim = self.mission.limits
+        recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
+                                                     "trajectory": str(self.trajectory_path),
+                                                     "mode": "realtime" if self.opts.realtime else "lockstep"},
+                            cables=CableScene(self.mission.system.attach_points, lim.tension_min, lim.tension_max))
+        try:
+            recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
+            recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json",
+                                         self.tree_segments))
+        except BaseException:
+            recorder.close()
+            raise
+        return recorder
+
+    def _run(self, session: zenoh.Session, recorder: Recorder | None) -> tuple[float, Any]:
         """Upload the lead, start, keep the stream ahead and watch until the onboard reports done."""
         rt = self.mission.spec.runtime
         uploader = SetpointUploader(session, self.trajectory, self.rate, rt.setpoint_chunk_s,
-                                    on_chunk=recorder.log_setpoint_chunk)
+                                    on_chunk=recorder.log_setpoint_chunk if recorder is not None else None)
         uploader.upload_until(min(rt.setpoint_lead_s, uploader.duration))
         ok, reason = self._command(session, topics.ONBOARD_COMMAND, "start", uploader.trajectory_id)
         if not ok:
