@@ -96,3 +96,12 @@ def quats_of_rots(r):
     for i in range(r.shape[0]):
         quat_of_rot(r[i], out[i])
     return out
+
+
+@njit(cache=True)
+def rots_of_quats(q):
+    """(m, 3, 3) rotation matrices of quaternions q (m, 4) (w, x, y, z), each normalized first (rot_of_quat)."""
+    out = np.empty((q.shape[0], 3, 3))
+    for i in range(q.shape[0]):
+        rot_of_quat(q[i], out[i])
+    return out

@@ -25,16 +25,24 @@ def swing_angles_rad(cable_directions: Array) -> Array:
     return np.arccos(np.clip(cable_directions[..., 2], -1.0, 1.0))
 
 
+def cable_config_errors_of(q: Array, q_desired: Array) -> Array:
+    """(K, n) Psi_q = 1 - q_d . q per cable, from directions (K, n, 3) and their desired ones."""
+    return np.array([[config_error_s2(a, ad) for a, ad in zip(qs, qds)] for qs, qds in zip(q, q_desired)])
+
+
+def uav_config_errors_of(r: Array, r_desired: Array) -> Array:
+    """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV, from attitudes (K, n, 3, 3) and their desired ones."""
+    return np.array([[config_error_so3(a, ad) for a, ad in zip(rs, rds)] for rs, rds in zip(r, r_desired)])
+
+
 def cable_config_errors(log: FlightLog) -> Array:
-    """(K, n) Psi_q = 1 - q_d . q per cable."""
-    return np.array([[config_error_s2(q, qd) for q, qd in zip(qs, qds)]
-                     for qs, qds in zip(log.cable_directions, log.cable_directions_desired)])
+    """(K, n) Psi_q = 1 - q_d . q per cable of a flown log."""
+    return cable_config_errors_of(log.cable_directions, log.cable_directions_desired)
 
 
 def uav_config_errors(log: FlightLog) -> Array:
-    """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV."""
-    return np.array([[config_error_so3(r, rd) for r, rd in zip(rs, rds)]
-                     for rs, rds in zip(log.uav_rotations, log.uav_rotations_desired)])
+    """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV of a flown log."""
+    return uav_config_errors_of(log.uav_rotations, log.uav_rotations_desired)
 
 
 def collision_check(mission: Mission, log: FlightLog) -> tuple[bool, float]:

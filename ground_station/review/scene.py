@@ -18,9 +18,16 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from cable_lift_common.flight.from_mcap import RunRecord
-from cable_lift_common.flight.metrics import swing_angles_rad
+from cable_lift_common.flight.metrics import (
+    attitude_errors_rad,
+    cable_config_errors_of,
+    swing_angles_rad,
+    uav_config_errors_of,
+)
 from cable_lift_common.mission import Mission
-from cable_lift_common.vec_kernels import quats_of_rots
+from cable_lift_common.vec_kernels import quats_of_rots, rots_of_quats
+
+from ..runtime.scene_messages import attach_points_world, tension_share
 
 TIMELINE = "sim_time"
 UAV_HALF_SIZE = (0.25, 0.25, 0.05)  # m: a drawn quadrotor body, not a collision volume
@@ -28,12 +35,9 @@ LEVELS = {"info": "INFO", "warning": "WARN", "error": "ERROR"}
 
 
 def quaternions_to_rotations(q_wxyz: np.ndarray) -> np.ndarray:
-    """(K, 3, 3) rotation matrices of (K, 4) quaternions (w, x, y, z), normalized first."""
-    q = q_wxyz / np.linalg.norm(q_wxyz, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+    """(..., 3, 3) rotation matrices of quaternions (..., 4) (w, x, y, z), normalized first."""
+    q = np.ascontiguousarray(q_wxyz, dtype=float)
+    return rots_of_quats(q.reshape(-1, 4)).reshape(*q.shape[:-1], 3, 3)
 
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
@@ -42,7 +46,7 @@ def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
 
 def tension_colors(tensions: np.ndarray, t_low: float, t_high: float) -> np.ndarray:
     """RGBA (..., 4) uint8: green at T_l, red at T_u, clipped outside."""
-    s = np.clip((tensions - t_low) / (t_high - t_low), 0.0, 1.0)
+    s = tension_share(tensions, t_low, t_high)
     rgba = np.empty((*np.shape(tensions), 4), dtype=np.uint8)
     rgba[..., 0], rgba[..., 1], rgba[..., 2], rgba[..., 3] = 255 * s, 200 * (1 - s), 40, 255
     return rgba
@@ -81,7 +85,7 @@ def _scene(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
     world, sysp, lim = mission.world, mission.system, mission.limits
     if len(world.boxes):
         rec.log("world/obstacles", rr.Boxes3D(centers=world.centers, half_sizes=world.half_sizes,
-                                              quaternions=_xyzw(_quats(world.rotations)),
+                                              quaternions=_xyzw(quats_of_rots(world.rotations)),
                                               colors=[150, 150, 160, 255], fill_mode="solid"), static=True)
     rec.log("world/workspace", rr.Boxes3D(centers=[(world.lower + world.upper) / 2],
                                           half_sizes=[(world.upper - world.lower) / 2], colors=[90, 90, 90, 255]),
@@ -100,18 +104,12 @@ def _scene(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
         rec.send_columns(f"world/uav{i + 1}", _times(s.t),
                          rr.Transform3D.columns(translation=s.uav_positions[:, i],
                                                 quaternion=_xyzw(s.uav_quaternions[:, i])))
-    rotations = quaternions_to_rotations(s.quaternion)
-    attach = s.position[:, None, :] + np.einsum("kab,ib->kia", rotations, np.asarray(sysp.attach_points))
+    attach = attach_points_world(s.position, quaternions_to_rotations(s.quaternion), sysp.attach_points)
     strips = np.stack([attach, s.uav_positions], axis=2).reshape(-1, 2, 3)
     colors = tension_colors(s.tensions, lim.tension_min, lim.tension_max).reshape(-1, 4)
     rec.send_columns("world/cables", _times(s.t),
                      rr.LineStrips3D.columns(strips=strips, colors=colors, radii=np.full(len(strips), 0.015))
                      .partition([s.n] * len(s.t)))
-
-
-def _quats(rotations: np.ndarray) -> np.ndarray:
-    """(m, 4) quaternions (w, x, y, z) of rotation matrices (m, 3, 3)."""
-    return quats_of_rots(np.ascontiguousarray(rotations, dtype=float)) if len(rotations) else np.zeros((0, 4))
 
 
 def _series(rec: rr.RecordingStream, path: str, t: np.ndarray, values: np.ndarray, name: str,
@@ -156,12 +154,11 @@ def _plots(rec: rr.RecordingStream, s: _Series, mission: Mission) -> None:
                     (40, 40, 40))
     if len(rows):
         r, r_ref = quaternions_to_rotations(s.quaternion[rows]), quaternions_to_rotations(s.ref_quaternion)
-        cos = np.clip((np.einsum("kab,kab->k", r_ref, r) - 1.0) / 2.0, -1.0, 1.0)
-        _series(rec, "plots/attitude/error_deg", t_ref, np.degrees(np.arccos(cos)), "payload attitude error (deg)")
-        cable_err = 1.0 - np.einsum("kia,kia->ki", s.cable_desired, s.cable_directions[rows])
-        r_u = quaternions_to_rotations(s.uav_quaternions[rows])
-        r_ud = quaternions_to_rotations(s.uav_quaternions_desired)
-        uav_err = (3.0 - np.einsum("kiab,kiab->ki", r_ud, r_u)) / 2.0
+        _series(rec, "plots/attitude/error_deg", t_ref, np.degrees(attitude_errors_rad(r, r_ref)),
+                "payload attitude error (deg)")
+        cable_err = cable_config_errors_of(s.cable_directions[rows], s.cable_desired)
+        uav_err = uav_config_errors_of(quaternions_to_rotations(s.uav_quaternions[rows]),
+                                       quaternions_to_rotations(s.uav_quaternions_desired))
         for i in range(s.n):
             _series(rec, f"plots/config_errors/cable{i + 1}", t_ref, np.log10(np.maximum(cable_err[:, i], 1e-12)),
                     f"log10 cable {i + 1}: 1 - q_d.q")

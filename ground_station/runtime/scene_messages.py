@@ -54,6 +54,16 @@ PATH, REFERENCE, FORCE = Color(r=0.1, g=0.5, b=0.1, a=1.0), Color(r=0.1, g=0.1, 
 TREE = Color(r=0.3, g=0.5, b=0.8, a=0.5)
 
 
+def tension_share(tensions: np.ndarray, t_low: float, t_high: float) -> np.ndarray:
+    """Where each tension lies between T_l (0) and T_u (1), clipped: what a cable's colour shows."""
+    return np.clip((np.asarray(tensions, dtype=float) - t_low) / (t_high - t_low), 0.0, 1.0)
+
+
+def attach_points_world(positions: np.ndarray, rotations: np.ndarray, attach_points: np.ndarray) -> np.ndarray:
+    """(K, n, 3) cable attach points x_0 + R_0 rho_i in the world, for payload poses (K, 3) and (K, 3, 3)."""
+    return np.asarray(positions)[:, None, :] + np.einsum("kab,ib->kia", rotations, np.asarray(attach_points))
+
+
 def foxglove_timestamp(ns: int) -> Timestamp:
     """A Foxglove timestamp from ns of simulated time."""
     return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
@@ -88,7 +98,7 @@ def plan_scene(mission: Mission, reference: PayloadReference, path_json: Path | 
     """The plan as Foxglove draws it (see the module docstring); `tree_segments` (E, 2, 3): the Stage I tree's
     edges, when this run planned."""
     world = mission.world
-    quats = quats_of_rots(np.ascontiguousarray(world.rotations)) if len(world.boxes) else np.zeros((0, 4))
+    quats = quats_of_rots(world.rotations)
     cubes = [CubePrimitive(pose=_pose(c, q), size=Vector3(x=float(2 * h[0]), y=float(2 * h[1]), z=float(2 * h[2])),
                            color=OBSTACLE)
              for c, h, q in zip(world.centers, world.half_sizes, quats)]
@@ -143,9 +153,9 @@ class CableScene:
     def update(self, truth: Any, ns: int) -> bytes:
         """The encoded SceneUpdate of one GroundTruth (payload pose, UAV positions, tensions)."""
         r = quat_wxyz_to_rot(truth.payload_quaternion_wxyz)
-        attach = (np.asarray(truth.payload_position) + self.attach_points @ r.T).tolist()
+        attach = attach_points_world(np.asarray([truth.payload_position]), r[None], self.attach_points)[0].tolist()
         uavs = truth.uav_positions
-        share = np.clip((np.asarray(truth.tensions) - self.low) / (self.high - self.low), 0.0, 1.0).tolist()
+        share = tension_share(truth.tensions, self.low, self.high).tolist()
         self._stamp.seconds, self._stamp.nanos = ns // 1_000_000_000, ns % 1_000_000_000
         points, colors = self._line.points, self._line.colors
         for i, s in enumerate(share):

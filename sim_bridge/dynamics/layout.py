@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from cable_lift_common.compiled import njit
-from cable_lift_common.so3 import Array, cross
+from cable_lift_common.so3 import Array
 
 PAYLOAD_SIZE = 18
 CABLE_SIZE = 18
@@ -57,21 +57,22 @@ class SystemState:
         return SystemState(self.y.copy())
 
     def uav_positions(self, attach_points: Array, cable_lengths: Array) -> Array:
-        """(n, 3) UAV positions xi_i = xi_0 + R_0 rho_i + l_i q_i."""
-        return (self.payload_position + attach_points @ self.payload_rotation.T
-                + cable_lengths[:, None] * self.cable_directions)
+        """(n, 3) UAV positions xi_i = xi_0 + R_0 rho_i + l_i q_i (body_states)."""
+        return self._bodies(attach_points, cable_lengths)[0][:-1]
 
     def uav_velocities(self, attach_points: Array, cable_lengths: Array) -> Array:
-        """(n, 3) UAV velocities v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i)."""
-        arm = cross(self.payload_omega, attach_points) @ self.payload_rotation.T
-        dq = cross(self.cable_omegas, self.cable_directions)
-        return self.payload_velocity + arm + cable_lengths[:, None] * dq
+        """(n, 3) UAV velocities v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i) (body_states)."""
+        return self._bodies(attach_points, cable_lengths)[1][:-1]
+
+    def _bodies(self, attach_points: Array, cable_lengths: Array) -> tuple[Array, Array, Array, Array]:
+        return body_states(self.y, np.ascontiguousarray(attach_points, dtype=float),
+                           np.ascontiguousarray(cable_lengths, dtype=float))
 
 
 @njit(cache=True)
 def body_states(y, rho, lengths):
-    """Each body's (position, velocity, attitude FLU -> ENU, body rates), the n UAVs then the payload (n + 1 rows):
-    what SystemState.uav_positions and uav_velocities give, with the payload appended, in one call per tick."""
+    """Each body's (position, velocity, attitude FLU -> ENU, body rates), the n UAVs then the payload (n + 1 rows),
+    in one call per tick: xi_i = xi_0 + R_0 rho_i + l_i q_i, v_i = v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i)."""
     n = (y.shape[0] - PAYLOAD_SIZE) // CABLE_SIZE
     p, v, w = np.empty((n + 1, 3)), np.empty((n + 1, 3)), np.empty((n + 1, 3))
     r = np.empty((n + 1, 3, 3))
