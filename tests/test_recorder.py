@@ -10,9 +10,11 @@ import struct
 import time
 from collections import Counter
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import pytest
+from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from google.protobuf.message import DecodeError
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
@@ -22,11 +24,15 @@ from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messag
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import messages, topics
 from cable_lift_common.wire.mavlink_schema import (
-    frame_to_protobuf,
+    UNKNOWN,
+    frames_to_protobuf,
+    message_class,
     schema_name,
     to_protobuf,
 )
 from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
+from ground_station.runtime import transforms
+from ground_station.runtime.bench_recorder import published_samples, time_recorder
 from ground_station.runtime.recorder import CHUNK_SIZE, Recorder
 
 TICKS = 1500  # enough for about 40 chunks, so that a cut file loses some and keeps most
@@ -287,6 +293,44 @@ def test_tf_and_events_are_foxglove_messages(run):
     ])
 
 
+def test_hand_encoded_transforms_equal_foxglove_typed_message():
+    """The recorder's bytes parse (with the schema in the file) to the message foxglove-sdk's own types encode."""
+    rng = random.Random(3)
+    decode = partial(decode_with_schema, bytes(transforms.SCHEMA.data), transforms.SCHEMA.name)
+    for ns in (0, 999_999_999, 1_000_000_000, 12_345_678_901_234, rng.randrange(2**50)):
+        g = messages.decode("GroundTruth", truth(7))
+        g.payload_position[:] = [rng.uniform(-1e3, 1e3) for _ in range(3)]
+        g.uav_quaternions_wxyz[:] = [rng.uniform(-1.0, 1.0) for _ in range(4 * N_UAV)]
+        stamp = Timestamp(sec=ns // 10**9, nsec=ns % 10**9)
+        poses = [("payload", g.payload_position, g.payload_quaternion_wxyz)] + [
+            (f"uav{i + 1}", g.uav_positions[3 * i:3 * i + 3], g.uav_quaternions_wxyz[4 * i:4 * i + 4])
+            for i in range(N_UAV)]
+        typed = FrameTransforms(transforms=[FrameTransform(
+            timestamp=stamp, parent_frame_id="world", child_frame_id=child,
+            translation=Vector3(x=p[0], y=p[1], z=p[2]), rotation=Quaternion(x=q[1], y=q[2], z=q[3], w=q[0]))
+            for child, p, q in poses])
+        assert decode(transforms.frame_transforms(g, ns)) == decode(typed.encode())
+
+
+def test_bench_recorder_rebuilds_the_samples_a_recording_was_made_of(run, tmp_path):
+    """The recorder benchmark's input: the samples rebuilt from a file record the same file again."""
+    samples = published_samples(run.path)
+    assert Counter(topic.message for topic, _ in samples)["MavlinkFrames"] == -(-TICKS // topics.BATCH_TICKS)
+    cpu, written, _ = time_recorder(samples, None, tmp_path / "again.mcap")
+    assert set(cpu) >= {"GroundTruthBatch", "MavlinkFrames", "ControlOutputBatch", "Event", "close"}
+
+    def contents(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+        by_topic: dict[str, list[tuple[int, bytes]]] = {}
+        for m in read_messages(path):
+            by_topic.setdefault(m.topic, []).append((m.log_time_ns, m.data))
+        return {topic: sorted(items) for topic, items in by_topic.items()}
+
+    original = contents(run.path)
+    del original["/setpoints"]  # logged by the ground station itself, not a stream
+    assert contents(tmp_path / "again.mcap") == original
+    assert written == sum(len(items) for items in original.values())
+
+
 def test_mission_and_run_metadata(run):
     with run.path.open("rb") as f:
         records = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
@@ -362,21 +406,30 @@ def random_fields(cls, rng: random.Random, zeros: bool) -> list:
     return args
 
 
-@pytest.mark.parametrize("zeros", [False, True], ids=["random", "zeros"])
-def test_fast_decoder_matches_pymavlink_for_every_message(zeros):
+def test_batch_encoder_gives_the_generated_classes_message_for_every_frame():
+    """Every message of the dialect, random and all-zero, plain and signed, shuffled into one batch with frames
+    that do not decode: each encodes to what pymavlink's decoding through the generated class gives."""
     rng = random.Random(7)
     signer = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=9)
     signer.signing.secret_key, signer.signing.sign_outgoing, signer.signing.timestamp = bytes(range(32)), True, 1
     plain = mav.mavlink2.MAVLink(None, srcSystem=42, srcComponent=1)
-    envelope = dict(t=1.25, tick=1250, link="gcs", to_vehicle=True, vehicle_system_id=2)
-    for cls in mav.mavlink2.mavlink_map.values():
-        for encoder in (plain, signer):
-            frame = pack(encoder, cls(*random_fields(cls, rng, zeros)))
-            msg_type, pb = frame_to_protobuf(frame, **envelope)
-            assert msg_type == cls.msgname
-            assert pb == to_protobuf(mav.decode_frame(frame), frame, **envelope), cls.msgname
-    bad_crc = frame[:-14] + bytes([frame[-14] ^ 1]) + frame[-13:]
+    batch = [pack(encoder, cls(*random_fields(cls, rng, zeros)))
+             for cls in mav.mavlink2.mavlink_map.values() for zeros in (False, True) for encoder in (plain, signer)]
+    good = batch[-1]
+    bad_crc = good[:-14] + bytes([good[-14] ^ 1]) + good[-13:]
     unknown_id = b"\xfd\x01\x00\x00\x00\x01\x01\xff\xff\x00\x00" + b"\x00\x00"
-    for frame in (bad_crc, unknown_id, GARBAGE_FRAME, b"\x01\x02"):
-        assert frame_to_protobuf(frame, **envelope) == ("UNKNOWN", to_protobuf(mav.decode_frame(frame), frame,
-                                                                                **envelope))
+    batch += [bad_crc, unknown_id, GARBAGE_FRAME, b"\x01\x02", good[:-1]]
+    rng.shuffle(batch)
+    envelopes = [dict(t=rng.uniform(0.0, 1e3), tick=rng.randrange(2**40), link=rng.choice(["gcs", "offboard"]),
+                      to_vehicle=rng.random() < 0.5, vehicle_system_id=rng.randrange(256)) for _ in batch]
+    columns = {key: [e[key] for e in envelopes] for key in envelopes[0]}
+    encoded = frames_to_protobuf(batch, **columns)
+    assert len(encoded) == len(batch)
+    for frame, envelope, (msg_type, pb) in zip(batch, envelopes, encoded):
+        reference = mav.decode_frame(frame)
+        expected = reference.get_type() if reference is not None and reference.get_msgId() in mav.mavlink2.mavlink_map \
+            else UNKNOWN
+        assert msg_type == expected
+        cls = message_class(msg_type)
+        assert cls.FromString(pb) == cls.FromString(to_protobuf(reference, frame, **envelope)), msg_type
+    assert sum(msg_type == UNKNOWN for msg_type, _ in encoded) == 5

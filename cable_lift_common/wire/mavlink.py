@@ -130,17 +130,18 @@ def decode_frame(frame: bytes) -> mavlink2.MAVLink_message | None:
 
 
 @dataclass(frozen=True)
-class _Layout:
+class PayloadLayout:
     """How one message's payload unpacks: its struct, CRC extra, and each field's slice of the unpacked tuple."""
 
+    msg_id: int
     name: str
     crc_extra: int
     unpacker: struct.Struct
-    slices: tuple[tuple[str, int, int, bool], ...]  # (field, first item, end or -1 for a scalar, is text)
+    slices: tuple[tuple[str, int, int, bool], ...]  # (field, first item, end or -1 for a scalar, is text), wire order
 
 
 @cache
-def _layout(msg_id: int) -> _Layout | None:
+def payload_layout(msg_id: int) -> PayloadLayout | None:
     """The payload layout of a message id of the common dialect (None for an id it does not define)."""
     cls = mavlink2.mavlink_map.get(msg_id)
     if cls is None:
@@ -151,7 +152,7 @@ def _layout(msg_id: int) -> _Layout | None:
     slices = tuple((name, start, start + items if kinds[name] != "char" and lengths[name] > 0 else -1,
                     kinds[name] == "char")
                    for name, start, items in zip(cls.ordered_fieldnames, starts, cls.lengths))
-    return _Layout(cls.msgname, cls.crc_extra, cls.unpacker, slices)
+    return PayloadLayout(msg_id, cls.msgname, cls.crc_extra, cls.unpacker, slices)
 
 
 def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
@@ -159,22 +160,32 @@ def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
     return _crc16(frame[1:end] + bytes((crc_extra,))) == frame[end] | (frame[end + 1] << 8)
 
 
-def decode_fields(frame: bytes) -> tuple[str, dict[str, Any]] | None:
-    """(message name, fields) of a MAVLink 2 frame, CRC checked, or None: the fields `decode_frame` gives.
+def checked_layout(frame: bytes) -> PayloadLayout | None:
+    """The layout of a MAVLink 2 frame of a known message whose length and CRC check out, or None.
 
-    About six times cheaper than pymavlink's parser (the hot paths decode every frame with it). Like a
-    parser without a key, it does not check signatures.
+    Like a parser without a key, it does not check signatures.
     """
     msg_id = frame_message_id(frame)
-    layout = None if msg_id is None else _layout(msg_id)
+    layout = None if msg_id is None else payload_layout(msg_id)
     if layout is None:
         return None
     end = 10 + frame[1]
     signature = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if frame[2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0
     if len(frame) != end + 2 + signature or not _crc_ok(frame, end, layout.crc_extra):
         return None
+    return layout
+
+
+def decode_fields(frame: bytes) -> tuple[str, dict[str, Any]] | None:
+    """(message name, fields) of a MAVLink 2 frame, CRC checked, or None: the fields `decode_frame` gives.
+
+    About six times cheaper than pymavlink's parser (the hot paths decode every frame with it).
+    """
+    layout = checked_layout(frame)
+    if layout is None:
+        return None
     size = layout.unpacker.size  # MAVLink 2 drops trailing zero bytes of the payload: put them back
-    values = layout.unpacker.unpack(frame[10:end].ljust(size, b"\x00")[:size])
+    values = layout.unpacker.unpack(frame[10:10 + frame[1]].ljust(size, b"\x00")[:size])
     return layout.name, {name: _text(values[i]) if text else (values[i] if stop < 0 else list(values[i:stop]))
                          for name, i, stop, text in layout.slices}
 

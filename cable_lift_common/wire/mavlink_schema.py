@@ -4,40 +4,54 @@ One proto3 message per MAVLink message (`mavlink.common.ODOMETRY`): the `frame_*
 which link, which way, the frame as on the wire) followed by the MAVLink fields in their XML order.
 Any protobuf reader (Foxglove, rerun, `decode_with_schema`) decodes them from the schema in the log.
 Envelope fields take numbers 1..9 and MAVLink fields 16 on, so extensions appended to a message keep
-every earlier number. `to_protobuf` takes a pymavlink message; `frame_to_protobuf` decodes the frame
-itself from the same metadata (as `decode_frame` would, about six times cheaper: the recorder decodes
-every frame of a run; `cable_lift_common.wire.mavlink.decode_fields`).
+every earlier number. Integers are fixed-width (fixed32, sfixed64, ...) so that every field but the
+link name and the raw frame has a constant size.
+
+`to_protobuf` takes a pymavlink message and serializes it with the generated class (the reference);
+`frames_to_protobuf` encodes a batch of frames straight from their bytes in one compiled pass
+(`mavlink_encode`), the same messages at about a tenth of the cost: the recorder encodes every frame
+of a run. It writes every field, zeros too, in the payload's wire order, and arrays unpacked (one key
+per element): valid encodings that every protobuf parser reads (tests parse the two and compare).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
+import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-from .mavlink import decode_fields, frame_sender, frame_sequence, mavlink2
+from .mavlink import checked_layout, decode_fields, frame_sender, frame_sequence, mavlink2
+from .mavlink_encode import KEY0, KEY1, KEY_LEN, OFFSET, SIGNED, SIZE, WIRE_SIZE, encode_frames
+from .protobuf_wire import FIXED32, FIXED64, string_field, varint
 
 PACKAGE = "mavlink.common"
 UNKNOWN = "UNKNOWN"  # the schema of a frame that does not decode: envelope (and raw bytes) only
 FIRST_MAVLINK_FIELD = 16
 
 _F = descriptor_pb2.FieldDescriptorProto
-_SCALARS = {"float": _F.TYPE_FLOAT, "double": _F.TYPE_DOUBLE, "char": _F.TYPE_STRING,
-            "int8_t": _F.TYPE_INT32, "int16_t": _F.TYPE_INT32, "int32_t": _F.TYPE_INT32, "int64_t": _F.TYPE_INT64,
-            "uint8_t": _F.TYPE_UINT32, "uint16_t": _F.TYPE_UINT32, "uint32_t": _F.TYPE_UINT32,
-            "uint64_t": _F.TYPE_UINT64}
-ENVELOPE = (
-    ("frame_t", _F.TYPE_DOUBLE),  # s, simulated time of the tick the frame belongs to
-    ("frame_tick", _F.TYPE_UINT64),  # controller tick index
-    ("frame_link", _F.TYPE_STRING),  # offboard | gcs
-    ("frame_to_vehicle", _F.TYPE_BOOL),  # true: received by the vehicle (or tracker); false: sent by it
-    ("frame_vehicle_system_id", _F.TYPE_UINT32),  # the vehicle (or tracker) end of the link
-    ("frame_sender_system_id", _F.TYPE_UINT32),  # from the frame header
-    ("frame_sender_component_id", _F.TYPE_UINT32),
-    ("frame_sequence", _F.TYPE_UINT32),  # the sender's packet sequence number
-    ("frame_raw", _F.TYPE_BYTES),  # the MAVLink 2 frame as on the wire
+# C type -> (protobuf type, bytes on the MAVLink wire, bytes encoded, signed); integers widen to fixed width
+_SCALARS = {"float": (_F.TYPE_FLOAT, 4, 4, False), "double": (_F.TYPE_DOUBLE, 8, 8, False),
+            "int8_t": (_F.TYPE_SFIXED32, 1, 4, True), "int16_t": (_F.TYPE_SFIXED32, 2, 4, True),
+            "int32_t": (_F.TYPE_SFIXED32, 4, 4, True), "int64_t": (_F.TYPE_SFIXED64, 8, 8, True),
+            "uint8_t": (_F.TYPE_FIXED32, 1, 4, False), "uint16_t": (_F.TYPE_FIXED32, 2, 4, False),
+            "uint32_t": (_F.TYPE_FIXED32, 4, 4, False), "uint64_t": (_F.TYPE_FIXED64, 8, 8, False),
+            "char": (_F.TYPE_STRING, None, None, False), "bool": (_F.TYPE_BOOL, None, None, False)}
+ENVELOPE = (  # (name, C type) in field-number order 1..9
+    ("frame_t", "double"),  # s, simulated time of the tick the frame belongs to
+    ("frame_tick", "uint64_t"),  # controller tick index
+    ("frame_link", "char"),  # offboard | gcs
+    ("frame_to_vehicle", "bool"),  # true: received by the vehicle (or tracker); false: sent by it
+    ("frame_vehicle_system_id", "uint32_t"),  # the vehicle (or tracker) end of the link
+    ("frame_sender_system_id", "uint32_t"),  # from the frame header
+    ("frame_sender_component_id", "uint32_t"),
+    ("frame_sequence", "uint32_t"),  # the sender's packet sequence number
+    ("frame_raw", "bytes"),  # the MAVLink 2 frame as on the wire
 )
+_LINK_FIELD = 3  # frame_link's number (the kernel writes the fixed-size envelope fields itself)
 
 
 def schema_name(msg_type: str) -> str:
@@ -63,9 +77,10 @@ def file_descriptor_proto(msg_type: str) -> descriptor_pb2.FileDescriptorProto:
                                              syntax="proto3")
     m = fdp.message_type.add(name=msg_type)
     for number, (name, kind) in enumerate(ENVELOPE, start=1):
-        m.field.add(name=name, number=number, type=kind, label=_F.LABEL_OPTIONAL)
+        m.field.add(name=name, number=number, type=_F.TYPE_BYTES if kind == "bytes" else _SCALARS[kind][0],
+                    label=_F.LABEL_OPTIONAL)
     for number, (name, kind, array) in enumerate(_fields(msg_type), start=FIRST_MAVLINK_FIELD):
-        m.field.add(name=name, number=number, type=_SCALARS[kind],
+        m.field.add(name=name, number=number, type=_SCALARS[kind][0],
                     label=_F.LABEL_REPEATED if array else _F.LABEL_OPTIONAL)
     return fdp
 
@@ -117,9 +132,92 @@ def to_protobuf(msg: mavlink2.MAVLink_message | None, frame: bytes, *, t: float,
     return _serialize(msg_type, fields, frame, t, tick, link, to_vehicle, vehicle_system_id)
 
 
-def frame_to_protobuf(frame: bytes, *, t: float, tick: int, link: str, to_vehicle: bool,
-                      vehicle_system_id: int) -> tuple[str, bytes]:
-    """(message name or UNKNOWN, protobuf) of one frame, decoded by `decode_fields`."""
-    decoded = decode_fields(frame)
-    msg_type, fields = decoded if decoded is not None else (UNKNOWN, {})
-    return msg_type, _serialize(msg_type, fields, frame, t, tick, link, to_vehicle, vehicle_system_id)
+@dataclass(frozen=True)
+class _Programs:
+    """Per message id (arrays indexed by id): CRC extra (-1: not in the dialect), payload size, and the rows of
+    `ops` that encode its payload (start -1: it has text fields and is encoded by its class), their size."""
+
+    crc_extra: np.ndarray
+    payload_size: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    size: np.ndarray
+    ops: np.ndarray
+
+
+@cache
+def _programs() -> _Programs:
+    """The encoding programs of every message of the dialect (see `mavlink_encode`)."""
+    size = max(mavlink2.mavlink_map) + 1
+    crc_extra, payload_size = np.full(size, -1, np.int64), np.zeros(size, np.int64)
+    start, end, encoded = np.full(size, -1, np.int64), np.zeros(size, np.int64), np.zeros(size, np.int64)
+    ops: list[list[int]] = []
+    for msg_id, cls in mavlink2.mavlink_map.items():
+        crc_extra[msg_id], payload_size[msg_id] = cls.crc_extra, cls.unpacker.size
+        kinds = dict(zip(cls.fieldnames, cls.fieldtypes))
+        if "char" in kinds.values():
+            continue
+        numbers = {name: n for n, (name, _, _) in enumerate(_fields(cls.msgname), start=FIRST_MAVLINK_FIELD)}
+        start[msg_id], offset = len(ops), 0
+        for name, count in zip(cls.ordered_fieldnames, cls.lengths):  # wire order, count items each
+            _, wire, width, signed = _SCALARS[kinds[name]]
+            key = varint(numbers[name] << 3 | (FIXED32 if width == 4 else FIXED64))
+            for _ in range(count):
+                ops.append([len(key), key[0], key[-1], offset, wire, width, signed])
+                encoded[msg_id] += len(key) + width
+                offset += wire
+        end[msg_id] = len(ops)
+    table = np.zeros((len(ops), 7), np.int64)
+    table[:, [KEY_LEN, KEY0, KEY1, OFFSET, WIRE_SIZE, SIZE, SIGNED]] = np.array(ops, np.int64)
+    return _Programs(crc_extra, payload_size, start, end, encoded, table)
+
+
+def _one_by_one(frame: bytes, t: float, tick: int, link: str, to_vehicle: bool,
+                vehicle_system_id: int) -> tuple[str, bytes]:
+    """A frame the kernel leaves (text fields, or not valid: UNKNOWN) through the generated class."""
+    layout = checked_layout(frame)
+    name = UNKNOWN if layout is None else layout.name
+    fields = {} if layout is None else decode_fields(frame)[1]
+    return name, _serialize(name, fields, frame, t, tick, link, to_vehicle, vehicle_system_id)
+
+
+def frames_to_protobuf(frames: Sequence[bytes], *, t: Sequence[float], tick: Sequence[int], link: Sequence[str],
+                       to_vehicle: Sequence[bool], vehicle_system_id: Sequence[int]) -> list[tuple[str, bytes]]:
+    """(message name or UNKNOWN, protobuf) of each frame of a batch (each argument one entry per frame): the
+    message `to_protobuf` gives for the frame's decoded form."""
+    n = len(frames)
+    if n == 0:
+        return []
+    lengths = np.fromiter(map(len, frames), np.int64, n)
+    starts = np.zeros(n, np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    link_ids: dict[str, int] = {}
+    link_id = np.fromiter((link_ids.setdefault(name, len(link_ids)) for name in link), np.int64, n)
+    fields = [string_field(_LINK_FIELD, name) for name in link_ids]
+    link_fields = np.zeros((len(fields), max(map(len, fields))), np.uint8)
+    for row, field in zip(link_fields, fields):
+        row[:len(field)] = np.frombuffer(field, np.uint8)
+    p = _programs()
+    out, offsets, ids = encode_frames(
+        np.frombuffer(b"".join(frames), np.uint8), starts, lengths, np.fromiter(t, "<f8", n).view(np.uint8),
+        np.fromiter(tick, np.uint64, n), np.fromiter(to_vehicle, np.bool_, n),
+        np.fromiter(vehicle_system_id, np.int64, n), link_id, link_fields,
+        np.fromiter(map(len, fields), np.int64, len(fields)), p.crc_extra, p.payload_size, p.start, p.end, p.size,
+        p.ops)
+    data, cuts = out.tobytes(), offsets.tolist()
+    names = _names()
+    return [(names[msg_id], data[cuts[i]:cuts[i + 1]]) if msg_id >= 0 else
+            _one_by_one(frames[i], t[i], tick[i], link[i], to_vehicle[i], vehicle_system_id[i])
+            for i, msg_id in enumerate(ids.tolist())]
+
+
+def load_kernels() -> None:
+    """Compile or load the encoding kernel and build its tables now (first use otherwise costs about 0.5 s)."""
+    heartbeat = mavlink2.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(mavlink2.MAVLink(None, 1, 1))
+    frames_to_protobuf([heartbeat], t=[0.0], tick=[0], link=[""], to_vehicle=[False], vehicle_system_id=[1])
+
+
+@cache
+def _names() -> dict[int, str]:
+    """Message name by id."""
+    return {msg_id: cls.msgname for msg_id, cls in mavlink2.mavlink_map.items()}

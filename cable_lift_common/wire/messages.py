@@ -15,6 +15,8 @@ from typing import Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
+from .protobuf_wire import length_delimited
+
 WIRE_VERSION = 1
 PACKAGE = f"cable_lift.v{WIRE_VERSION}"
 
@@ -224,18 +226,6 @@ def encode_batch(message: str, t: float, items: list[bytes]) -> bytes:
     """
     out = [encode(message, t=t)]
     for item in items:
-        out.append(b"\x12" + _varint(len(item)) + item)  # field 2, wire type 2 (length-delimited)
+        out.append(length_delimited(2, item))
     return b"".join(out)
 
-
-def _varint(value: int) -> bytes:
-    """Protobuf's base-128 varint."""
-    out = bytearray()
-    while True:
-        byte = value & 0x7F
-        value >>= 7
-        if value:
-            out.append(byte | 0x80)
-        else:
-            out.append(byte)
-            return bytes(out)

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 from .messages import WIRE_VERSION
 
 ROOT = f"cable_lift/v{WIRE_VERSION}"
-#: per-tick streams go out in batches of this many ticks (a zenoh put costs 60-80 us of CPU here, a tick ~1 ms)
-BATCH_TICKS = 10
+#: per-tick streams go out in batches of this many ticks (a zenoh put to a subscriber costs 60-80 us of CPU in
+#: each process here, a tick under 1 ms: fewer puts make recording cheaper; 50 ticks are 0.5 s at 100 Hz)
+BATCH_TICKS = 50
 
 
 @dataclass(frozen=True)

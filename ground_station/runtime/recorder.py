@@ -12,27 +12,22 @@ import hashlib
 import os
 import queue
 import threading
-from collections.abc import Callable, Sequence
+from collections import Counter
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
 
 import foxglove
+import numpy as np
 import zenoh
-from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
-from foxglove.messages import (
-    FrameTransform,
-    FrameTransforms,
-    Log,
-    LogLevel,
-    Quaternion,
-    Timestamp,
-    Vector3,
-)
+from foxglove.channels import LogChannel, SceneUpdateChannel
+from foxglove.messages import Log, LogLevel
 
 from cable_lift_common.wire import mavlink_schema, messages, topics
 from cable_lift_common.wire.mavlink import TRACKER_SYSTEM
 
+from . import transforms
 from .scene_messages import CABLE_EVERY, CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
 
 CHUNK_SIZE = 64 * 1024  # uncompressed chunk bound: at most this much is lost when the process dies
@@ -79,24 +74,6 @@ def mavlink_topic(system_id: int, link: str, to_vehicle: bool, msg_type: str) ->
     return f"/mavlink/{who}/{link}/{'rx' if to_vehicle else 'tx'}/{msg_type}"
 
 
-def _transform(stamp: Timestamp, child: str, position: Sequence[float], quat_wxyz: Sequence[float]) -> FrameTransform:
-    """world -> child (Foxglove's quaternion is x, y, z, w)."""
-    w, x, y, z = quat_wxyz
-    return FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id=child,
-                          translation=Vector3(x=position[0], y=position[1], z=position[2]),
-                          rotation=Quaternion(x=x, y=y, z=z, w=w))
-
-
-def frame_transforms(truth: Any, ns: int) -> FrameTransforms:
-    """world -> payload and world -> uav<i> (i = 1..n) from one GroundTruth."""
-    stamp = foxglove_timestamp(ns)
-    tfs = [_transform(stamp, "payload", truth.payload_position, truth.payload_quaternion_wxyz)]
-    for i in range(len(truth.uav_positions) // 3):
-        tfs.append(_transform(stamp, f"uav{i + 1}", truth.uav_positions[3 * i:3 * i + 3],
-                              truth.uav_quaternions_wxyz[4 * i:4 * i + 4]))
-    return FrameTransforms(transforms=tfs)
-
-
 def event_log(event: Any, ns: int) -> Log:
     """An Event as a Foxglove Log: name = source, message = [kind] text."""
     return Log(timestamp=foxglove_timestamp(ns), level=LEVELS.get(event.level, LogLevel.Unknown), name=event.source,
@@ -108,16 +85,19 @@ class Recorder:
 
     def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None,
                  cables: CableScene | None = None) -> None:
+        mavlink_schema.load_kernels()  # before the flight: the writer thread must not compile on its first batch
         self._context = foxglove.Context()  # our own: nothing logged here reaches another sink of the process
+        # LZ4: a third cheaper per message than zstd on this path, files about 15 % larger (docs/benchmarks.md)
         options = foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_SIZE - CHUNK_MARGIN,
-                                                 compression=foxglove.mcap.MCAPCompression.Zstd)
+                                                 compression=foxglove.mcap.MCAPCompression.Lz4)
         self._writer = foxglove.open_mcap(path, context=self._context, writer_options=options)
         if metadata:
             self._writer.write_metadata("run", metadata)
         self._channels: dict[str, Any] = {}
+        self._mavlink_channels: dict[tuple[int, str, bool, str], tuple[str, Any]] = {}
         self._counts: dict[str, int] = {}
         self._counts_lock = threading.Lock()
-        self._tf = FrameTransformsChannel(TF_TOPIC, context=self._context)
+        self._tf = self._channel(TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data))
         self._events = LogChannel(EVENTS_TOPIC, context=self._context)
         self._cables = cables  # with it, every CABLE_EVERY-th GroundTruth also draws the cables on /scene/cables
         self._cable_channel = None if cables is None else self._channel(CABLES_TOPIC, CableScene.SCHEMA.name,
@@ -132,7 +112,7 @@ class Recorder:
         # FIFO handlers, not callbacks: zenoh's receive path then never waits for the GIL, which this
         # thread holds most of the time (callbacks starved it: a setpoint ack once waited over 10 s)
         self._subscribers = [(session.declare_subscriber(topic.key, zenoh.handlers.FifoChannel(FIFO_CAPACITY)),
-                              self._handler(topic)) for topic in topics.STREAMS]
+                              self.stream_handler(topic)) for topic in topics.STREAMS]
         self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
         self._thread.start()
 
@@ -188,8 +168,8 @@ class Recorder:
             raise RuntimeError("the recorder is closed")
         self._queue.put((handler, data))
 
-    def _handler(self, topic: topics.Topic) -> Callable[[bytes], None]:
-        """What the writer thread does with one message of a stream."""
+    def stream_handler(self, topic: topics.Topic) -> Callable[[bytes], None]:
+        """What the writer thread does with one sample of a stream (bench_recorder calls it to time the writer)."""
         if topic.message == "MavlinkFrames":
             return self._on_mavlink
         name = stream_topic(topic.key)
@@ -262,9 +242,17 @@ class Recorder:
 
     def _log(self, topic: str, channel: Any, data: Any, ns: int) -> None:
         """Write one message and count it."""
-        channel.log(data, log_time=ns)
+        if isinstance(channel, foxglove.Channel):
+            channel.base.log(data, ns, None)
+        else:  # a typed channel: it encodes the message
+            channel.log(data, log_time=ns)
+        self._count({topic: 1})
+
+    def _count(self, written: dict[str, int]) -> None:
+        """Add messages written, per topic, to the counts."""
         with self._counts_lock:
-            self._counts[topic] = self._counts.get(topic, 0) + 1
+            for topic, n in written.items():
+                self._counts[topic] = self._counts.get(topic, 0) + n
 
     def _channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
         """The protobuf channel of a topic, created on its first message."""
@@ -287,20 +275,31 @@ class Recorder:
         self._write_verbatim(topic, message, data, messages.decode(message, data).t)
 
     def _on_truth(self, topic: str, data: bytes) -> None:
-        """Each GroundTruth of a batch as its own message, and its poses on /tf."""
-        for truth in messages.decode("GroundTruthBatch", data).ticks:
-            ns = self._write_verbatim(topic, "GroundTruth", truth.SerializeToString(), truth.t)
-            self._log(TF_TOPIC, self._tf, frame_transforms(truth, ns), ns)
+        """Each GroundTruth of a batch as its own message, and its poses on /tf (the per-tick hot path: bytes go
+        to each channel's `base`, the SDK's own call below `Channel.log`'s type checks)."""
+        ticks = messages.decode("GroundTruthBatch", data).ticks
+        channel = self._channel(topic, messages.full_name("GroundTruth"), messages.file_descriptor_set("GroundTruth"))
+        cables = 0
+        for truth in ticks:
+            ns = log_time_ns(truth.t)
+            channel.base.log(truth.SerializeToString(), ns, None)
+            self._tf.base.log(transforms.frame_transforms(truth, ns), ns, None)
             if self._cables is not None and truth.tick % CABLE_EVERY == 0:
-                self._log(CABLES_TOPIC, self._cable_channel, self._cables.update(truth, ns), ns)
+                self._cable_channel.base.log(self._cables.update(truth, ns), ns, None)
+                cables += 1
+        self._count({topic: len(ticks), TF_TOPIC: len(ticks), **({CABLES_TOPIC: cables} if cables else {})})
 
     def _on_control(self, topic: str, data: bytes) -> None:
         """Each ControlOutput of a batch as its own message; the first one tracking fixes the mission origin."""
-        for control in messages.decode("ControlOutputBatch", data).outputs:
-            self._write_verbatim(topic, "ControlOutput", control.SerializeToString(), control.t)
+        outputs = messages.decode("ControlOutputBatch", data).outputs
+        channel = self._channel(topic, messages.full_name("ControlOutput"),
+                                messages.file_descriptor_set("ControlOutput"))
+        for control in outputs:
+            channel.base.log(control.SerializeToString(), log_time_ns(control.t), None)
             if self._origin is None and control.state == "track":
                 self._origin = control.t - control.mission_time
                 self._write_held_chunks(self._origin)
+        self._count({topic: len(outputs)})
 
     def _on_event(self, topic: str, data: bytes) -> None:
         """Event verbatim on its source's topic, and as a Log on /events."""
@@ -311,14 +310,25 @@ class Recorder:
     def _on_mavlink(self, data: bytes) -> None:
         """Each frame of a batch as its own decoded message at its tick's time (UNKNOWN when it does not decode)."""
         batch = messages.decode("MavlinkFrames", data)
-        for tick, t, link, to_vehicle, system_id, raw in zip(batch.tick, batch.time, batch.link, batch.to_vehicle,
-                                                            batch.system_id, batch.raw):
-            msg_type, pb = mavlink_schema.frame_to_protobuf(raw, t=t, tick=tick, link=link, to_vehicle=to_vehicle,
-                                                            vehicle_system_id=system_id)
-            topic = mavlink_topic(system_id, link, to_vehicle, msg_type)
-            channel = self._channel(topic, mavlink_schema.schema_name(msg_type),
-                                    mavlink_schema.file_descriptor_set(msg_type))
-            self._log(topic, channel, pb, log_time_ns(t))
+        encoded = mavlink_schema.frames_to_protobuf(batch.raw, t=batch.time, tick=batch.tick, link=batch.link,
+                                                    to_vehicle=batch.to_vehicle, vehicle_system_id=batch.system_id)
+        log_times = np.round(np.asarray(batch.time) * 1e9).astype(np.int64).tolist()
+        written = []
+        for (msg_type, pb), ns, link, to_vehicle, system_id in zip(encoded, log_times, batch.link, batch.to_vehicle,
+                                                                   batch.system_id):
+            key = (system_id, link, to_vehicle, msg_type)
+            topic, channel = self._mavlink_channels.get(key) or self._mavlink_channel(*key)
+            channel.log(pb, ns, None)
+            written.append(topic)
+        self._count(Counter(written))
+
+    def _mavlink_channel(self, system_id: int, link: str, to_vehicle: bool, msg_type: str) -> tuple[str, Any]:
+        """(topic, the channel's `base`) of one direction of one link for one message type, made on its first frame."""
+        topic = mavlink_topic(system_id, link, to_vehicle, msg_type)
+        channel = self._channel(topic, mavlink_schema.schema_name(msg_type),
+                                mavlink_schema.file_descriptor_set(msg_type))
+        self._mavlink_channels[system_id, link, to_vehicle, msg_type] = topic, channel.base
+        return topic, channel.base
 
     def _on_setpoint_chunk(self, data: bytes) -> None:
         """Hold chunks until the mission origin is known, then write them."""
