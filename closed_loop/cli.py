@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from rich.console import Console
@@ -12,11 +13,16 @@ from rich.table import Table
 from cable_lift_common.errors import exit_code_of
 from cable_lift_common.flight.metrics import fidelity_violations, tracking_metrics
 from cable_lift_common.flight.plots import write_plots
+from cable_lift_common.flight.run_writer import RunWriter
+from cable_lift_common.flight.scene_messages import CableScene, plan_scene
 from cable_lift_common.mission import Mission, load_mission
+from cable_lift_common.reference import PayloadReference
 from cable_lift_common.run_output import write_json
 
 from .reference import choose_reference
 from .runner import run_closed_loop
+
+SOURCE = "closed_loop"  # the events' source, on /closed_loop/events
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,7 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("mission", help="mission file, e.g. missions/paper_dense_cubes.toml")
     p.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (default: analytic reference)")
     p.add_argument("--json", metavar="PATH", help="write the metrics as JSON")
-    p.add_argument("--out", metavar="DIR", help="write the PNG plots into DIR")
+    p.add_argument("--out", metavar="DIR", help="write the PNG plots and flight.mcap (the SITL's channels, for "
+                   "`ground-station review`) into DIR")
+    p.add_argument("--no-record", action="store_true", help="with --out, do not write flight.mcap")
     p.add_argument("--duration", type=float, metavar="S", help="fly S seconds instead of reference + settle time")
     return p
 
@@ -53,6 +61,23 @@ def print_metrics(console: Console, mission: Mission, metrics: dict[str, Any]) -
     console.print(t)
 
 
+def _open_log(args: argparse.Namespace, mission: Mission, reference: PayloadReference) -> RunWriter:
+    """The run's flight.mcap, opened with the mission, the plan and the release event (as `fly` writes it)."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mcap = out / "flight.mcap"
+    mcap.unlink(missing_ok=True)
+    lim = mission.limits
+    writer = RunWriter(mcap, metadata={"mission": mission.name, "trajectory": str(args.reference or "analytic"),
+                                       "mode": "in-process"},
+                       cables=CableScene(mission.system.attach_points, lim.tension_min, lim.tension_max))
+    writer.write_mission(Path(args.mission).read_text(encoding="utf-8"), path=str(args.mission))
+    path_json = Path(args.reference).parent / "path.json" if args.reference else None
+    writer.log_plan(plan_scene(mission, reference, path_json))
+    writer.write_event(SOURCE, 0.0, "info", "released", "in-process closed loop: tracking from t = 0")
+    return writer
+
+
 def run(args: argparse.Namespace) -> int:
     """Load, fly, report."""
     console = Console()
@@ -60,7 +85,14 @@ def run(args: argparse.Namespace) -> int:
     reference = choose_reference(mission, args.reference)
     console.print(f"flying {reference.duration:.2f} s of reference (+ {mission.spec.simulation.settle_time_s} s "
                   "settle)")
-    log = run_closed_loop(mission, reference, duration=args.duration)
+    writer = _open_log(args, mission, reference) if args.out and not args.no_record else None
+    try:
+        log = run_closed_loop(mission, reference, duration=args.duration, writer=writer)
+        if writer is not None:
+            writer.write_event(SOURCE, float(log.t[-1]), "info", "done", f"flew {log.t[-1]:.2f} s")
+    finally:
+        if writer is not None:
+            writer.finish()
     metrics = tracking_metrics(mission, log)
     print_metrics(console, mission, metrics)
     if args.json:

@@ -4,7 +4,9 @@ Physics steps every `physics_dt`; each autopilot tick (attitude_rate_hz) holds M
 f_i for an integer number of physics steps; each controller tick (controller rate_hz)
 latches new attitude targets for an integer number of autopilot ticks. The onboard
 estimate is the true state (perfect sensing); cable states are still inferred from
-UAV and payload states by the controller, as onboard.
+UAV and payload states by the controller, as onboard. With a RunWriter, every tick's
+GroundTruth and ControlOutput go into the run's MCAP as the sim bridge and the onboard
+publish them (tick 0 is the release, mission time t), so a review reads both runs alike.
 """
 
 from __future__ import annotations
@@ -14,12 +16,20 @@ import time
 import numpy as np
 
 from cable_lift_common.flight import FlightLog
+from cable_lift_common.flight.run_writer import RunWriter
 from cable_lift_common.mission import Mission
 from cable_lift_common.reference import PayloadReference, PayloadSetpoint
+from cable_lift_common.vec_kernels import quats_of_rots
+from cable_lift_common.wire import topics
+from cable_lift_common.wire.messages import encode_batch
+from onboard.control_message import control_output
 from onboard.controller import CentralizedController, SystemEstimate
+from onboard.controller.geometric import ControlOutput
 from sim_bridge.dynamics import SystemState
+from sim_bridge.dynamics.layout import body_states
 from sim_bridge.initial_state import initial_state
-from sim_bridge.plant import Plant
+from sim_bridge.plant import PeriodReport, Plant
+from sim_bridge.truth_message import ground_truth
 
 
 def estimate(s: SystemState, mission: Mission) -> SystemEstimate:
@@ -31,9 +41,36 @@ def estimate(s: SystemState, mission: Mission) -> SystemEstimate:
                           s.uav_omegas.copy())
 
 
+class TickLog:
+    """Each tick's GroundTruth and ControlOutput into a RunWriter, in batches of BATCH_TICKS as published."""
+
+    def __init__(self, writer: RunWriter, mission: Mission) -> None:
+        self.writer, self.mission = writer, mission
+        self.truth_handler = writer.stream_handler(topics.TRUTH)
+        self.control_handler = writer.stream_handler(topics.CONTROL)
+        self.truth: list[bytes] = []
+        self.control: list[bytes] = []
+
+    def tick(self, k: int, t: float, plant: Plant, sp: PayloadSetpoint, out: ControlOutput,
+             ctrl: CentralizedController, report: PeriodReport | None, last: bool) -> None:
+        """Tick k's messages at t (after its commands, before the plant moves on)."""
+        sysp = self.mission.system
+        p, v, r, _ = body_states(plant.state.y, sysp.attach_points, sysp.cable_lengths)
+        self.truth.append(ground_truth(t, k, True, plant.state, p, v, quats_of_rots(r), plant.tensions(),
+                                       plant.autopilot.thrust.copy(), report, plant.dynamics.slack_events,
+                                       plant.saturated_ticks))
+        self.control.append(control_output(t, k, t, "done" if last else "track", sp, out,
+                                           ctrl.position_error_integral))
+        if len(self.truth) >= topics.BATCH_TICKS or last:
+            self.truth_handler(encode_batch("GroundTruthBatch", t, self.truth))
+            self.control_handler(encode_batch("ControlOutputBatch", t, self.control))
+            self.truth, self.control = [], []
+
+
 def run_closed_loop(mission: Mission, reference: PayloadReference, duration: float | None = None,
-                    state: SystemState | None = None) -> FlightLog:
-    """Fly the reference (plus settle_time_s) from `state` (default: initial_state) and log it."""
+                    state: SystemState | None = None, writer: RunWriter | None = None) -> FlightLog:
+    """Fly the reference (plus settle_time_s) from `state` (default: initial_state) and log it (also into
+    `writer`'s MCAP when given)."""
     sysp, sim, ctl = mission.system, mission.spec.simulation, mission.spec.controller
     s = state or initial_state(mission, reference.sample(0.0))
     plant = Plant(mission, s)
@@ -43,6 +80,8 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     n = sysp.n
     log = {k: [] for k in ("t", "p", "r", "rp", "rr", "q", "qd", "ur", "urd", "ux", "ten")}
     t_min, t_max = np.full(n, np.inf), np.full(n, -np.inf)
+    tick_log = TickLog(writer, mission) if writer is not None else None
+    report = None
     plant.load_kernels()
     CentralizedController(sysp, ctl).step(estimate(s, mission), PayloadSetpoint.hover(s.payload_position.copy(),
                                                                                         np.full(n, 1.0)))
@@ -63,9 +102,11 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
         log["urd"].append(out.rotations)
         log["ux"].append(s.uav_positions(sysp.attach_points, sysp.cable_lengths))
         log["ten"].append(plant.tensions())
+        if tick_log is not None:
+            tick_log.tick(k, t, plant, sp, out, ctrl, report, k == ticks)
         if k == ticks:
             break
-        rep = plant.advance()
+        rep = report = plant.advance()
         np.minimum(t_min, rep.min_tensions, out=t_min)
         np.maximum(t_max, rep.max_tensions, out=t_max)
     wall = time.perf_counter() - wall0

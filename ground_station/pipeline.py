@@ -118,8 +118,9 @@ def print_stage2(console: Console, mission: Mission, s: dict[str, Any]) -> None:
 
 
 def fly_closed_loop(mission_path: str | Path, out: Path, reference: Path | None,
-                    json_path: str | Path | None = None) -> dict[str, Any]:
-    """Run `python -m closed_loop` as a child process (by command, not import); return its metrics.
+                    json_path: str | Path | None = None, record: bool = True) -> dict[str, Any]:
+    """Run `python -m closed_loop` as a child process (by command, not import); return its metrics. It writes
+    `out/flight.mcap` unless `record` is False.
 
     Its console output passes through; its one-paragraph error becomes a UserError with its exit code.
     """
@@ -128,6 +129,8 @@ def fly_closed_loop(mission_path: str | Path, out: Path, reference: Path | None,
     cmd = [sys.executable, "-m", "closed_loop", str(mission_path), "--out", str(out), "--json", str(metrics_path)]
     if reference is not None:
         cmd += ["--reference", str(reference)]
+    if not record:
+        cmd.append("--no-record")
     proc = subprocess.run(cmd, stderr=subprocess.PIPE, text=True)
     if proc.returncode != 0:
         code = proc.returncode if proc.returncode > 0 else 128 - proc.returncode  # killed by a signal

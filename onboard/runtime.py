@@ -21,7 +21,7 @@ from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.frames import normalized_thrust, wire_quats_of_rots
 from cable_lift_common.mission import Mission
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
-from cable_lift_common.so3 import rot_to_quat_wxyz, rotation_error_angle
+from cable_lift_common.so3 import rotation_error_angle
 from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
@@ -29,6 +29,7 @@ from cable_lift_common.wire.messages import decode, encode, encode_batch
 from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
 from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
 
+from .control_message import control_output
 from .controller import CentralizedController, SystemEstimate
 from .controller.geometric import ControlOutput
 from .sequence import FLYING, MissionSequence, State, TickPlan, VehicleView
@@ -251,16 +252,8 @@ class Onboard:
 
     def _publish(self, tick: int, plan: TickPlan, out: ControlOutput, est: SystemEstimate) -> None:
         sp = plan.setpoint
-        self._control_batch.append(encode(
-            "ControlOutput", t=self.t, tick=tick, mission_time=plan.mission_time, state=self.sequence.state.value,
-            setpoint_position=np.asarray(sp.position).tolist(), setpoint_velocity=np.asarray(sp.velocity).tolist(),
-            setpoint_quaternion_wxyz=rot_to_quat_wxyz(sp.rotation).tolist(),
-            cable_directions_desired=out.cable_directions_desired.ravel().tolist(),
-            cable_forces_desired=out.cable_forces_desired.ravel().tolist(),
-            cable_directions=out.cable_directions.ravel().tolist(),
-            uav_quaternions_desired_wxyz=quats_of_rots(out.rotations).ravel().tolist(),
-            thrusts=out.thrusts.tolist(), force=out.force.tolist(), moment=out.moment.tolist(),
-            position_error_integral=self.controller.position_error_integral.tolist()))
+        self._control_batch.append(control_output(self.t, tick, plan.mission_time, self.sequence.state.value, sp,
+                                                  out, self.controller.position_error_integral))
         if len(self._control_batch) >= topics.BATCH_TICKS or plan.transitions:
             self.flush()
         if tick % self.status_every == 0:

@@ -35,6 +35,7 @@ from cable_lift_common.wire.zenoh_session import open_session, reliable_publishe
 from .dynamics import SystemState
 from .dynamics.layout import body_states
 from .plant import PeriodReport, Plant, nested_ratio
+from .truth_message import ground_truth
 from .vehicle import VehicleModes
 
 PROCESS = "sim_bridge"
@@ -299,22 +300,10 @@ class SimBridge:
 
     def publish(self, r: TickRecord) -> None:
         """Queue the ground truth at t_k (tensions under this tick's commands) and its frames; send full batches."""
-        s, snap, rep = r.state, r.snapshot, r.report
-        zeros = np.zeros(self.n)
-        self._truth_batch.append(encode(
-            "GroundTruth", t=r.t, tick=r.tick, released=r.released,
-            payload_position=s.payload_position.tolist(), payload_velocity=s.payload_velocity.tolist(),
-            payload_quaternion_wxyz=snap.quaternions[-1].tolist(),
-            payload_omega=s.payload_omega.tolist(), cable_directions=s.cable_directions.ravel().tolist(),
-            cable_omegas=s.cable_omegas.ravel().tolist(), tensions=r.tensions.tolist(),
-            uav_positions=snap.positions[:-1].ravel().tolist(), uav_velocities=snap.velocities[:-1].ravel().tolist(),
-            uav_quaternions_wxyz=snap.quaternions[:-1].ravel().tolist(),
-            uav_omegas=s.uav_omegas.ravel().tolist(), thrusts=r.thrusts.tolist(),
-            slack=(rep.slack if rep else zeros.astype(bool)).tolist(),
-            saturated=(rep.saturated if rep else zeros.astype(bool)).tolist(),
-            step_min_tensions=(rep.min_tensions if rep else zeros).tolist(),
-            step_max_tensions=(rep.max_tensions if rep else zeros).tolist(),
-            slack_events=r.slack_events, saturated_ticks=r.saturated_ticks))
+        snap = r.snapshot
+        self._truth_batch.append(ground_truth(r.t, r.tick, r.released, r.state, snap.positions, snap.velocities,
+                                              snap.quaternions, r.tensions, r.thrusts, r.report, r.slack_events,
+                                              r.saturated_ticks))
         self._frames_batch.extend((r.tick, r.t, *f) for f in r.frames)
         self._batch_t = r.t
         if len(self._truth_batch) >= topics.BATCH_TICKS:

@@ -20,7 +20,9 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import StreamReader, breakup_chunk
 
+from cable_lift_common.flight import transforms
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
+from cable_lift_common.flight.run_writer import CHUNK_SIZE
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import messages, topics
 from cable_lift_common.wire.mavlink_schema import (
@@ -31,9 +33,8 @@ from cable_lift_common.wire.mavlink_schema import (
     to_protobuf,
 )
 from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
-from ground_station.runtime import transforms
 from ground_station.runtime.bench_recorder import published_samples, time_recorder
-from ground_station.runtime.recorder import CHUNK_SIZE, Recorder
+from ground_station.runtime.recorder import Recorder
 
 TICKS = 1500  # enough for about 40 chunks, so that a cut file loses some and keeps most
 N_UAV = 3

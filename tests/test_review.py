@@ -22,7 +22,7 @@ from sitl_helpers import free_port_base
 
 from cable_lift_common.flight.from_mcap import read_run
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
-from ground_station.runtime.scene_messages import CABLE_EVERY
+from cable_lift_common.flight.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
 FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
@@ -179,8 +179,8 @@ def test_what_is_not_a_flight_log_gets_one_clear_error(make, tmp_path):
 
 def test_the_plan_scene_holds_the_stage1_tree_when_the_run_planned():
     from cable_lift_common.analytic_reference import AnalyticReference, Line
+    from cable_lift_common.flight.scene_messages import plan_scene
     from cable_lift_common.mission import load_mission
-    from ground_station.runtime.scene_messages import plan_scene
 
     mission = load_mission(QUICK)
     reference = AnalyticReference([Line(mission.tracking_start, mission.tracking_start + [2.0, 0.0, 0.0])],
@@ -200,3 +200,43 @@ def test_spawn_without_a_display_says_how_to_save_instead(flight):
     proc = ground_station("review", str(flight), "--spawn")  # ground_station() clears DISPLAY and WAYLAND_DISPLAY
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "no display" in proc.stderr and "--rrd FILE" in proc.stderr
+
+
+def test_an_in_process_run_writes_the_same_channels_and_reviews_alike(quick_mission, tmp_path):
+    """`python -m closed_loop --out DIR` (what `simulate` runs) writes flight.mcap: read back, it is the loop's own
+    FlightLog, and `review` builds its summary, figures and recording from it as from a SITL flight's."""
+    out = tmp_path / "sim"
+    proc = subprocess.run([sys.executable, "-m", "closed_loop", str(QUICK), "--out", str(out), "--duration", "3"],
+                          cwd=REPO, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    counts = mcap_counts(out / "flight.mcap")
+    ticks = int(round(3.0 * quick_mission.spec.controller.rate_hz)) + 1
+    assert {t: counts.get(t) for t in ("/sim/truth", "/onboard/control", "/tf")} == dict.fromkeys(
+        ("/sim/truth", "/onboard/control", "/tf"), ticks)
+    assert counts["/plan/scene"] == 1 and counts["/scene/cables"] == -(-ticks // CABLE_EVERY)
+    assert counts["/closed_loop/events"] == counts["/events"] == 2
+
+    from cable_lift_common.flight.from_mcap import flight_log
+    from closed_loop.reference import choose_reference
+    from closed_loop.runner import run_closed_loop
+
+    direct = run_closed_loop(quick_mission, choose_reference(quick_mission, None), duration=3.0)
+    logged = flight_log(read_run(out / "flight.mcap"), 3.0, quick_mission.spec.controller.rate_hz)
+    np.testing.assert_allclose(logged.t, direct.t, atol=1e-9)  # k / rate against the integrator's sum of steps
+    for name in ("position", "ref_position", "cable_directions", "cable_directions_desired", "uav_positions",
+                 "tensions", "min_tensions", "max_tensions"):
+        np.testing.assert_array_equal(getattr(logged, name), getattr(direct, name), err_msg=name)
+    for name in ("rotation", "ref_rotation", "uav_rotations", "uav_rotations_desired"):  # through quaternions
+        np.testing.assert_allclose(getattr(logged, name), getattr(direct, name), atol=1e-12, err_msg=name)
+    assert (logged.slack_events, logged.saturated_ticks) == (direct.slack_events, direct.saturated_ticks)
+
+    rrd = tmp_path / "sim.rrd"
+    proc = ground_station("review", str(out), "--png", "--rrd", str(rrd))
+    assert proc.returncode == 0, proc.stderr
+    assert "in-process" in proc.stdout and "released" in proc.stdout
+    for name in FIGURES:
+        assert (out / "review" / name).stat().st_size > 10_000, name
+    rows, static = rrd_rows(rrd)
+    assert rows[("/world/payload", "Transform3D:translation")] == ticks
+    assert rows[("/plots/tension/cable2", "Scalars:scalars")] == ticks
+    assert {"/world/obstacles", "/world/reference", "/world/flown"} <= static

@@ -1,8 +1,10 @@
-"""`ground-station simulate MISSION [--reference FILE | --analytic] [--json PATH] [--out DIR]`: the closed loop.
+"""`ground-station simulate MISSION [--reference FILE | --analytic] [--no-record] [--json PATH] [--out DIR]`:
+the closed loop.
 
 Without a reference file it plans one first (Stage I, then Stage II) into the run directory.
 The flight itself runs in a child process, `python -m closed_loop ...` (a process starts
-another by command, never by import); its console output passes through.
+another by command, never by import); its console output passes through. It writes flight.mcap
+with the SITL's channels, so `review` works on it.
 """
 
 from __future__ import annotations
@@ -21,13 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="fly the mission's payload reference in one simulated closed loop",
                        description="Fly MISSION's payload reference with the cascaded dynamics, the UAV attitude "
                                    "loops and the centralized controller in one process; print tracking metrics "
-                                   "and write plots (default logs/<time>-<mission>/). Without --reference, Stage I "
-                                   "and Stage II run first and their trajectory is flown.")
+                                   "and write plots and flight.mcap (default logs/<time>-<mission>/; `review` "
+                                   "reads it). Without --reference, Stage I and Stage II run first and their "
+                                   "trajectory is flown.")
     add_run_arguments(p, "also write the metrics as a JSON object")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (trajectory.npz)")
     source.add_argument("--analytic", action="store_true",
                         help="fly the analytic reference from the tracking start (no planning)")
+    p.add_argument("--no-record", action="store_true", help="do not write flight.mcap")
     p.set_defaults(run=run)
 
 
@@ -39,5 +43,5 @@ def run(args: argparse.Namespace) -> int:
     if reference is None and not args.analytic:
         _, stage2 = plan_and_smooth(mission, out, console)
         reference = Path(stage2.files["trajectory"])
-    fly_closed_loop(args.mission, out, reference, args.json)
+    fly_closed_loop(args.mission, out, reference, args.json, record=not args.no_record)
     return 0

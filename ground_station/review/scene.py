@@ -24,10 +24,9 @@ from cable_lift_common.flight.metrics import (
     swing_angles_rad,
     uav_config_errors_of,
 )
+from cable_lift_common.flight.scene_messages import attach_points_world, tension_share
 from cable_lift_common.mission import Mission
 from cable_lift_common.vec_kernels import quats_of_rots, rots_of_quats
-
-from ..runtime.scene_messages import attach_points_world, tension_share
 
 TIMELINE = "sim_time"
 UAV_HALF_SIZE = (0.25, 0.25, 0.05)  # m: a drawn quadrotor body, not a collision volume

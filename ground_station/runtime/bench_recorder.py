@@ -23,12 +23,13 @@ from rich.table import Table
 
 from cable_lift_common.errors import UserError, exit_code_of
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages, read_metadata
+from cable_lift_common.flight.run_writer import stream_topic
+from cable_lift_common.flight.scene_messages import CableScene
 from cable_lift_common.mission import mission_from_text
 from cable_lift_common.wire import messages, topics
 from cable_lift_common.wire.zenoh_session import open_session
 
-from .recorder import Recorder, stream_topic
-from .scene_messages import CableScene
+from .recorder import Recorder
 
 _BATCHED = {topics.TRUTH: ("GroundTruth", "ticks"), topics.CONTROL: ("ControlOutput", "outputs")}
 

@@ -24,6 +24,7 @@ from rich.progress import BarColumn, Progress, TextColumn
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.flight.from_mcap import flight_log_from_mcap
 from cable_lift_common.flight.log import FlightLog
+from cable_lift_common.flight.scene_messages import CableScene, plan_scene
 from cable_lift_common.mission import Mission
 from cable_lift_common.trajectory_file import load_for_mission
 from cable_lift_common.wire import topics
@@ -33,7 +34,6 @@ from cable_lift_common.wire.zenoh_session import open_session
 
 from .children import Children
 from .recorder import Recorder
-from .scene_messages import CableScene, plan_scene
 from .uploader import SetpointUploader
 
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
