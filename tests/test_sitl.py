@@ -6,10 +6,13 @@ checks that no process of its run is left behind.
 
 from __future__ import annotations
 
+import base64
 import contextlib
 import json
 import os
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import time
@@ -18,8 +21,11 @@ from pathlib import Path
 import pytest
 from conftest import MISSIONS, REPO
 from sitl_helpers import Gcs, free_port_base, processes_with, wait_for
+from websockets import exceptions as ws_exceptions
+from websockets.sync import client as ws_client
 
-from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.flight.live_view import LIVE_EVERY
+from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
 from cable_lift_common.flight.metrics import tracking_metrics
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
@@ -64,10 +70,10 @@ def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 18
 
 
 @contextlib.contextmanager
-def fly_in_background(trajectory: Path, out: Path, base: int):
+def fly_in_background(trajectory: Path, out: Path, base: int, *extra: str):
     """`ground-station fly` as a running process (its own session); killed with its group if the test fails."""
     gs = subprocess.Popen([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
-                           str(trajectory), "--out", str(out), "--port-base", str(base)], cwd=REPO,
+                           str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         yield gs
@@ -293,3 +299,74 @@ def test_no_record_flies_without_a_log_and_reports_only_the_runtime(trajectory, 
     assert not (tmp_path / "run" / "flight.mcap").exists() and report["tracking"] is None
     assert report["files"]["mcap"] is None and report["runtime"]["real_time_factor"] > 1.0
     assert report["runtime"]["setpoint_chunks"]["acknowledged"] == report["runtime"]["setpoint_chunks"]["sent"]
+
+
+def _free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def watch_live(port: int, deadline: float) -> tuple[dict, dict[int, dict], list[tuple[int, int, bytes]], list[int]]:
+    """Be a Foxglove client of `fly --live`: connect (retrying while it starts), subscribe to /tf and /sim/truth,
+    and collect until the server closes. (serverInfo, channels by id, (channel, log time, payload), times)."""
+    while True:
+        try:
+            ws = ws_client.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"], open_timeout=1,
+                                   max_size=None)
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                pytest.fail(f"no live view on port {port} in time")
+            time.sleep(0.1)
+    info, channels, data, times, subscribed = {}, {}, [], [], {}
+    with ws:
+        while time.monotonic() < deadline:
+            try:
+                frame = ws.recv(timeout=max(deadline - time.monotonic(), 0.1))
+            except (TimeoutError, ws_exceptions.ConnectionClosed):
+                break
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg["op"] == "serverInfo":
+                    info = msg
+                elif msg["op"] == "advertise":
+                    for ch in msg["channels"]:
+                        channels[ch["id"]] = ch
+                        if ch["topic"] in ("/tf", "/sim/truth", "/plan/scene"):
+                            subscribed[len(subscribed) + 1] = ch["id"]
+                            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                                {"id": len(subscribed), "channelId": ch["id"]}]}))
+            elif frame[0] == 1:  # messageData: subscription id, log time, payload
+                sub, ns = struct.unpack_from("<IQ", frame, 1)
+                data.append((subscribed[sub], ns, bytes(frame[13:])))
+            elif frame[0] == 2:  # time
+                times.append(struct.unpack_from("<Q", frame, 1)[0])
+    return info, channels, data, times
+
+
+def test_live_view_streams_the_recorded_channels_to_a_foxglove_client(trajectory, tmp_path):
+    """`fly --live PORT`: a WebSocket client speaking Foxglove's protocol sees the channels advertised with their
+    schemas (no MAVLink), gets /tf and /sim/truth every LIVE_EVERY-th tick as the flight goes and the plan,
+    decodes them, and follows the simulated clock."""
+    base, port = free_port_base(), _free_tcp_port()
+    with fly_in_background(trajectory, tmp_path / "run", base, "--live", str(port)) as gs:
+        info, channels, data, times = watch_live(port, time.monotonic() + 120)
+        out, err = gs.communicate(timeout=60)
+    assert gs.returncode == 0, err
+    assert f"ws://127.0.0.1:{port}" in out and "time" in info["capabilities"]
+    by_topic = {ch["topic"]: ch for ch in channels.values()}
+    assert by_topic["/tf"]["schemaName"] == "foxglove.FrameTransforms"
+    assert {"/sim/truth", "/onboard/control", "/events", "/scene/cables", "/plan/scene"} <= by_topic.keys()
+    assert not any(topic.startswith("/mavlink/") for topic in by_topic)
+    tf = [(ns, payload) for ch, ns, payload in data if channels[ch]["topic"] == "/tf"]
+    truth = [decode("GroundTruth", p) for ch, _, p in data if channels[ch]["topic"] == "/sim/truth"]
+    assert len(tf) == len(truth) > 100  # 290 of the flight's 2900 ticks, from wherever the client joined
+    assert all(g.tick % LIVE_EVERY == 0 for g in truth)
+    assert any(channels[ch]["topic"] == "/plan/scene" for ch, _, _ in data)
+    schema = base64.b64decode(by_topic["/tf"]["schema"])
+    last = decode_with_schema(schema, "foxglove.FrameTransforms", tf[-1][1])
+    assert [t.child_frame_id for t in last.transforms] == ["payload", "uav1", "uav2", "uav3"]
+    assert truth[-1].tick > 2000
+    assert times and times == sorted(times) and times[-1] >= tf[-1][0] - 10**9
+    assert not processes_with(f"--port-base {base}")

@@ -21,17 +21,19 @@ from typing import Any
 import foxglove
 import numpy as np
 from foxglove.channels import LogChannel, SceneUpdateChannel
-from foxglove.messages import Log, LogLevel
+from foxglove.messages import Log, LogLevel, SceneUpdate
 
 from ..wire import mavlink_schema, messages, topics
 from ..wire.mavlink import TRACKER_SYSTEM
 from . import transforms
+from .live_view import LIVE_EVERY, LiveView
 from .scene_messages import CABLE_EVERY, CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
 
 CHUNK_SIZE = 64 * 1024  # uncompressed chunk bound: at most this much is lost when the process dies
 CHUNK_MARGIN = 4 * 1024  # the writer closes a chunk after the message that crosses its target, so aim below
 LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 TF_TOPIC, EVENTS_TOPIC, SETPOINTS_TOPIC = "/tf", "/events", "/setpoints"
+_LOG, _SCENE = Log.get_schema(), SceneUpdate.get_schema()  # Foxglove's, for the live view's bytes channels
 
 
 def log_time_ns(t: float) -> int:
@@ -60,7 +62,8 @@ class RunWriter:
     """The MCAP of one run: metadata, the plan, and a handler per stream that writes one sample of it."""
 
     def __init__(self, path: str | Path, *, metadata: dict[str, str] | None = None,
-                 cables: CableScene | None = None) -> None:
+                 cables: CableScene | None = None, live_port: int | None = None) -> None:
+        """live_port: also serve a thinned copy live to Foxglove (live_view.LiveView; 0 picks a free port)."""
         mavlink_schema.load_kernels()  # now: the first MAVLink batch must not pay for loading the kernel
         self._context = foxglove.Context()  # our own: nothing logged here reaches another sink of the process
         # LZ4: 0.7 us a message cheaper than zstd here, the file larger (docs/design.md, "Recording")
@@ -80,6 +83,13 @@ class RunWriter:
                                                                           bytes(CableScene.SCHEMA.data))
         self._origin: float | None = None
         self._held_chunks: list[bytes] = []
+        self._live = None if live_port is None else LiveView(
+            live_port, f"cable-lift {(metadata or {}).get('mission', '')}".strip())
+
+    @property
+    def live_url(self) -> str | None:
+        """ws://host:port of the live view, when serving one."""
+        return None if self._live is None else self._live.url
 
     def write_mission(self, text: str, *, path: str = "") -> None:
         """Store the mission file's text, its sha256 and where it came from as the metadata record "mission"."""
@@ -89,6 +99,8 @@ class RunWriter:
     def log_plan(self, scene: Any) -> None:
         """Record the plan's SceneUpdate (scene_messages.plan_scene) once, on /plan/scene at log time 0."""
         self._log(PLAN_TOPIC, SceneUpdateChannel(PLAN_TOPIC, context=self._context), scene, 0)
+        if self._live is not None:
+            self._live.set_plan(PLAN_TOPIC, _SCENE.name, bytes(_SCENE.data), scene.encode())
 
     def write_setpoint_chunk(self, data: bytes) -> None:
         """An uploaded SetpointChunk, on /setpoints at mission origin + its first sample time (held until the
@@ -108,9 +120,11 @@ class RunWriter:
             return dict(self._counts)
 
     def finish(self) -> dict[str, int]:
-        """Write the chunks still held (at origin 0 when tracking never began) and close the file."""
+        """Write the chunks still held (at origin 0 when tracking never began), close the file, stop serving."""
         self._write_held_chunks(self._origin or 0.0)
         self._writer.close()
+        if self._live is not None:
+            self._live.stop()
         return self.counts()
 
     def stream_handler(self, topic: topics.Topic) -> Callable[[bytes], None]:
@@ -164,11 +178,21 @@ class RunWriter:
         cables = 0
         for truth in ticks:
             ns = log_time_ns(truth.t)
-            channel.base.log(truth.SerializeToString(), ns, None)
-            self._tf.base.log(transforms.frame_transforms(truth, ns), ns, None)
+            pb, tf = truth.SerializeToString(), transforms.frame_transforms(truth, ns)
+            channel.base.log(pb, ns, None)
+            self._tf.base.log(tf, ns, None)
+            scene = None
             if self._cables is not None and truth.tick % CABLE_EVERY == 0:
-                self._cable_channel.base.log(self._cables.update(truth, ns), ns, None)
+                scene = self._cables.update(truth, ns)
+                self._cable_channel.base.log(scene, ns, None)
                 cables += 1
+            if self._live is not None and truth.tick % LIVE_EVERY == 0:
+                self._live_copy(topic, "GroundTruth", pb, ns)
+                self._live.log(TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data), tf, ns)
+                if scene is not None:
+                    self._live.log(CABLES_TOPIC, CableScene.SCHEMA.name, bytes(CableScene.SCHEMA.data), scene, ns)
+        if self._live is not None and ticks:
+            self._live.clock(log_time_ns(ticks[-1].t))
         self._count({topic: len(ticks), TF_TOPIC: len(ticks), **({CABLES_TOPIC: cables} if cables else {})})
 
     def _on_control(self, topic: str, data: bytes) -> None:
@@ -177,17 +201,28 @@ class RunWriter:
         channel = self._channel(topic, messages.full_name("ControlOutput"),
                                 messages.file_descriptor_set("ControlOutput"))
         for control in outputs:
-            channel.base.log(control.SerializeToString(), log_time_ns(control.t), None)
+            pb, ns = control.SerializeToString(), log_time_ns(control.t)
+            channel.base.log(pb, ns, None)
+            if self._live is not None and control.tick % LIVE_EVERY == 0:
+                self._live_copy(topic, "ControlOutput", pb, ns)
             if self._origin is None and control.state == "track":
                 self._origin = control.t - control.mission_time
                 self._write_held_chunks(self._origin)
         self._count({topic: len(outputs)})
 
     def _on_event(self, topic: str, data: bytes) -> None:
-        """Event verbatim on its source's topic, and as a Log on /events."""
+        """Event verbatim on its source's topic, and as a Log on /events (both live too)."""
         event = messages.decode("Event", data)
         ns = self._write_verbatim(topic, "Event", data, event.t)
-        self._log(EVENTS_TOPIC, self._events, event_log(event, ns), ns)
+        log = event_log(event, ns)
+        self._log(EVENTS_TOPIC, self._events, log, ns)
+        if self._live is not None:
+            self._live_copy(topic, "Event", data, ns)
+            self._live.log(EVENTS_TOPIC, _LOG.name, bytes(_LOG.data), log.encode(), ns)
+
+    def _live_copy(self, topic: str, message: str, data: bytes, ns: int) -> None:
+        """A project message to the live view, with its schema."""
+        self._live.log(topic, messages.full_name(message), messages.file_descriptor_set(message), data, ns)
 
     def _on_mavlink(self, data: bytes) -> None:
         """Each frame of a batch as its own decoded message at its tick's time (UNKNOWN when it does not decode)."""

@@ -1,4 +1,5 @@
-"""`ground-station fly MISSION [--trajectory FILE] [--realtime [--speed X]] [--attach] [--out DIR] [--json PATH]`.
+"""`ground-station fly MISSION [--trajectory FILE] [--realtime [--speed X]] [--attach] [--live [PORT]]
+[--out DIR] [--json PATH]`.
 
 Check, plan (Stage I) and smooth (Stage II), or take --trajectory; then fly the trajectory in the
 SITL: sim-bridge and onboard as child processes (or, with --attach, ones already running) over
@@ -9,6 +10,7 @@ the stage outputs, flight.mcap, the tracking plots and fly.json.
 from __future__ import annotations
 
 import argparse
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +18,7 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.errors import UserError
+from cable_lift_common.flight.live_view import LIVE_HOST
 from cable_lift_common.flight.metrics import tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
@@ -25,6 +28,8 @@ from ..pipeline import plan_and_smooth, start_run
 from ..runtime.sitl import SitlFlight, SitlOptions
 from ._arguments import add_run_arguments
 from .check import summarize
+
+LIVE_PORT = 8765  # Foxglove's default WebSocket port
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,8 +49,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(started with the same mission and --port-base)")
     p.add_argument("--no-record", action="store_true", help="fly without writing flight.mcap, so without tracking "
                    "metrics or plots (they come from the log): to measure what recording costs")
+    p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, metavar="PORT",
+                   help=f"also stream the recorded channels live to Foxglove (WebSocket on 127.0.0.1:PORT, default "
+                        f"{LIVE_PORT}; 0 picks a free port, printed)")
     add_port_arguments(p, "the zenoh endpoint this ground station listens on")
     p.set_defaults(run=run)
+
+
+def check_live_port(port: int | None, no_record: bool) -> None:
+    """--live's port is usable before any work starts (it streams the recording, so it needs one)."""
+    if port is None:
+        return
+    if no_record:
+        raise UserError("fly: --live streams the recorded channels, so it cannot go with --no-record; drop one")
+    if not 0 <= port <= 65535:
+        raise UserError(f"fly: --live {port} is not a port; give 1 to 65535, or 0 for any free one")
+    with socket.socket() as s:
+        try:
+            s.bind((LIVE_HOST, port))
+        except OSError as exc:
+            raise UserError(f"fly: --live {port}: cannot listen on {LIVE_HOST}:{port} ({exc.strerror}); give "
+                            "another port, or 0 for any free one") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,6 +77,7 @@ def run(args: argparse.Namespace) -> int:
     console = Console()
     if args.speed <= 0 or args.speed > 1000:
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
+    check_live_port(args.live, args.no_record)
     mission, out = start_run(args.mission, args.out, args.json)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
     report: dict[str, Any] = {"mission": mission.name, "check": summarize(mission)}
@@ -70,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         trajectory = Path(stage2.files["trajectory"])
         tree_segments = plan.tree.positions[plan.tree.edges()]  # (E, 2, 3), for the plan in the log
     opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
-                       zenoh_endpoint=args.zenoh, record=not args.no_record)
+                       zenoh_endpoint=args.zenoh, record=not args.no_record, live_port=args.live)
     result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console, tree_segments).fly()
     report["tracking"] = tracking_metrics(mission, result.log)["tracking"] if result.log is not None else None
     report["runtime"] = result.runtime

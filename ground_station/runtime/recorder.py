@@ -49,8 +49,9 @@ class Recorder:
     """One MCAP file per run, fed by zenoh subscriptions to every stream and by the ground station's calls."""
 
     def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None,
-                 cables: CableScene | None = None) -> None:
-        self._file = RunWriter(path, metadata=metadata, cables=cables)
+                 cables: CableScene | None = None, live_port: int | None = None) -> None:
+        self._file = RunWriter(path, metadata=metadata, cables=cables, live_port=live_port)
+        self.live_url = self._file.live_url
         self._error: BaseException | None = None
         self._dropped = 0
         self._abandon = threading.Event()

@@ -57,6 +57,7 @@ class SitlOptions:
     port_base: int | None = None
     zenoh_endpoint: str | None = None
     record: bool = True  # False: no flight.mcap (and so no tracking metrics): how the recorder's cost is measured
+    live_port: int | None = None  # serve the recorded channels live to Foxglove on this loopback port
 
 
 @dataclass
@@ -230,7 +231,10 @@ class SitlFlight:
         recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
                                                      "trajectory": str(self.trajectory_path),
                                                      "mode": "realtime" if self.opts.realtime else "lockstep"},
-                            cables=CableScene(self.mission.system.attach_points, lim.tension_min, lim.tension_max))
+                            cables=CableScene(self.mission.system.attach_points, lim.tension_min, lim.tension_max),
+                            live_port=self.opts.live_port)
+        if recorder.live_url:
+            self.console.print(f"live view: in Foxglove, Open connection -> Foxglove WebSocket -> {recorder.live_url}")
         try:
             recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
             recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json",
