@@ -51,7 +51,7 @@ class TickLog:
         self.truth: list[bytes] = []
         self.control: list[bytes] = []
 
-    def tick(self, k: int, t: float, plant: Plant, sp: PayloadSetpoint, out: ControlOutput,
+    def tick(self, k: int, t: float, plant: Plant, sp: PayloadSetpoint, out: ControlOutput, est: SystemEstimate,
              ctrl: CentralizedController, report: PeriodReport | None, last: bool) -> None:
         """Tick k's messages at t (after its commands, before the plant moves on)."""
         sysp = self.mission.system
@@ -60,7 +60,7 @@ class TickLog:
                                        plant.autopilot.thrust.copy(), report, plant.dynamics.slack_events,
                                        plant.saturated_ticks))
         self.control.append(control_output(t, k, t, "done" if last else "track", sp, out,
-                                           ctrl.position_error_integral))
+                                           ctrl.position_error_integral, est))
         if len(self.truth) >= topics.BATCH_TICKS or last:
             self.truth_handler(encode_batch("GroundTruthBatch", t, self.truth))
             self.control_handler(encode_batch("ControlOutputBatch", t, self.control))
@@ -89,7 +89,8 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     for k in range(ticks + 1):
         t = plant.dynamics.t
         sp = reference.sample(t)
-        out = ctrl.step(estimate(s, mission), sp)
+        est = estimate(s, mission)
+        out = ctrl.step(est, sp)
         plant.set_targets(out.rotations, out.thrusts, out.body_rates)
         log["t"].append(t)
         log["p"].append(s.payload_position.copy())
@@ -103,7 +104,7 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
         log["ux"].append(s.uav_positions(sysp.attach_points, sysp.cable_lengths))
         log["ten"].append(plant.tensions())
         if tick_log is not None:
-            tick_log.tick(k, t, plant, sp, out, ctrl, report, k == ticks)
+            tick_log.tick(k, t, plant, sp, out, est, ctrl, report, k == ticks)
         if k == ticks:
             break
         rep = report = plant.advance()

@@ -253,7 +253,7 @@ class Onboard:
     def _publish(self, tick: int, plan: TickPlan, out: ControlOutput, est: SystemEstimate) -> None:
         sp = plan.setpoint
         self._control_batch.append(control_output(self.t, tick, plan.mission_time, self.sequence.state.value, sp,
-                                                  out, self.controller.position_error_integral))
+                                                  out, self.controller.position_error_integral, est))
         if len(self._control_batch) >= topics.BATCH_TICKS or plan.transitions:
             self.flush()
         if tick % self.status_every == 0:

@@ -22,6 +22,7 @@ from sitl_helpers import free_port_base
 
 from cable_lift_common.flight.from_mcap import read_run
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
+from cable_lift_common.flight.metrics import cable_config_errors, swing_angles_rad, uav_config_errors
 from cable_lift_common.flight.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
@@ -229,6 +230,13 @@ def test_an_in_process_run_writes_the_same_channels_and_reviews_alike(quick_miss
     for name in ("rotation", "ref_rotation", "uav_rotations", "uav_rotations_desired"):  # through quaternions
         np.testing.assert_allclose(getattr(logged, name), getattr(direct, name), atol=1e-12, err_msg=name)
     assert (logged.slack_events, logged.saturated_ticks) == (direct.slack_events, direct.saturated_ticks)
+    control = [c for _, c in sorted(read_run(out / "flight.mcap").control.items())]  # the errors it saw, per tick
+    np.testing.assert_allclose([c.swing_deg for c in control], np.degrees(swing_angles_rad(direct.cable_directions)),
+                               atol=1e-5)  # arccos near 0: the inferred q's 1e-16 becomes 1e-6 deg
+    np.testing.assert_allclose([c.cable_config_errors for c in control], cable_config_errors(direct), atol=1e-12)
+    np.testing.assert_allclose([c.uav_config_errors for c in control], uav_config_errors(direct), atol=1e-12)
+    np.testing.assert_allclose([c.position_error for c in control],
+                               np.linalg.norm(direct.position - direct.ref_position, axis=1), atol=1e-12)
 
     rrd = tmp_path / "sim.rrd"
     proc = ground_station("review", str(out), "--png", "--rrd", str(rrd))

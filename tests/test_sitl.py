@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import MISSIONS, REPO
 from sitl_helpers import Gcs, free_port_base, processes_with, wait_for
@@ -26,7 +27,7 @@ from websockets.sync import client as ws_client
 
 from cable_lift_common.flight.live_view import LIVE_EVERY
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages
-from cable_lift_common.flight.metrics import tracking_metrics
+from cable_lift_common.flight.metrics import swing_angles_rad, tracking_metrics
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire import mavlink as mav
@@ -140,6 +141,14 @@ def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs
                   "/mavlink/vehicle2/offboard/tx/ATTITUDE_QUATERNION", "/mavlink/tracker/offboard/tx/ODOMETRY",
                   "/mavlink/vehicle3/offboard/rx/SET_ATTITUDE_TARGET"):
         assert len([m for m in a[topic] if m[0] <= end]) == ticks, topic
+    truth = {decode("GroundTruth", d).tick: decode("GroundTruth", d) for _, d in a["/sim/truth"]}
+    for _, data in a["/onboard/control"][::50]:  # the errors the onboard logs, from its wire-fed estimate
+        c = decode("ControlOutput", data)
+        q = np.reshape(truth[c.tick].cable_directions, (-1, 3))
+        np.testing.assert_allclose(c.swing_deg, np.degrees(swing_angles_rad(q)), atol=1e-3)
+        np.testing.assert_allclose(c.cable_config_errors, 1.0 - np.sum(q * np.reshape(
+            c.cable_directions_desired, (-1, 3)), axis=1), atol=1e-6)
+        assert 0.0 <= min(c.uav_config_errors) and max(c.uav_config_errors) < 0.1 and c.position_error < 0.2
 
     assert end == done_time_ns(b)
     for topic in sorted(set(a) | set(b)):  # the same flight bit for bit, up to the end of the mission

@@ -65,6 +65,11 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("force", "double", True, "N, F_d, ENU (3)"),
         ("moment", "double", True, "N m, M_d, payload body (3)"),
         ("position_error_integral", "double", True, "m s, ENU (3)"),
+        ("position_error", "double", False, "m, |x_0 - x_ref| from the estimate"),
+        ("attitude_error_deg", "double", False, "deg, geodesic angle between R_0 (estimated) and R_ref"),
+        ("swing_deg", "double", True, "deg, each estimated cable's angle from the vertical (n)"),
+        ("cable_config_errors", "double", True, "Psi_q = 1 - q_d . q per cable, estimated q (n)"),
+        ("uav_config_errors", "double", True, "Psi = tr(I - R_d^T R) / 2 per UAV, estimated R (n)"),
     ],
     "OnboardStatus": [
         ("t", "double", False, "s, simulated time"),
