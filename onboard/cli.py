@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 from cable_lift_common.errors import exit_code_of
 from cable_lift_common.mission import load_mission
+from cable_lift_common.wire.mavlink_signing import add_signing_arguments, signing_key_from
 from cable_lift_common.wire.ports import add_port_arguments, run_ports
 
 from .runtime import OnboardOptions, run_onboard
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vehicle-host", default="127.0.0.1", metavar="HOST", help="host of the sim bridge")
     p.add_argument("--drop-chunk", type=int, action="append", default=[], metavar="INDEX",
                    help="test hook: ignore the first arrival of this setpoint chunk (the ground station resends it)")
+    add_signing_arguments(p)
     return p
 
 
@@ -35,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
     opts = OnboardOptions(lockstep=not args.realtime, ports=ports, zenoh_endpoint=endpoint,
-                          vehicle_host=args.vehicle_host, drop_chunks=frozenset(args.drop_chunk))
+                          vehicle_host=args.vehicle_host, drop_chunks=frozenset(args.drop_chunk),
+                          signing_key=signing_key_from(args, "onboard"))
     print(f"onboard: {mission.name}, {mission.system.n} vehicles, ports from {ports.base}, zenoh {endpoint}",
           flush=True)
     return run_onboard(mission, opts)

@@ -53,6 +53,7 @@ class OnboardOptions:
     vehicle_host: str = "127.0.0.1"
     bind_host: str = "127.0.0.1"
     drop_chunks: frozenset[int] = frozenset()
+    signing_key: bytes | None = None  # MAVLink 2 signing (mavlink_signing); None: unsigned (--no-signing)
 
 
 class Onboard:
@@ -69,9 +70,11 @@ class Onboard:
             for k in range(self.n):
                 self.links.append(mav.UdpLink(mav.ONBOARD_SYSTEM, mav.ONBOARD_COMPONENT,
                                               (opts.bind_host, opts.ports.offboard(k)),
-                                              (opts.vehicle_host, opts.ports.vehicle_offboard_local(k))))
+                                              (opts.vehicle_host, opts.ports.vehicle_offboard_local(k)),
+                                              key=opts.signing_key, link_id=k % 256))
             self.tracker = mav.UdpLink(mav.ONBOARD_SYSTEM, mav.ONBOARD_COMPONENT,
-                                       (opts.bind_host, opts.ports.offboard(PAYLOAD_SLOT)))
+                                       (opts.bind_host, opts.ports.offboard(PAYLOAD_SLOT)), key=opts.signing_key,
+                                       link_id=PAYLOAD_SLOT % 256)
         except OSError as exc:
             for link in self.links:
                 link.close()
@@ -180,6 +183,8 @@ class Onboard:
         for k in ready:
             if k == PAYLOAD_SLOT:
                 for frame in self.tracker.receive():
+                    if self._refused(self.tracker, "the tracker", frame):
+                        continue
                     if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"]:
                         decoded = mav.decode_fields(frame)
                         if decoded is not None:
@@ -187,12 +192,25 @@ class Onboard:
                 continue
             veh = self.vehicles[k]
             for frame in self.links[k].receive():
+                if self._refused(self.links[k], f"vehicle {veh.system}", frame):
+                    continue
                 veh.last_frame_wall = now
                 if mav.frame_message_id(frame) in USED and mav.frame_sender(frame) == (veh.system,
                                                                                       mav.VEHICLE_COMPONENT):
                     decoded = mav.decode_fields(frame)
                     if decoded is not None:
                         self._handle_vehicle(k, veh, *decoded)
+
+    def _refused(self, link: mav.UdpLink, who: str, frame: bytes) -> bool:
+        """A frame not to act on (signing): True, with an event for the first of each reason, then every 100th."""
+        reason = link.refusal(frame)
+        if reason is None:
+            return False
+        count = link.counters.refused[reason]
+        if count == 1 or count % 100 == 0:
+            self.event("refused", f"refused a {reason.replace('_', ' ')} frame from {who} ({count} so far)",
+                       "warning")
+        return True
 
     def _handle_vehicle(self, k: int, veh: VehicleLinkState, kind: str, f: dict) -> None:
         if kind == "ODOMETRY":

@@ -15,6 +15,7 @@ from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.trajectory_file import Trajectory
+from cable_lift_common.wire.mavlink_signing import add_signing_arguments, signing_key_from
 from cable_lift_common.wire.ports import add_port_arguments, run_ports
 
 from .initial_state import initial_state
@@ -35,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default: hovering at the mission's tracking start)")
     p.add_argument("--onboard-host", default="127.0.0.1", metavar="HOST", help="host of the onboard computer")
     p.add_argument("--gcs-host", default="127.0.0.1", metavar="HOST", help="host of the ground control station")
+    add_signing_arguments(p)
     return p
 
 
@@ -55,7 +57,8 @@ def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
     ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
     return BridgeOptions(lockstep=not args.realtime, speed=args.speed, ports=ports, zenoh_endpoint=endpoint,
-                         onboard_host=args.onboard_host, gcs_host=args.gcs_host)
+                         onboard_host=args.onboard_host, gcs_host=args.gcs_host,
+                         signing_key=signing_key_from(args, "sim-bridge"))
 
 
 def run(args: argparse.Namespace) -> int:

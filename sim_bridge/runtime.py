@@ -53,6 +53,7 @@ class BridgeOptions:
     onboard_host: str = "127.0.0.1"
     gcs_host: str = "127.0.0.1"
     bind_host: str = "127.0.0.1"
+    signing_key: bytes | None = None  # MAVLink 2 signing (mavlink_signing); None: unsigned (--no-signing)
 
 
 @dataclass(frozen=True)
@@ -89,9 +90,12 @@ class VehicleEndpoint:
         p = opts.ports
         self.slot = slot
         self.system = system
+        key = opts.signing_key
         self.offboard = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_offboard_local(slot)),
-                                    (opts.onboard_host, p.offboard(slot)))
-        self.gcs = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_gcs_local(slot)), (opts.gcs_host, p.gcs))
+                                    (opts.onboard_host, p.offboard(slot)), key=key, link_id=slot % 256)
+        # signed too: a GCS without the key still reads signed frames, but only frames signed by it are acted on
+        self.gcs = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_gcs_local(slot)), (opts.gcs_host, p.gcs),
+                               key=key, link_id=(slot + 128) % 256)
 
     def links(self) -> tuple[tuple[str, mav.UdpLink], ...]:
         """(name, link) pairs."""
@@ -246,9 +250,20 @@ class SimBridge:
                 self.frames.append((name, True, ep.system, frame))
                 if ep is self.tracker:
                     continue  # the tracker only sends; what reaches it is logged and dropped
+                reason = link.refusal(frame)
+                if reason is not None:
+                    self._refused(ep, name, link, reason)
+                    continue
                 decoded = mav.decode_fields(frame)
                 if decoded is not None:
                     self._handle(ep, name, link, frame, *decoded)
+
+    def _refused(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, reason: str) -> None:
+        """A frame not acted on (signing): an event for the first of each reason on a link, then every 100th."""
+        count = link.counters.refused[reason]
+        if count == 1 or count % 100 == 0:
+            self.event("refused", f"vehicle {ep.system} refused a {reason.replace('_', ' ')} frame on the {name} "
+                       f"link ({count} so far)", "warning", statustext=False)
 
     def _handle(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, frame: bytes, kind: str, f: dict) -> None:
         k = ep.slot
@@ -325,7 +340,7 @@ class SimBridge:
 
     def publish_stats(self, final: bool) -> None:
         """Link counters, resends, round trips and CPU share (1 Hz of simulated time and at exit)."""
-        names, sent, received, lost = [], [], [], []
+        names, sent, received, lost, refused = [], [], [], [], []
         for ep in (*self.endpoints, self.tracker):
             who = "tracker" if ep is self.tracker else f"vehicle{ep.system}"
             for name, link in ep.links():
@@ -334,9 +349,11 @@ class SimBridge:
                 sent.append(c.sent)
                 received.append(c.received)
                 lost.append(c.lost)
+                refused.append(sum(c.refused.values()))
         rtt = np.array(self.round_trips_ms) if self.round_trips_ms else np.zeros(1)
         self.pub_stats.put(encode(
             "BridgeStats", t=self.t, ticks=self.tick, link=names, sent=sent, received=received, lost=lost,
+            refused=refused, signed=self.opts.signing_key is not None,
             resends=self.resends, round_trip_p50_ms=float(np.percentile(rtt, 50)),
             round_trip_p99_ms=float(np.percentile(rtt, 99)), round_trip_samples=len(self.round_trips_ms),
             cpu_s=time.process_time() - self._cpu0, wall_s=time.perf_counter() - self._wall0, final=final))

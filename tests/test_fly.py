@@ -33,8 +33,12 @@ def test_fly_runs_every_stage_into_one_directory(tmp_path):
     assert report["sim_time_s"] == pytest.approx(report["stage2"]["duration_s"] + settle, abs=0.02)
     runtime = report["runtime"]
     assert runtime["mode"] == "lockstep" and runtime["real_time_factor"] > 1.0
+    assert runtime["mavlink"]["signed"] is True  # by default, with a key made for the run, private to its owner
+    key = out / "mavlink_signing.key"
+    assert key.stat().st_mode & 0o777 == 0o600 and key.read_bytes() not in (out / "flight.mcap").read_bytes()
     for k in (1, 2, 3):
         link = runtime["mavlink"][f"vehicle{k}"]
+        assert link["to_vehicle"]["refused"] == 0
         for way in ("to_vehicle", "from_vehicle"):  # only the last tick's frames may be in flight at the stop
             assert link[way]["received"] > 1000 and 0 <= link[way]["sent"] - link[way]["received"] <= 12, link
             assert link[way]["lost"] == 0

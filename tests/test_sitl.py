@@ -16,6 +16,7 @@ import struct
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +32,8 @@ from cable_lift_common.flight.metrics import swing_angles_rad, tracking_metrics
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire.mavlink_schema import message_class
+from cable_lift_common.wire.mavlink_signing import KEY_FILE, create_key_file, now_units
 from cable_lift_common.wire.messages import decode
 from cable_lift_common.wire.ports import PortMap
 from closed_loop.runner import run_closed_loop
@@ -90,6 +93,18 @@ def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     for m in read_messages(path):
         out.setdefault(m.topic, []).append((m.log_time_ns, m.data))
     return out
+
+
+def unsigned(topic: str, message: tuple[int, bytes]) -> tuple[int, bytes]:
+    """A logged message without the MAVLink signature block of its raw frame (each run has its own key and the
+    signatures carry wall-clock stamps; everything else is the same run to run)."""
+    ns, data = message
+    if not topic.startswith("/mavlink/"):
+        return message
+    frame = message_class(topic.rsplit("/", 1)[1]).FromString(data)
+    if frame.frame_raw[2] & 1:
+        frame.frame_raw = frame.frame_raw[:-13]
+    return ns, frame.SerializeToString()
 
 
 def done_time_ns(by_topic: dict[str, list[tuple[int, bytes]]]) -> int:
@@ -154,8 +169,8 @@ def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs
     for topic in sorted(set(a) | set(b)):  # the same flight bit for bit, up to the end of the mission
         if topic in WALL_CLOCK_TOPICS:
             continue
-        mine = sorted(m for m in a.get(topic, []) if m[0] <= end)  # /events merges sources: arrival order varies
-        theirs = sorted(m for m in b.get(topic, []) if m[0] <= end)
+        mine = sorted(unsigned(topic, m) for m in a.get(topic, []) if m[0] <= end)  # /events merges sources:
+        theirs = sorted(unsigned(topic, m) for m in b.get(topic, []) if m[0] <= end)  # arrival order varies
         assert mine == theirs, f"{topic} differs between two runs"
     assert not processes_with(f"--port-base {base}")
 
@@ -164,6 +179,7 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
     base = free_port_base()
     common = ["--port-base", str(base)]
     logs = {name: (tmp_path / f"{name}.log").open("wb") for name in ("bridge", "onboard")}
+    common += ["--signing-key", str(create_key_file(tmp_path / KEY_FILE))]  # as `fly` hands its children one
     bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), *common, "--initial", str(trajectory)],
                               stdout=logs["bridge"], stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
     onboard = subprocess.Popen([sys.executable, "-m", "onboard", str(QUICK), *common, "--drop-chunk", "2"],
@@ -209,11 +225,12 @@ def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orp
 class FakeOnboard:
     """A pymavlink peer on vehicle 1's offboard port: what a third-party offboard program would send."""
 
-    def __init__(self, base: int) -> None:
+    def __init__(self, base: int, key: bytes) -> None:
         from pymavlink import mavutil
 
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{PortMap(base).offboard(0)}", source_system=200,
                                                source_component=191)
+        sign_with(self.conn.mav, key)
 
     def drain(self) -> None:
         """Read everything waiting (telemetry streams at about 1000 frames/s: a backlog would overflow the socket)."""
@@ -238,15 +255,26 @@ class FakeOnboard:
             time.sleep(1.0 / hz)
 
 
+def sign_with(mav_obj, key: bytes | None, link_id: int = 0) -> None:
+    """Make a pymavlink MAVLink object sign what it sends with `key` (None: stop signing)."""
+    mav_obj.signing.secret_key, mav_obj.signing.link_id = key, link_id
+    mav_obj.signing.sign_outgoing = key is not None
+    mav_obj.signing.timestamp = now_units()
+
+
 def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path):
+    """Signed by default: a third-party offboard program with the run's key flies the PX4 rules; a GCS without
+    the key watches but cannot command; with it, it can; a wrong key and a replayed command are refused."""
     base = free_port_base()
+    key_file = create_key_file(tmp_path / KEY_FILE)
+    key = key_file.read_bytes()
     log = (tmp_path / "bridge.log").open("wb")
     bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), "--realtime", "--speed", "2",
-                               "--port-base", str(base)], stdout=log, stderr=subprocess.STDOUT,
-                              start_new_session=True, cwd=REPO)
+                               "--port-base", str(base), "--signing-key", str(key_file)], stdout=log,
+                              stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
     gcs = None
     try:
-        fake = FakeOnboard(base)
+        fake = FakeOnboard(base, key)
         assert fake.conn.wait_heartbeat(timeout=60) is not None
         offboard = mav.MODE_OFFBOARD
         assert fake.command(mav.CMD_DO_SET_MODE, 1, *offboard) == (mav.RESULT_DENIED, 1)  # not armed
@@ -262,15 +290,25 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
                  and hb.custom_mode == hold, 10, "a HEARTBEAT in HOLD")
 
         gcs = Gcs(PortMap(base).gcs)
-        wait_for(lambda: {1, 2, 3} <= set(gcs.heartbeats), 20, "the GCS to hear every vehicle")
-        gcs.conn.mav.command_long_send(2, 1, mav.CMD_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        wait_for(lambda: {1, 2, 3} <= set(gcs.heartbeats), 20, "the GCS to hear every vehicle")  # read-only
 
         def acks() -> list:
             return [m for m in gcs.messages if m.get_type() == "COMMAND_ACK"]
+        for signer in (None, bytes(32)):  # a stock GCS, then one with the wrong key: refused, no answer
+            sign_with(gcs.conn.mav, signer)
+            gcs.conn.mav.command_long_send(2, 1, mav.CMD_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        time.sleep(1.0)
+        assert acks() == [] and not any(base & 128 for base, _ in gcs.heartbeats[2][-3:])
+        sign_with(gcs.conn.mav, key)
+        arm = gcs.conn.mav.command_long_encode(2, 1, mav.CMD_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs.conn.mav)
+        gcs.conn.write(arm)
         wait_for(lambda: acks(), 10, "vehicle 2's COMMAND_ACK")
         time.sleep(0.3)
         assert [(m.get_srcSystem(), m.result) for m in acks()] == [(2, mav.RESULT_ACCEPTED)]  # 1 and 3 ignore it
         wait_for(lambda: any(base & 128 for base, _ in gcs.heartbeats[2][-3:]), 10, "vehicle 2 armed in HEARTBEAT")
+        gcs.conn.write(arm)  # the same signed frame again: a replay, refused
+        time.sleep(1.0)
+        assert len(acks()) == 1
     finally:
         if gcs is not None:
             gcs.close()
@@ -328,7 +366,7 @@ def watch_live(port: int, deadline: float) -> tuple[dict, dict[int, dict], list[
             if time.monotonic() > deadline:
                 pytest.fail(f"no live view on port {port} in time")
             time.sleep(0.1)
-    info, channels, data, times, subscribed = {}, {}, [], [], {}
+    info, channels, data, times, subscribed, statuses = {}, {}, [], [], {}, []
     with ws:
         while time.monotonic() < deadline:
             try:
@@ -341,17 +379,20 @@ def watch_live(port: int, deadline: float) -> tuple[dict, dict[int, dict], list[
                     info = msg
                 elif msg["op"] == "advertise":
                     for ch in msg["channels"]:
+                        new = ch["id"] not in channels  # a channel made while we connect may come twice
                         channels[ch["id"]] = ch
-                        if ch["topic"] in ("/tf", "/sim/truth", "/plan/scene"):
+                        if new and ch["topic"] in ("/tf", "/sim/truth", "/plan/scene"):
                             subscribed[len(subscribed) + 1] = ch["id"]
                             ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                                 {"id": len(subscribed), "channelId": ch["id"]}]}))
+                elif msg["op"] == "status":
+                    statuses.append(msg)
             elif frame[0] == 1:  # messageData: subscription id, log time, payload
                 sub, ns = struct.unpack_from("<IQ", frame, 1)
                 data.append((subscribed[sub], ns, bytes(frame[13:])))
             elif frame[0] == 2:  # time
                 times.append(struct.unpack_from("<Q", frame, 1)[0])
-    return info, channels, data, times
+    return info, channels, data, times, statuses
 
 
 def test_live_view_streams_the_recorded_channels_to_a_foxglove_client(trajectory, tmp_path):
@@ -360,7 +401,7 @@ def test_live_view_streams_the_recorded_channels_to_a_foxglove_client(trajectory
     decodes them, and follows the simulated clock."""
     base, port = free_port_base(), _free_tcp_port()
     with fly_in_background(trajectory, tmp_path / "run", base, "--live", str(port)) as gs:
-        info, channels, data, times = watch_live(port, time.monotonic() + 120)
+        info, channels, data, times, statuses = watch_live(port, time.monotonic() + 120)
         out, err = gs.communicate(timeout=60)
     assert gs.returncode == 0, err
     assert f"ws://127.0.0.1:{port}" in out and "time" in info["capabilities"]
@@ -370,7 +411,9 @@ def test_live_view_streams_the_recorded_channels_to_a_foxglove_client(trajectory
     assert not any(topic.startswith("/mavlink/") for topic in by_topic)
     tf = [(ns, payload) for ch, ns, payload in data if channels[ch]["topic"] == "/tf"]
     truth = [decode("GroundTruth", p) for ch, _, p in data if channels[ch]["topic"] == "/sim/truth"]
-    assert len(tf) == len(truth) > 100  # 290 of the flight's 2900 ticks, from wherever the client joined
+    got = Counter(channels[ch]["topic"] for ch, _, _ in data)
+    assert len(tf) > 100 and len(truth) > 100 and not statuses, (got, statuses)  # 290 of 2900 ticks, from where
+    # the client joined (its two subscriptions start a message apart)
     assert all(g.tick % LIVE_EVERY == 0 for g in truth)
     assert any(channels[ch]["topic"] == "/plan/scene" for ch, _, _ in data)
     schema = base64.b64decode(by_topic["/tf"]["schema"])

@@ -24,11 +24,16 @@ PLAN_EVERY_NS = 5 * 10**9  # simulated time between two sends of the plan
 class LiveView:
     """Channels made on first use (protobuf bytes with their schema), a clock, and the plan kept for re-sending."""
 
-    def __init__(self, port: int, name: str) -> None:
+    def __init__(self, port: int, name: str, channels: list[tuple[str, str, bytes]]) -> None:
+        """channels: (topic, schema name, schema data) of every channel known in advance, made before the server
+        starts: a channel made while a client connects can reach it advertised yet unknown to its session
+        ("Unknown channel ID" on subscribing, seen here), so no stream the view serves is made on first use."""
         self._context = foxglove.Context()
+        self._channels: dict[str, Any] = {}
+        for topic, schema_name, schema_data in channels:
+            self._channel(topic, schema_name, schema_data)
         self._server = foxglove.start_server(name=name, host=LIVE_HOST, port=port, capabilities=[Capability.Time],
                                              context=self._context)
-        self._channels: dict[str, Any] = {}
         self._plan: tuple[str, str, bytes, bytes] | None = None
         self._plan_sent_ns = 0
 
@@ -39,12 +44,15 @@ class LiveView:
 
     def log(self, topic: str, schema_name: str, schema_data: bytes, data: bytes, ns: int) -> None:
         """Serve one message (clients subscribed to the topic get it)."""
+        self._channel(topic, schema_name, schema_data).base.log(data, ns, None)
+
+    def _channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
         channel = self._channels.get(topic)
         if channel is None:
             schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
             channel = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=self._context)
             self._channels[topic] = channel
-        channel.base.log(data, ns, None)
+        return channel
 
     def set_plan(self, topic: str, schema_name: str, schema_data: bytes, data: bytes) -> None:
         """The plan: served now and again every PLAN_EVERY_NS of simulated time."""

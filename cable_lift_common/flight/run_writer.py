@@ -58,6 +58,16 @@ def event_log(event: Any, ns: int) -> Log:
                message=f"[{event.kind}] {event.text}")
 
 
+def _live_channels() -> list[tuple[str, str, bytes]]:
+    """Every channel the live view serves: (topic, schema name, schema data)."""
+    project = [(stream_topic(t.key), t.message.removesuffix("Batch")) for t in (topics.TRUTH, topics.CONTROL,
+                                                                                   *topics.EVENT_STREAMS)]
+    return [(topic, messages.full_name(m), messages.file_descriptor_set(m)) for topic, m in project] + [
+        (TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data)),
+        (CABLES_TOPIC, CableScene.SCHEMA.name, bytes(CableScene.SCHEMA.data)),
+        (EVENTS_TOPIC, _LOG.name, bytes(_LOG.data)), (PLAN_TOPIC, _SCENE.name, bytes(_SCENE.data))]
+
+
 class RunWriter:
     """The MCAP of one run: metadata, the plan, and a handler per stream that writes one sample of it."""
 
@@ -84,7 +94,7 @@ class RunWriter:
         self._origin: float | None = None
         self._held_chunks: list[bytes] = []
         self._live = None if live_port is None else LiveView(
-            live_port, f"cable-lift {(metadata or {}).get('mission', '')}".strip())
+            live_port, f"cable-lift {(metadata or {}).get('mission', '')}".strip(), _live_channels())
 
     @property
     def live_url(self) -> str | None:

@@ -19,7 +19,7 @@ import os
 import socket
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from typing import Any
 
@@ -31,6 +31,7 @@ from pymavlink.generator import mavcrc  # noqa: E402
 
 from ..frames import flu_to_frd, rot_of_wire_quat  # noqa: E402
 from ..so3 import Array  # noqa: E402
+from .mavlink_signing import SIGNED_FLAG, Signer, Verifier  # noqa: E402
 
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 ONBOARD_SYSTEM, ONBOARD_COMPONENT = 200, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
@@ -216,25 +217,26 @@ def _crc16(data: bytes) -> int:
     return mavcrc.mcrf4xx(data, 0xFFFF) if mavcrc.mcrf4xx is not None else mavlink2.x25crc(data).crc
 
 
-def pack_fields(mav: mavlink2.MAVLink, name: str, fields: dict[str, Any]) -> bytes:
+def pack_fields(mav: mavlink2.MAVLink, name: str, fields: dict[str, Any], signer: Signer | None = None) -> bytes:
     """The MAVLink 2 frame pymavlink's `<name>_encode(...).pack(mav)` gives, without building message objects.
 
     Same layout (pymavlink's own struct and CRC extra), same trailing-zero truncation, same checksum:
-    the bytes are identical (tests compare them), at a fraction of the cost on the per-tick path.
-    Unsigned frames only: a signing link packs with pymavlink.
+    the bytes are identical (tests compare them), at a fraction of the cost on the per-tick path. With a
+    signer, the frame is signed as pymavlink signs it (incompatibility flag, then the signature block).
     """
     msg_id, crc_extra, layout, order = _pack_layout(name)
     values: list[Any] = []
-    for field, array in order:
+    for key, array in order:
         if array:
-            values.extend(fields[field])
+            values.extend(fields[key])
         else:
-            values.append(fields[field])
+            values.append(fields[key])
     payload = layout.pack(*values).rstrip(b"\x00") or b"\x00"
-    header = struct.pack("<BBBBBBBHB", 253, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
-                         msg_id & 0xFFFF, msg_id >> 16)
+    header = struct.pack("<BBBBBBBHB", 253, len(payload), SIGNED_FLAG if signer else 0, 0, mav.seq, mav.srcSystem,
+                         mav.srcComponent, msg_id & 0xFFFF, msg_id >> 16)
     body = header + payload
-    return body + struct.pack("<H", _crc16(body[1:] + bytes((crc_extra,))))
+    frame = body + struct.pack("<H", _crc16(body[1:] + bytes((crc_extra,))))
+    return frame if signer is None else signer.sign(frame)
 
 
 def _text(value: bytes) -> str:
@@ -249,6 +251,7 @@ class LinkCounters:
     sent: int = 0
     received: int = 0
     lost: int = 0
+    refused: dict[str, int] = field(default_factory=dict)  # frames not acted on, per reason (mavlink_signing)
     _last_seq: int | None = None
 
     def count_received(self, frame: bytes) -> None:
@@ -269,8 +272,15 @@ class UdpLink:
     """
 
     def __init__(self, system: int, component: int, local: tuple[str, int],
-                 remote: tuple[str, int] | None = None) -> None:
+                 remote: tuple[str, int] | None = None, *, key: bytes | None = None, link_id: int = 0) -> None:
+        """key: MAVLink 2 signing (mavlink_signing): frames out are signed with it and `refusal` checks frames in
+        against it; link_id tells this link's signed streams apart."""
         self.mav = mavlink2.MAVLink(None, srcSystem=system, srcComponent=component)
+        self.signer = Signer(key, link_id) if key is not None else None
+        self.verifier = Verifier(key) if key is not None else None
+        if self.signer is not None:  # pymavlink signs what it packs (text messages) with the same key and stamps
+            self.mav.signing.secret_key, self.mav.signing.link_id = key, link_id
+            self.mav.signing.sign_outgoing = True
         self.remote = remote
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -295,12 +305,14 @@ class UdpLink:
 
     def pack(self, msg: Outgoing) -> bytes:
         """The frame of `msg` with this link's next sequence number (per-tick messages by `pack_fields`; text
-        messages and signing links by pymavlink)."""
+        messages by pymavlink); signed when the link has a key."""
         name, fields = msg
-        if self.mav.signing.sign_outgoing or not _packs_fast(name):
-            frame = getattr(self.mav, f"{name.lower()}_encode")(**fields).pack(self.mav)
+        if _packs_fast(name):
+            frame = pack_fields(self.mav, name, fields, self.signer)
         else:
-            frame = pack_fields(self.mav, name, fields)
+            if self.signer is not None:
+                self.mav.signing.timestamp = self.signer.next_timestamp()
+            frame = getattr(self.mav, f"{name.lower()}_encode")(**fields).pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256  # as pymavlink's MAVLink.send does after packing
         return frame
 
@@ -345,6 +357,14 @@ class UdpLink:
             for frame in split_frames(data):
                 self.counters.count_received(frame)
                 frames.append(frame)
+
+    def refusal(self, frame: bytes) -> str | None:
+        """Why a received frame must not be acted on (unsigned, bad signature, replayed), counted per reason; None
+        when the link has no key or the frame is signed by it and new."""
+        reason = None if self.verifier is None else self.verifier.refusal(frame)
+        if reason is not None:
+            self.counters.refused[reason] = self.counters.refused.get(reason, 0) + 1
+        return reason
 
     def close(self) -> None:
         """Release the port."""

@@ -100,6 +100,9 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("received", "uint32", True, "frames received on the link"),
         ("lost", "uint32", True, "gaps in the peer's sequence numbers"),
         ("resends", "uint32", False, "lockstep ticks whose telemetry was sent again"),
+        ("refused", "uint32", True, "frames received on the link and not acted on: unsigned, bad signature or "
+                                    "replayed (mavlink_signing)"),
+        ("signed", "bool", False, "MAVLink 2 signing is on"),
         ("round_trip_p50_ms", "double", False, "ms, telemetry sent -> its command back (realtime mode)"),
         ("round_trip_p99_ms", "double", False, "ms"),
         ("round_trip_samples", "uint32", False, "commands measured"),

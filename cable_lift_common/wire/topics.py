@@ -37,6 +37,7 @@ STATUS = Topic(f"{ROOT}/onboard/status", "OnboardStatus", "onboard", "10 Hz of s
 ONBOARD_EVENTS = Topic(f"{ROOT}/onboard/events", "Event", "onboard", "on events (every sequence transition)")
 GROUND_EVENTS = Topic(f"{ROOT}/ground_station/events", "Event", "ground_station", "on events")
 STREAMS = (TRUTH, MAVLINK, BRIDGE_STATS, SIM_EVENTS, CONTROL, STATUS, ONBOARD_EVENTS, GROUND_EVENTS)
+EVENT_STREAMS = (SIM_EVENTS, ONBOARD_EVENTS, GROUND_EVENTS)
 
 # queryables: request message -> reply message
 SETPOINT_UPLOAD = f"{ROOT}/onboard/setpoints"  # SetpointChunk -> ChunkAck

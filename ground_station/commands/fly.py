@@ -49,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(started with the same mission and --port-base)")
     p.add_argument("--no-record", action="store_true", help="fly without writing flight.mcap, so without tracking "
                    "metrics or plots (they come from the log): to measure what recording costs")
+    p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink between onboard and vehicles (for "
+                   "stock tools that cannot sign); by default each run makes a key (mavlink_signing.key, mode 0600)")
     p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, metavar="PORT",
                    help=f"also stream the recorded channels live to Foxglove (WebSocket on 127.0.0.1:PORT, default "
                         f"{LIVE_PORT}; 0 picks a free port, printed)")
@@ -95,7 +97,11 @@ def run(args: argparse.Namespace) -> int:
         trajectory = Path(stage2.files["trajectory"])
         tree_segments = plan.tree.positions[plan.tree.edges()]  # (E, 2, 3), for the plan in the log
     opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
-                       zenoh_endpoint=args.zenoh, record=not args.no_record, live_port=args.live)
+                       zenoh_endpoint=args.zenoh, record=not args.no_record, live_port=args.live,
+                       signing=not args.no_signing)
+    if args.no_signing:
+        console.print("[yellow]warning:[/yellow] MAVLink signing is off (--no-signing): anyone on the network can "
+                      "command the vehicles")
     result = SitlFlight(mission, Path(args.mission), trajectory, out, opts, console, tree_segments).fly()
     report["tracking"] = tracking_metrics(mission, result.log)["tracking"] if result.log is not None else None
     report["runtime"] = result.runtime

@@ -28,6 +28,7 @@ from cable_lift_common.flight.scene_messages import CableScene, plan_scene
 from cable_lift_common.mission import Mission
 from cable_lift_common.trajectory_file import load_for_mission
 from cable_lift_common.wire import topics
+from cable_lift_common.wire.mavlink_signing import KEY_FILE, create_key_file
 from cable_lift_common.wire.messages import decode, encode
 from cable_lift_common.wire.ports import run_ports
 from cable_lift_common.wire.zenoh_session import open_session
@@ -58,6 +59,7 @@ class SitlOptions:
     zenoh_endpoint: str | None = None
     record: bool = True  # False: no flight.mcap (and so no tracking metrics): how the recorder's cost is measured
     live_port: int | None = None  # serve the recorded channels live to Foxglove on this loopback port
+    signing: bool = True  # MAVLink 2 signing between onboard and vehicles, with a key made for the run
 
 
 @dataclass
@@ -146,7 +148,7 @@ class SitlFlight:
 
     # ------------------------------------------------------------------ children
     def _start_children(self) -> None:
-        common = ["--port-base", str(self.ports.base), "--zenoh", self.endpoint]
+        common = ["--port-base", str(self.ports.base), "--zenoh", self.endpoint, *self._signing_arguments()]
         bridge = [str(self.mission_path), *common, "--initial", str(self.trajectory_path)]
         onboard = [str(self.mission_path), *common]
         if self.opts.realtime:
@@ -154,6 +156,14 @@ class SitlFlight:
             onboard += ["--realtime"]
         self.children.start("sim_bridge", "sim_bridge", bridge)
         self.children.start("onboard", "onboard", onboard)
+
+    def _signing_arguments(self) -> list[str]:
+        """A new MAVLink signing key for this run (mode 0600 in the run directory), or --no-signing."""
+        if not self.opts.signing:
+            return ["--no-signing"]
+        key = self.out / KEY_FILE
+        key.unlink(missing_ok=True)  # a run directory used again gets a new key
+        return ["--signing-key", str(create_key_file(key))]
 
     def _check_failures(self) -> None:
         """RuntimeFailure naming the process when a child died or a liveliness token went."""
@@ -314,12 +324,13 @@ class SitlFlight:
         with self.watch.lock:
             stats = self.watch.final_stats or self.watch.stats
             st = self.watch.status
-        links = dict(zip(stats.link, zip(stats.sent, stats.received, stats.lost))) if stats else {}
-        mavlink = {}
+        links = dict(zip(stats.link, zip(stats.sent, stats.received, stats.lost, stats.refused))) if stats else {}
+        mavlink: dict[str, Any] = {"signed": bool(stats.signed) if stats else None}
         for k in range(self.mission.system.n):
-            v_sent, v_recv, v_lost = links.get(f"vehicle{k + 1}/offboard", (0, 0, 0))
+            v_sent, v_recv, v_lost, v_refused = links.get(f"vehicle{k + 1}/offboard", (0, 0, 0, 0))
             mavlink[f"vehicle{k + 1}"] = {
-                "to_vehicle": {"sent": int(st.frames_to_vehicle[k]), "received": int(v_recv), "lost": int(v_lost)},
+                "to_vehicle": {"sent": int(st.frames_to_vehicle[k]), "received": int(v_recv), "lost": int(v_lost),
+                               "refused": int(v_refused)},
                 "from_vehicle": {"sent": int(v_sent), "received": int(st.frames_from_vehicle[k]),
                                  "lost": int(st.frames_lost_from_vehicle[k])},
             }
