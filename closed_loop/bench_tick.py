@@ -11,6 +11,7 @@ scheduling noise of a three-process flight (docs/benchmarks.md, "SITL runtime").
 from __future__ import annotations
 
 import argparse
+import secrets
 import statistics
 import sys
 import time
@@ -22,6 +23,7 @@ from rich.table import Table
 from cable_lift_common.errors import UserError, exit_code_of
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire.mavlink_signing import KEY_BYTES
 from cable_lift_common.wire.ports import PortMap
 from cable_lift_common.wire.setpoint_stream import encode_chunks, sample_reference
 from onboard.runtime import Onboard, OnboardOptions
@@ -71,10 +73,11 @@ def run(args: argparse.Namespace) -> int:
                         "reference gives after the pre-flight sequence; ask for fewer")
     trajectory_id, chunks = encode_chunks(sample_reference(reference, rate), mission.spec.runtime.setpoint_chunk_s,
                                           rate)
+    key = None if args.no_signing else secrets.token_bytes(KEY_BYTES)
     bridge = SimBridge(mission, initial_state(mission, reference.sample(0.0)),
-                       BridgeOptions(ports=ports, zenoh_endpoint=endpoint))
+                       BridgeOptions(ports=ports, zenoh_endpoint=endpoint, signing_key=key))
     try:
-        onboard = Onboard(mission, OnboardOptions(ports=ports, zenoh_endpoint=endpoint))
+        onboard = Onboard(mission, OnboardOptions(ports=ports, zenoh_endpoint=endpoint, signing_key=key))
         try:
             _time_ticks(args, mission, bridge, onboard, trajectory_id, chunks, warmup)
         finally:
@@ -135,6 +138,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--reference", metavar="FILE", help="a Stage II trajectory.npz (default: the analytic tour)")
     p.add_argument("--ticks", type=int, default=2000, help="ticks to time (default 2000)")
     p.add_argument("--port-base", type=int, default=45540, help="base of the UDP and zenoh ports (default 45540)")
+    p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink (by default the links are signed "
+                   "with a random key, as `fly` runs them)")
     args = p.parse_args(argv)
     if args.ticks < 1:
         p.error("--ticks must be at least 1")

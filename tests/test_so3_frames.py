@@ -83,6 +83,19 @@ def test_configuration_errors(w1, w2):
     assert np.allclose(p, -so3.hat(q) @ so3.hat(q), atol=1e-12)
 
 
+def test_batched_configuration_errors_equal_the_definitions():
+    """metrics' (K, n) batches of Psi_q and Psi equal so3's one-at-a-time definitions."""
+    from cable_lift_common.flight.metrics import cable_config_errors_of, uav_config_errors_of
+
+    rng = np.random.default_rng(5)
+    r, rd = (np.array([[so3.exp_so3(w) for w in rng.normal(size=(3, 3))] for _ in range(4)]) for _ in range(2))
+    q, qd = (so3.normalize(rng.normal(size=(4, 3, 3)).reshape(-1, 3)).reshape(4, 3, 3) for _ in range(2))
+    assert np.allclose(uav_config_errors_of(r, rd), [[so3.config_error_so3(a, b) for a, b in zip(x, y)]
+                                                     for x, y in zip(r, rd)], rtol=0, atol=1e-14)
+    assert np.allclose(cable_config_errors_of(q, qd), [[so3.config_error_s2(a, b) for a, b in zip(x, y)]
+                                                       for x, y in zip(q, qd)], rtol=0, atol=1e-14)
+
+
 @given(vec3)
 def test_frame_conversions_are_involutions(v):
     assert np.allclose(frames.ned_to_enu(frames.enu_to_ned(v)), v)

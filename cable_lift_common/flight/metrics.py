@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from ..mission import Mission
-from ..so3 import Array, config_error_s2, config_error_so3, rotation_error_angle
+from ..so3 import Array, rotation_error_angle
 from ..system_volume import SystemVolume
 from .log import FlightLog
 
@@ -26,13 +26,15 @@ def swing_angles_rad(cable_directions: Array) -> Array:
 
 
 def cable_config_errors_of(q: Array, q_desired: Array) -> Array:
-    """(K, n) Psi_q = 1 - q_d . q per cable, from directions (K, n, 3) and their desired ones."""
-    return np.array([[config_error_s2(a, ad) for a, ad in zip(qs, qds)] for qs, qds in zip(q, q_desired)])
+    """(K, n) Psi_q = 1 - q_d . q per cable (so3.config_error_s2, batched), from directions (K, n, 3) and their
+    desired ones."""
+    return 1.0 - np.einsum("kni,kni->kn", np.asarray(q_desired), np.asarray(q))
 
 
 def uav_config_errors_of(r: Array, r_desired: Array) -> Array:
-    """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV, from attitudes (K, n, 3, 3) and their desired ones."""
-    return np.array([[config_error_so3(a, ad) for a, ad in zip(rs, rds)] for rs, rds in zip(r, r_desired)])
+    """(K, n) Psi = tr(I - R_d^T R) / 2 per UAV (so3.config_error_so3, batched: the trace is the sum of the
+    entrywise product), from attitudes (K, n, 3, 3) and their desired ones."""
+    return 0.5 * (3.0 - np.einsum("knij,knij->kn", np.asarray(r_desired), np.asarray(r)))
 
 
 def cable_config_errors(log: FlightLog) -> Array:

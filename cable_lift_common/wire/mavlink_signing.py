@@ -18,6 +18,7 @@ import hashlib
 import os
 import secrets
 import stat
+import struct
 import sys
 import time
 from pathlib import Path
@@ -33,6 +34,7 @@ UNITS_PER_S = 100_000  # timestamp units (10 us)
 NEW_STREAM_AGE = 60 * UNITS_PER_S  # oldest first timestamp a new stream may start with
 UNSIGNED, BAD_SIGNATURE, REPLAYED = "unsigned", "bad_signature", "replayed"  # why a frame is refused
 KEY_FILE = "mavlink_signing.key"
+_HEAD = struct.Struct("<BQ")  # link id, timestamp (its low 6 bytes are the block's)
 
 
 def now_units() -> int:
@@ -67,22 +69,28 @@ def read_key_file(path: str | Path) -> bytes:
 def signature_block(keyed: Any, link_id: int, timestamp: int, signed_part: bytes) -> bytes:
     """The 13 bytes that end a signed frame whose header, payload and CRC are `signed_part`; `keyed` is
     hashlib.sha256(key), copied for each frame (cheaper than hashing the key again)."""
-    head = bytes((link_id,)) + timestamp.to_bytes(6, "little")
+    head = _HEAD.pack(link_id, timestamp)[:7]
     h = keyed.copy()
-    h.update(signed_part + head)
+    h.update(signed_part)
+    h.update(head)
     return head + h.digest()[:6]
 
 
 class Signer:
-    """One link end's outgoing signatures: a key, a link id and a timestamp that only grows."""
+    """One link end's outgoing signatures: a key, a link id and a timestamp that only grows. The stamp follows the
+    wall clock at each `catch_up` (once a datagram) and grows by one per frame in between."""
 
     def __init__(self, key: bytes, link_id: int) -> None:
         self.keyed, self.link_id = hashlib.sha256(key), link_id
         self.timestamp = now_units()
 
+    def catch_up(self) -> None:
+        """Bring the stamp up to the wall clock (it never goes back)."""
+        self.timestamp = max(self.timestamp, now_units())
+
     def next_timestamp(self) -> int:
-        """The wall clock, or one past the last stamp when frames come faster than 10 us apart."""
-        self.timestamp = max(self.timestamp + 1, now_units())
+        """One past the last stamp."""
+        self.timestamp += 1
         return self.timestamp
 
     def sign(self, frame: bytes) -> bytes:
