@@ -182,21 +182,20 @@ class Onboard:
         now = time.perf_counter()
         for k in ready:
             if k == PAYLOAD_SLOT:
-                for frame in self.tracker.receive():
-                    if self._refused(self.tracker, "the tracker", frame):
-                        continue
-                    if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"]:
+                for frame in self.tracker.receive():  # only what is acted on is checked (signing costs)
+                    if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"] and not self._refused(
+                            self.tracker, "the tracker", frame):
                         decoded = mav.decode_fields(frame)
                         if decoded is not None:
                             self.assembler.add(-1, *mav.odometry_row(decoded[1]))
                 continue
             veh = self.vehicles[k]
-            for frame in self.links[k].receive():
-                if self._refused(self.links[k], f"vehicle {veh.system}", frame):
-                    continue
-                veh.last_frame_wall = now
+            for frame in self.links[k].receive():  # the link is up while frames it acts on arrive, verified
                 if mav.frame_message_id(frame) in USED and mav.frame_sender(frame) == (veh.system,
                                                                                       mav.VEHICLE_COMPONENT):
+                    if self._refused(self.links[k], f"vehicle {veh.system}", frame):
+                        continue
+                    veh.last_frame_wall = now
                     decoded = mav.decode_fields(frame)
                     if decoded is not None:
                         self._handle_vehicle(k, veh, *decoded)

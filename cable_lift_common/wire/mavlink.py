@@ -326,7 +326,7 @@ class UdpLink:
         """Send the queued frames, as many per datagram as fit MAX_DATAGRAM: the peer reads a tick in one or a few
         system calls. Returns the frames that left (none with no peer yet: they are dropped)."""
         frames, self._queued = self._queued, []
-        if self.signer is not None:
+        if self.signer is not None and frames:
             self.signer.catch_up()  # the next datagram's stamps start from the wall clock
         if self.remote is None or not frames:
             return []
