@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
+import signal
 import socket
 import subprocess
 import threading
@@ -44,8 +46,16 @@ def _free(port: int) -> bool:
 
 def processes_with(text: str) -> list[str]:
     """Command lines of running processes that contain `text` (for the no-orphan checks)."""
-    out = subprocess.run(["pgrep", "-af", text], capture_output=True, text=True).stdout
+    out = subprocess.run(["pgrep", "-af", "--", text], capture_output=True, text=True).stdout  # text may start with -
     return [line for line in out.splitlines() if "pgrep" not in line]
+
+
+def kill_processes_with(text: str) -> None:
+    """SIGKILL every process whose command line contains `text` (a failed test's children: their ground station,
+    killed, could not stop them; each runs in its own process group)."""
+    for line in processes_with(text):
+        with contextlib.suppress(ProcessLookupError, ValueError):
+            os.kill(int(line.split()[0]), signal.SIGKILL)
 
 
 def wait_for(condition: Callable[[], bool], timeout_s: float, what: str) -> None:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import MISSIONS, REPO
-from sitl_helpers import Gcs, free_port_base, processes_with, wait_for
+from sitl_helpers import Gcs, free_port_base, kill_processes_with, processes_with, wait_for
 from websockets import exceptions as ws_exceptions
 from websockets.sync import client as ws_client
 
@@ -85,6 +85,7 @@ def fly_in_background(trajectory: Path, out: Path, base: int, *extra: str):
         if gs.poll() is None:
             os.killpg(gs.pid, signal.SIGKILL)
             gs.wait()
+            kill_processes_with(f"--port-base {base}")  # its children: each in a process group of its own
 
 
 def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
