@@ -11,10 +11,10 @@ is broadcast as the viewer's clock (the Time capability). Loopback only.
 
 from __future__ import annotations
 
-from typing import Any
-
 import foxglove
 from foxglove.websocket import Capability
+
+from .channels import ProtobufChannels
 
 LIVE_HOST = "127.0.0.1"
 LIVE_EVERY = 10  # ticks between two live samples of a per-tick channel
@@ -29,9 +29,9 @@ class LiveView:
         starts: a channel made while a client connects can reach it advertised yet unknown to its session
         ("Unknown channel ID" on subscribing, seen here), so no stream the view serves is made on first use."""
         self._context = foxglove.Context()
-        self._channels: dict[str, Any] = {}
+        self._channels = ProtobufChannels(self._context)
         for topic, schema_name, schema_data in channels:
-            self._channel(topic, schema_name, schema_data)
+            self._channels.get(topic, schema_name, schema_data)
         self._server = foxglove.start_server(name=name, host=LIVE_HOST, port=port, capabilities=[Capability.Time],
                                              context=self._context)
         self._plan: tuple[str, str, bytes, bytes] | None = None
@@ -44,15 +44,7 @@ class LiveView:
 
     def log(self, topic: str, schema_name: str, schema_data: bytes, data: bytes, ns: int) -> None:
         """Serve one message (clients subscribed to the topic get it)."""
-        self._channel(topic, schema_name, schema_data).base.log(data, ns, None)
-
-    def _channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
-        channel = self._channels.get(topic)
-        if channel is None:
-            schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
-            channel = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=self._context)
-            self._channels[topic] = channel
-        return channel
+        self._channels.get(topic, schema_name, schema_data).base.log(data, ns, None)
 
     def set_plan(self, topic: str, schema_name: str, schema_data: bytes, data: bytes) -> None:
         """The plan: served now and again every PLAN_EVERY_NS of simulated time."""

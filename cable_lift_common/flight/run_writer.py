@@ -26,6 +26,7 @@ from foxglove.messages import Log, LogLevel, SceneUpdate
 from ..wire import mavlink_schema, messages, topics
 from ..wire.mavlink import TRACKER_SYSTEM
 from . import transforms
+from .channels import ProtobufChannels
 from .live_view import LIVE_EVERY, LiveView
 from .scene_messages import CABLE_EVERY, CABLES_TOPIC, PLAN_TOPIC, CableScene, foxglove_timestamp
 
@@ -82,14 +83,14 @@ class RunWriter:
         self._writer = foxglove.open_mcap(path, context=self._context, writer_options=options)
         if metadata:
             self._writer.write_metadata("run", metadata)
-        self._channels: dict[str, Any] = {}
+        self._channels = ProtobufChannels(self._context)
         self._mavlink_channels: dict[tuple[int, str, bool, str], tuple[str, Any]] = {}
         self._counts: dict[str, int] = {}
         self._counts_lock = threading.Lock()
-        self._tf = self._channel(TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data))
+        self._tf = self._channels.get(TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data))
         self._events = LogChannel(EVENTS_TOPIC, context=self._context)
         self._cables = cables  # with it, every CABLE_EVERY-th GroundTruth also draws the cables on /scene/cables
-        self._cable_channel = None if cables is None else self._channel(CABLES_TOPIC, CableScene.SCHEMA.name,
+        self._cable_channel = None if cables is None else self._channels.get(CABLES_TOPIC, CableScene.SCHEMA.name,
                                                                           bytes(CableScene.SCHEMA.data))
         self._origin: float | None = None
         self._held_chunks: list[bytes] = []
@@ -160,19 +161,10 @@ class RunWriter:
             for topic, n in written.items():
                 self._counts[topic] = self._counts.get(topic, 0) + n
 
-    def _channel(self, topic: str, schema_name: str, schema_data: bytes) -> Any:
-        """The protobuf channel of a topic, created on its first message."""
-        channel = self._channels.get(topic)
-        if channel is None:
-            schema = foxglove.Schema(name=schema_name, encoding="protobuf", data=schema_data)
-            channel = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=self._context)
-            self._channels[topic] = channel
-        return channel
-
     def _write_verbatim(self, topic: str, message: str, data: bytes, t: float) -> int:
         """Write a project message as it came; returns its log time."""
         ns = log_time_ns(t)
-        channel = self._channel(topic, messages.full_name(message), messages.file_descriptor_set(message))
+        channel = self._channels.get(topic, messages.full_name(message), messages.file_descriptor_set(message))
         self._log(topic, channel, data, ns)
         return ns
 
@@ -184,7 +176,8 @@ class RunWriter:
         """Each GroundTruth of a batch as its own message, and its poses on /tf (the per-tick hot path: bytes go
         to each channel's `base`, the SDK's own call below `Channel.log`'s type checks)."""
         ticks = messages.decode("GroundTruthBatch", data).ticks
-        channel = self._channel(topic, messages.full_name("GroundTruth"), messages.file_descriptor_set("GroundTruth"))
+        channel = self._channels.get(topic, messages.full_name("GroundTruth"),
+                                     messages.file_descriptor_set("GroundTruth"))
         cables = 0
         for truth in ticks:
             ns = log_time_ns(truth.t)
@@ -208,7 +201,7 @@ class RunWriter:
     def _on_control(self, topic: str, data: bytes) -> None:
         """Each ControlOutput of a batch as its own message; the first one tracking fixes the mission origin."""
         outputs = messages.decode("ControlOutputBatch", data).outputs
-        channel = self._channel(topic, messages.full_name("ControlOutput"),
+        channel = self._channels.get(topic, messages.full_name("ControlOutput"),
                                 messages.file_descriptor_set("ControlOutput"))
         for control in outputs:
             pb, ns = control.SerializeToString(), log_time_ns(control.t)
@@ -252,7 +245,7 @@ class RunWriter:
     def _mavlink_channel(self, system_id: int, link: str, to_vehicle: bool, msg_type: str) -> tuple[str, Any]:
         """(topic, the channel's `base`) of one direction of one link for one message type, made on its first frame."""
         topic = mavlink_topic(system_id, link, to_vehicle, msg_type)
-        channel = self._channel(topic, mavlink_schema.schema_name(msg_type),
+        channel = self._channels.get(topic, mavlink_schema.schema_name(msg_type),
                                 mavlink_schema.file_descriptor_set(msg_type))
         self._mavlink_channels[system_id, link, to_vehicle, msg_type] = topic, channel.base
         return topic, channel.base

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
-from .mavlink import checked_layout, decode_fields, frame_sender, frame_sequence, mavlink2
+from .mavlink import decode_fields, frame_sender, frame_sequence, mavlink2
 from .mavlink_encode import KEY0, KEY1, KEY_LEN, OFFSET, SIGNED, SIZE, WIRE_SIZE, encode_frames
 from .protobuf_wire import FIXED32, FIXED64, string_field, varint
 
@@ -175,9 +175,7 @@ def _programs() -> _Programs:
 def _one_by_one(frame: bytes, t: float, tick: int, link: str, to_vehicle: bool,
                 vehicle_system_id: int) -> tuple[str, bytes]:
     """A frame the kernel leaves (text fields, or not valid: UNKNOWN) through the generated class."""
-    layout = checked_layout(frame)
-    name = UNKNOWN if layout is None else layout.name
-    fields = {} if layout is None else decode_fields(frame)[1]
+    name, fields = decode_fields(frame) or (UNKNOWN, {})
     return name, _serialize(name, fields, frame, t, tick, link, to_vehicle, vehicle_system_id)
 
 
