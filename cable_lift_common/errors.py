@@ -8,6 +8,7 @@ from collections.abc import Callable
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
 EXIT_RUNTIME = 5  # a SITL process, link or lockstep failed (a child died, a link was lost, a tick stalled)
+EXIT_FAILSAFE = 6  # the flight was ended by the onboard's failsafe (hold, then descent): log and report written
 
 
 class UserError(Exception):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .params.controller import ControllerParams
+from .params.faults import FaultsParams
 from .params.planner import PlannerParams
 from .params.runtime import RuntimeParams
 from .params.simulation import SimulationParams
@@ -182,6 +183,7 @@ class MissionSpec:
     controller: ControllerParams = param(factory=ControllerParams, doc="[controller]", hint="see README")
     simulation: SimulationParams = param(factory=SimulationParams, doc="[simulation]", hint="see README")
     runtime: RuntimeParams = param(factory=RuntimeParams, doc="[runtime]", hint="see README")
+    faults: FaultsParams = param(factory=FaultsParams, doc="[faults]", hint="see README, Faults")
 
 
 # ------------------------------------------------------------------ mission
@@ -439,6 +441,7 @@ def _check_mission(m: Mission, src: Source) -> None:
             raise src.error(f"system.uav[{i}].max_thrust", f"{u.max_thrust} N is below the hover need of UAV "
                             f"{i + 1} ({f:.2f} N = m_i g + its cable tension)",
                             f"raise max_thrust above {f:.2f} N (about twice is sensible)")
+    _check_faults(m, src)
     r_min = m.r_min
     points = [("start", m.start), ("goal", m.goal)]
     if m.spec.tracking.start is not None:
@@ -457,6 +460,24 @@ def _check_mission(m: Mission, src: Source) -> None:
             raise src.error(key, f"clearance {c:.3f} m at {_fmt(p)} is below the system radius r_min = "
                             f"{r_min:.3f} m", "move the point away from obstacles and walls by at least "
                             f"{r_min - c:.3f} m, or raise obstacles.forest.keep_out")
+
+
+
+def _check_faults(m: Mission, src: Source) -> None:
+    """[faults]: vehicles that exist, windows that end after they begin, for_s only for a freeze."""
+    n = m.system.n
+    for i, f in enumerate(m.spec.faults.link):
+        key = f"faults.link[{i}]"
+        if f.vehicle > n:
+            raise src.error(f"{key}.vehicle", f"vehicle {f.vehicle} does not exist (the system has {n} UAVs)",
+                            f"give a system id 1..{n}, or 0 for every vehicle")
+        if f.end_s is not None and f.end_s <= f.start_s:
+            raise src.error(f"{key}.end_s", f"the window ends ({f.end_s} s) before it begins ({f.start_s} s)",
+                            "make end_s larger than start_s, or leave it out for a fault that never ends")
+    for i, f in enumerate(m.spec.faults.process):
+        if f.for_s is not None and f.action != "freeze":
+            raise src.error(f"faults.process[{i}].for_s", f"only a freeze lasts a while (action is {f.action!r})",
+                            "remove for_s, or set action = \"freeze\"")
 
 
 __all__ = ["Mission", "MissionError", "MissionSpec", "load_mission", "generate_forest", "GRAVITY"]

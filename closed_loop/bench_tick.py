@@ -27,7 +27,6 @@ from cable_lift_common.wire.mavlink_signing import KEY_BYTES
 from cable_lift_common.wire.ports import PortMap
 from cable_lift_common.wire.setpoint_stream import encode_chunks, sample_reference
 from onboard.runtime import Onboard, OnboardOptions
-from onboard.telemetry import estimate_from
 from sim_bridge.initial_state import initial_state
 from sim_bridge.runtime import BridgeOptions, SimBridge
 
@@ -45,8 +44,8 @@ def _onboard_half(onboard: Onboard) -> None:
             raise UserError("bench_tick: the onboard got no complete tick within 1 s (is the port base free?)")
         onboard.receive(WAIT_S)
         ticks = onboard.assembler.complete()
-    for stamp, parts in ticks:
-        onboard.run_tick(stamp, estimate_from(parts, onboard.n))
+    for tick in ticks:
+        onboard.fly_tick(tick)
 
 
 def _bridge_half(bridge: SimBridge) -> None:

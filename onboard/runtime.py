@@ -6,7 +6,12 @@ controller, and answers every vehicle with SET_ATTITUDE_TARGET echoing the tick'
 setpoint stream and commands arrive over zenoh (queries), status, controller outputs and events
 leave over zenoh. In lockstep, a tick whose setpoint has not arrived waits for it (the ground
 station keeps the stream `setpoint_lead_s` ahead), so the flight never depends on upload timing;
-in real time it holds the last setpoint at zero velocity and counts an underrun.
+in real time it holds the last setpoint at zero velocity, with the mission clock stopped, and counts
+an underrun.
+
+Failsafes (docs/design.md, "Faults"): a vehicle whose ODOMETRY is missing is flown on its held
+estimate; missing longer than `telemetry_loss_s`, or a vehicle seen leaving OFFBOARD, puts the
+sequence into its failsafe (hold, then a coordinated descent).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.fault_injection import SelfFaults
 from cable_lift_common.frames import normalized_thrust, wire_quats_of_rots
 from cable_lift_common.mission import Mission
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
@@ -34,13 +40,14 @@ from .controller import CentralizedController, SystemEstimate
 from .controller.geometric import ControlOutput
 from .sequence import FLYING, MissionSequence, State, TickPlan, VehicleView
 from .setpoint_buffer import SetpointBuffer
-from .telemetry import USED, TickAssembler, VehicleLinkState, estimate_from
+from .setpoint_limits import SetpointLimits
+from .telemetry import USED, AssembledTick, TickAssembler, VehicleLinkState, estimate_from
 
 PROCESS = "onboard"
 STATUS_RATE_HZ = 10.0
 ANNOUNCE_S = 0.5  # wall period of the HEARTBEAT that tells the bridge the onboard is up, before tick 0
 SETPOINT_WAIT_S = 30.0  # lockstep: longest wall wait for a setpoint before holding (an underrun)
-LANDING_HEIGHT_M = 0.5  # the payload's bottom stops this far above the workspace floor (no ground contact model)
+LANDING_MARGIN_M = 0.1  # the descent stops when the system's sphere (r_min) is this far above the floor
 
 
 @dataclass(frozen=True)
@@ -81,10 +88,14 @@ class Onboard:
             raise RuntimeFailure(f"onboard: {exc}") from None
         self.vehicles = [VehicleLinkState(mav.vehicle_system_id(k)) for k in range(self.n)]
         self.assembler = TickAssembler(self.n)
-        self.buffer = SetpointBuffer(self.n)
+        self.buffer = SetpointBuffer(self.n, SetpointLimits.of(mission))
         self.buffer.drop_once = set(opts.drop_chunks)
         self.sequence = MissionSequence(sysp, self.rate, rt.hover_stream_s, mission.spec.simulation.settle_time_s,
-                                        mission.limits.v_max, mission.limits.a_max, self.landing_target)
+                                        mission.limits.v_max, mission.limits.a_max, self.landing_target,
+                                        rt.failsafe_hold_s, self._coverage)
+        self.self_faults = SelfFaults(mission.spec.faults, PROCESS)
+        self.telemetry_held = [0] * self.n
+        self.hover_offsets = sysp.attach_points + sysp.cable_lengths[:, None] * np.array([0.0, 0.0, 1.0])
         self.controller = CentralizedController(sysp, ctl)
         self.underruns = 0
         self.ticks = 0
@@ -110,7 +121,11 @@ class Onboard:
         self.token = self.session.liveliness().declare_token(topics.alive_key(PROCESS))
 
     def _on_chunk(self, query) -> None:
+        refused = self.buffer.refused
         ack = self.buffer.add(query.payload.to_bytes() if query.payload is not None else b"")
+        if self.buffer.refused != refused:
+            self.event("chunk_refused", f"refused a setpoint chunk ({self.buffer.last_refusal}); it is never "
+                       "flown: the flight holds where the stream stops", "error")
         if ack is not None:
             query.reply(query.key_expr, ack)
 
@@ -120,11 +135,11 @@ class Onboard:
         except Exception:
             query.reply(query.key_expr, encode("CommandReply", accepted=False, reason="not a CommandRequest"))
             return
-        accepted, reason = self.command(req.name, req.trajectory_id)
+        accepted, reason = self.command(req.name, req.trajectory_id, req.reason)
         query.reply(query.key_expr, encode("CommandReply", accepted=accepted, reason=reason))
 
-    def command(self, name: str, trajectory_id: str) -> tuple[bool, str]:
-        """start | abort | land | stop: (accepted, reason)."""
+    def command(self, name: str, trajectory_id: str, why: str = "") -> tuple[bool, str]:
+        """start | abort | land | failsafe | stop: (accepted, reason)."""
         with self._lock:
             state = self.sequence.state
             if name == "start":
@@ -150,15 +165,25 @@ class Onboard:
                         return False, why
                 self.sequence.pending = name
                 return True, f"{name} at the next tick"
+            if name == "failsafe":
+                if state not in FLYING:
+                    return False, f"not flying (state {state.value})"
+                self._failsafe_locked(f"the ground station: {why or 'no reason given'}")
+                return True, "failsafe at the next tick"
             if name == "stop":
                 self.stop()
                 return True, "stopping"
-            return False, f"unknown command {name!r}; the onboard takes: start, abort, land, stop"
+            return False, f"unknown command {name!r}; the onboard takes: start, abort, land, failsafe, stop"
+
+    def _coverage(self) -> float:
+        """Mission time the buffered stream reaches (infinite once complete: the end is held)."""
+        return np.inf if self.buffer.complete else self.buffer.covered_until
 
     def landing_target(self, position: np.ndarray) -> tuple[np.ndarray | None, str]:
-        """Straight down to LANDING_HEIGHT_M above the floor, if the whole descent keeps clearance r_min."""
+        """Straight down until the system's sphere of radius r_min is LANDING_MARGIN_M above the floor (there is no
+        ground contact model, and the UAVs hang above the payload), if the whole descent keeps clearance r_min."""
         m = self.mission
-        bottom = m.world.lower[2] + LANDING_HEIGHT_M + float(m.system.payload_size[2]) / 2.0
+        bottom = m.world.lower[2] + m.r_min + LANDING_MARGIN_M
         end = np.array([position[0], position[1], min(position[2], bottom)])
         clearance = m.world.segment_clearance(position, end)
         if clearance < m.r_min:
@@ -215,13 +240,44 @@ class Onboard:
         if kind == "ODOMETRY":
             self.assembler.add(k, *mav.odometry_row(f))
         elif kind == "HEARTBEAT":
+            was_flying = veh.armed and veh.mode == "OFFBOARD"
             veh.heard = True
             veh.armed = bool(f["base_mode"] & mav.mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
             veh.mode = mav.mode_name(f["custom_mode"])
+            if was_flying and not (veh.armed and veh.mode == "OFFBOARD") and not veh.left_offboard:
+                veh.left_offboard = f"vehicle {veh.system} left OFFBOARD (now {veh.mode}" + \
+                    ("" if veh.armed else ", disarmed") + "): its failsafe, so its commands were lost"
         elif kind == "COMMAND_ACK" and f["target_system"] == mav.ONBOARD_SYSTEM:
             veh.on_ack(f)
 
     # ------------------------------------------------------------------ one tick
+    def fly_tick(self, tick: AssembledTick) -> None:
+        """Check the vehicles' telemetry and modes for failsafes, then fly the tick."""
+        self.t = tick.stamp_us * 1e-6
+        self.self_faults.check(self.t, lambda text: (self.event("fault", text, "warning"), self.flush()))
+        loss = self.mission.spec.runtime.telemetry_loss_s
+        for k, (age, _) in tick.held.items():
+            self.telemetry_held[k] += 1
+            if age > loss - 0.5 / self.rate and self.sequence.release_tick is not None:
+                self._failsafe(f"no ODOMETRY from vehicle {self.vehicles[k].system} for {age:.2f} s "
+                               f"(telemetry_loss_s {loss:g})")
+        for veh in self.vehicles:
+            if veh.left_offboard:
+                self._failsafe(veh.left_offboard)
+        if self.buffer.blocked and self.sequence.release_tick is not None:
+            self._failsafe(f"the next setpoint chunk was refused ({self.buffer.last_refusal})")
+        self.run_tick(tick.stamp_us, estimate_from(tick.parts, self.n, tick.held, self.hover_offsets))
+
+    def _failsafe(self, reason: str) -> None:
+        """Ask the sequence for its failsafe (the first cause is kept) and say so once."""
+        with self._lock:
+            self._failsafe_locked(reason)
+
+    def _failsafe_locked(self, reason: str) -> None:
+        if not self.sequence.failsafe_reason:
+            self.event("failsafe", reason, "error")
+            self.sequence.request_failsafe(reason)
+
     def run_tick(self, stamp_us: int, est: SystemEstimate) -> None:
         """Sequence, controller, commands out, status and logs for the tick stamped `stamp_us`."""
         self.t = stamp_us * 1e-6
@@ -234,7 +290,8 @@ class Onboard:
                            "of waiting", "warning")
         view = VehicleView([v.heard for v in self.vehicles], [v.arm_acked for v in self.vehicles],
                            [v.offboard_acked for v in self.vehicles],
-                           next((v.denied for v in self.vehicles if v.denied), ""))
+                           next((v.denied for v in self.vehicles if v.denied), ""),
+                           [v.armed and v.mode == "OFFBOARD" for v in self.vehicles])
         with self._lock:
             plan = seq.step(tick, self.buffer.first(), self.buffer.sample, self.buffer.covers, view)
         for text in plan.transitions:
@@ -258,9 +315,9 @@ class Onboard:
             system = self.vehicles[k].system
             if tick % int(round(self.rate)) == 0:
                 link.queue(mav.heartbeat(vehicle=False))
-            if plan.send_arm:
+            if k in plan.arm_to:
                 link.queue(mav.arm_command(system, True))
-            if plan.send_offboard:
+            if k in plan.offboard_to:
                 link.queue(mav.set_mode_command(system, mav.MODE_OFFBOARD))
             link.queue(mav.attitude_target(system, t_ms, quats[k], normalized_thrust(out.thrusts[k],
                                                                                     self.max_thrust[k])))
@@ -299,7 +356,8 @@ class Onboard:
             frames_to_vehicle=[link.counters.sent for link in self.links],
             frames_from_vehicle=[link.counters.received for link in self.links],
             frames_lost_from_vehicle=[link.counters.lost for link in self.links],
-            cpu_s=time.process_time() - self._cpu0, wall_s=now - self._wall0))
+            cpu_s=time.process_time() - self._cpu0, wall_s=now - self._wall0, telemetry_held=self.telemetry_held,
+            failsafe=self.sequence.failsafe_reason, chunks_refused=self.buffer.refused))
 
     # ------------------------------------------------------------------ loop
     def run(self) -> None:
@@ -317,6 +375,8 @@ class Onboard:
                         link.send(mav.heartbeat(vehicle=False))
                     last_announce = now
             self.receive(0.05 if self.ticks == 0 else 0.5)
+            if self.assembler.closed_with_gaps:
+                self.receive(0.0)  # a vehicle's row sent before the tracker's may still be on its way in
             ticks = self.assembler.complete()
 
             if not self._started.is_set():
@@ -325,8 +385,8 @@ class Onboard:
                 for link in self.links:  # the flight's frames are numbered from 0, however long the announcing took
                     link.mav.seq = 0
                     link.counters = mav.LinkCounters()
-            for stamp, parts in ticks:
-                self.run_tick(stamp, estimate_from(parts, self.n))
+            for tick in ticks:
+                self.fly_tick(tick)
 
     def load_kernels(self) -> None:
         """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log

@@ -2,7 +2,15 @@
 
     IDLE --start--> WAIT_VEHICLES --all heartbeats--> HOVER --hover_stream_s--> ARMING --all armed-->
     OFFBOARD --all in OFFBOARD--> TRACK --end of stream + settle--> DONE
-    (abort: any flying state -> HOLD; land: -> LANDING -> LANDED; a denied command -> FAILED)
+    (abort: any flying state -> HOLD; land: -> LANDING -> LANDED; a denied command -> FAILED;
+     failsafe: -> HOLD for failsafe_hold_s, then LANDING once every vehicle flies OFFBOARD)
+
+A hold from TRACK (abort, failsafe) first brakes along the planned path: mission time runs on ever
+slower until the payload rests (`Brake`), so the stop stays inside the planned corridor and does not
+swing the payload as a step to zero velocity would.
+
+Commands the vehicles must acknowledge (arm, OFFBOARD) are sent again every RETRY_S to those that
+have not, as MAVLink's command protocol does on a lossy link.
 
 Before TRACK every tick flies the stream's first setpoint with a fresh controller (the physics is
 held until all vehicles fly OFFBOARD), so the tick on which the vehicles enter OFFBOARD is the
@@ -38,6 +46,8 @@ class State(str, Enum):
     FAILED = "failed"
 
 
+BRAKE_SHARE = 0.5  # braking decelerates at this share of a_max
+RETRY_S = 0.5  # a vehicle's unacknowledged arm or mode command is sent again after this long
 PREFLIGHT = {State.IDLE, State.WAIT_VEHICLES, State.HOVER, State.ARMING, State.OFFBOARD}
 FLYING = {State.TRACK, State.DONE, State.HOLD, State.LANDING, State.LANDED}
 
@@ -49,10 +59,24 @@ class TickPlan:
     setpoint: PayloadSetpoint
     fresh_controller: bool  # pre-flight: start the controller anew (no integral carried over)
     mission_time: float
-    send_arm: bool = False
-    send_offboard: bool = False
+    arm_to: list[int] = field(default_factory=list)  # vehicles (0..n-1) to send the arm command to
+    offboard_to: list[int] = field(default_factory=list)  # vehicles to send DO_SET_MODE OFFBOARD to
     underrun: bool = False
     transitions: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Brake:
+    """A stop along the planned path: from mission time tau0 at tick0, time runs at rate s(t) = 1 - t / duration."""
+
+    tau0: float
+    tick0: int
+    duration: float  # s of flight time until rest
+
+    def time_scale(self, t: float) -> tuple[float, float, float]:
+        """(tau, s = dtau/dt, ds/dt) t seconds after the braking began (at rest from `duration` on)."""
+        t = min(t, self.duration)
+        return self.tau0 + t - t * t / (2.0 * self.duration), 1.0 - t / self.duration, -1.0 / self.duration
 
 
 @dataclass(frozen=True)
@@ -63,6 +87,7 @@ class VehicleView:
     armed_acked: list[bool]  # COMMAND_ACK accepted for the arm command
     offboard_acked: list[bool]  # COMMAND_ACK accepted for DO_SET_MODE OFFBOARD
     denied: str  # the first denial text, empty when none
+    in_offboard: list[bool] | None = None  # the newest HEARTBEAT says armed in OFFBOARD (None: not known)
 
 
 class MissionSequence:
@@ -70,11 +95,19 @@ class MissionSequence:
 
     def __init__(self, system: SystemParams, rate_hz: float, hover_stream_s: float, settle_s: float,
                  v_max: float, a_max: float,
-                 landing_target: Callable[[np.ndarray], tuple[np.ndarray | None, str]]) -> None:
+                 landing_target: Callable[[np.ndarray], tuple[np.ndarray | None, str]],
+                 failsafe_hold_s: float = 2.0, coverage: Callable[[], float] | None = None) -> None:
         self.system = system
         self.landing_target = landing_target
         self.rate = float(rate_hz)
         self.hover_ticks = int(round(hover_stream_s * rate_hz))
+        self.retry_ticks = max(1, int(round(RETRY_S * rate_hz)))
+        self.failsafe_hold_ticks = int(round(failsafe_hold_s * rate_hz))
+        self.failsafe_reason = ""  # the first failsafe's cause, empty when none
+        self._descend_tick: int | None = None  # failsafe: the tick from which the descent may start
+        self._paused_ticks = 0  # TRACK ticks the mission clock stood still (an underrun)
+        self.brake: Brake | None = None
+        self.coverage = coverage  # mission time the buffered stream reaches (None: all of it)
         self.settle_s = float(settle_s)
         self.v_max, self.a_max = float(v_max), float(a_max)
         self.state = State.IDLE
@@ -94,8 +127,14 @@ class MissionSequence:
         self.state, self.entered_tick = state, tick
 
     def mission_time(self, tick: int) -> float:
-        """Time along the trajectory at this tick (0 before TRACK)."""
-        return 0.0 if self.release_tick is None else (tick - self.release_tick) / self.rate
+        """Time along the trajectory at this tick (0 before TRACK); it stands still while the stream underruns."""
+        return 0.0 if self.release_tick is None else (tick - self.release_tick - self._paused_ticks) / self.rate
+
+    def request_failsafe(self, reason: str) -> None:
+        """A failsafe from the runtime (telemetry or a vehicle lost): applied at the next tick, the first one kept."""
+        if not self.failsafe_reason:
+            self.failsafe_reason = reason
+            self.pending = "failsafe"
 
     def start(self, duration: float) -> None:
         """The ground station's start command: leave IDLE."""
@@ -120,32 +159,84 @@ class MissionSequence:
             self._go(State.HOVER, tick, plan, "every vehicle's HEARTBEAT heard")
         elif st == State.HOVER and tick - self.entered_tick >= self.hover_ticks:
             self._go(State.ARMING, tick, plan, f"hover setpoint streamed {self.hover_ticks / self.rate:.2f} s")
-            plan.send_arm = True
         elif st == State.ARMING and all(view.armed_acked):
             self._go(State.OFFBOARD, tick, plan, "every vehicle armed")
-            plan.send_offboard = True
-            self._mode_tick = tick
         elif st == State.OFFBOARD and all(view.offboard_acked):
             self.release_tick = self._mode_tick
             since = self._mode_tick / self.rate
             self._go(State.TRACK, tick, plan, f"every vehicle in OFFBOARD since t = {since:.3f} s")
+        self._retry_commands(tick, plan, view)
         if self.pending and self.state in FLYING | PREFLIGHT:
+            self._apply_pending(tick, plan)
+        if (self.state == State.HOLD and self._descend_tick is not None and tick >= self._descend_tick
+                and view.in_offboard is not None and all(view.in_offboard)):
+            self._descend_tick = None
+            self.pending = "land"
             self._apply_pending(tick, plan)
         plan.mission_time = self.mission_time(tick)
         self._choose_setpoint(tick, plan, sample, covers)
         self.last_setpoint = plan.setpoint
         return plan
 
+    def _retry_commands(self, tick: int, plan: TickPlan, view: VehicleView) -> None:
+        """Arm and OFFBOARD to the vehicles that have not acknowledged them, on entry and every RETRY_S; in a
+        failsafe hold, OFFBOARD to those that left it."""
+        if (tick - self.entered_tick) % self.retry_ticks:
+            return
+        if self.state == State.ARMING:
+            plan.arm_to = [k for k, ok in enumerate(view.armed_acked) if not ok]
+        elif self.state == State.OFFBOARD:
+            plan.offboard_to = [k for k, ok in enumerate(view.offboard_acked) if not ok]
+            self._mode_tick = tick  # the physics starts when the last of them is accepted
+        elif self.state == State.HOLD and self.failsafe_reason and view.in_offboard is not None:
+            plan.offboard_to = [k for k, ok in enumerate(view.in_offboard) if not ok]
+
+    def _braking_setpoint(self, tick: int, sample, covers) -> PayloadSetpoint:
+        """The planned path's setpoint at the braking's time tau, its derivatives by the chain rule with ds/dt = c
+        constant (dx = v s, d2x = a s^2 + v c, d3x = j s^3 + 3 a s c, d4x = snap s^4 + 6 j s^2 c + 3 a c^2); the
+        cable forces blend from the planned ones to the hover's as s^2. At rest (or where the stream ends) it holds."""
+        assert self.brake is not None
+        tau, s, ds = self.brake.time_scale((tick - self.brake.tick0) / self.rate)
+        if s <= 0.0 or not covers(tau):
+            last = self.last_setpoint
+            self.hold = self.hover_at(last.position, last.rotation)
+            self.brake = None
+            return self.hold
+        sp = sample(tau)
+        hover = self.hover_at(sp.position, sp.rotation).cable_forces
+        a, j = sp.acceleration, sp.jerk
+        return PayloadSetpoint(sp.t, sp.position, sp.velocity * s, a * s * s + sp.velocity * ds,
+                               j * s ** 3 + 3.0 * a * s * ds, sp.snap * s ** 4 + 6.0 * j * s * s * ds
+                               + 3.0 * a * ds * ds, sp.rotation, sp.angular_velocity * s,
+                               sp.angular_acceleration * s * s + sp.angular_velocity * ds,
+                               hover + (sp.cable_forces - hover) * s * s)
+
     def _apply_pending(self, tick: int, plan: TickPlan) -> None:
         what, self.pending = self.pending, None
         ref = self.last_setpoint
         if ref is None or self.state in PREFLIGHT:
-            self._go(State.FAILED if what == "abort" else self.state, tick, plan, f"{what} before take-off")
-            self.failure = f"{what} before take-off"
+            self.failure = self.failsafe_reason if what == "failsafe" else f"{what} before take-off"
+            self._go(State.FAILED if what in ("abort", "failsafe") else self.state, tick, plan, self.failure)
+            return
+        if what == "failsafe" and self.state in (State.HOLD, State.LANDING, State.LANDED):
+            plan.transitions.append(f"failsafe while {self.state.value}: {self.failsafe_reason}; carrying on")
             return
         self.hold = self.hover_at(ref.position, ref.rotation)
+        braking = ""
+        if self.state == State.TRACK and ref.t < self.duration:
+            speed, tau0 = float(np.linalg.norm(ref.velocity)), self.mission_time(tick)
+            room = 2.0 * (self.coverage() - tau0) if self.coverage is not None else np.inf  # stops at tau0 + T / 2
+            self.brake = Brake(tau0, tick, max(min(speed / (BRAKE_SHARE * self.a_max), room), 1.0 / self.rate))
+            braking = f"braking along the path for {self.brake.duration:.2f} s, then "
         if what == "abort":
-            self._go(State.HOLD, tick, plan, "abort commanded: holding the current setpoint")
+            self._go(State.HOLD, tick, plan, f"abort commanded: {braking}holding")
+            return
+        if what == "failsafe":
+            self._descend_tick = tick + int(round(self.brake.duration * self.rate)) if self.brake else tick
+            self._descend_tick += self.failsafe_hold_ticks
+            self._go(State.HOLD, tick, plan, f"failsafe: {self.failsafe_reason}; {braking}holding "
+                     f"{self.failsafe_hold_ticks / self.rate:.1f} s, then descending once every vehicle flies "
+                     "OFFBOARD")
             return
         end, why = self.landing_target(ref.position)
         if end is None:
@@ -171,8 +262,11 @@ class MissionSequence:
                 last = self.last_setpoint
                 plan.setpoint = self.hover_at(last.position, last.rotation) if last else plan.setpoint
                 plan.underrun = True
+                self._paused_ticks += 1  # resume where the stream stopped, not further on
         elif st == State.DONE:
             plan.setpoint = sample(self.duration + self.settle_s)
+        elif st == State.HOLD and self.brake is not None:
+            plan.setpoint = self._braking_setpoint(tick, sample, covers)
         elif st == State.HOLD or st == State.LANDED:
             plan.setpoint = self.hold
         elif st == State.LANDING:

@@ -1,7 +1,9 @@
 """The onboard's buffer of the payload setpoint stream: chunks in, the setpoint for any mission time out.
 
 Chunks arrive over zenoh (a query per chunk, answered with a ChunkAck); a chunk of another stream
-than the first one seen is refused, a duplicate is acknowledged again and changes nothing. The
+than the first one seen, a malformed one or one outside the mission's limits (setpoint_limits) is
+refused with its reason and counted, a duplicate is acknowledged again and changes nothing. A
+refused chunk is never flown: the stream stops before it, and the onboard holds there. The
 setpoint at mission time tau is the sample at tau when one is there (the ground station samples at
 the controller rate, so this is the normal case), otherwise interpolated between the bracketing
 samples (linear; geodesic for the attitude), and the last sample after the end.
@@ -23,14 +25,20 @@ from cable_lift_common.wire.setpoint_stream import (
     decode_chunk,
 )
 
+from .setpoint_limits import SetpointLimits
+
 EXACT_S = 1e-9  # a mission time this close to a sample's time takes that sample as it is
 
 
 class SetpointBuffer:
     """Thread-safe: zenoh's threads add chunks while the control loop samples."""
 
-    def __init__(self, cables: int) -> None:
+    def __init__(self, cables: int, limits: SetpointLimits | None = None) -> None:
         self.cables = cables
+        self.limits = limits
+        self.refused = 0
+        self.last_refusal = ""
+        self._refused_indices: set[int] = set()
         self.trajectory_id = ""
         self.chunks_total = 0
         self.duration = 0.0
@@ -48,17 +56,21 @@ class SetpointBuffer:
         try:
             chunk = decode_chunk(data)
         except ChunkError as exc:
-            return encode("ChunkAck", accepted=False, reason=str(exc))
+            with self._lock:
+                ours = exc.index is not None and exc.trajectory_id in ("", self.trajectory_id or exc.trajectory_id)
+                self._count_refusal(str(exc) if exc.index is None else f"chunk {exc.index}: {exc}",
+                                    exc.index if ours else None)
+            return encode("ChunkAck", trajectory_id=exc.trajectory_id, index=exc.index or 0, accepted=False,
+                          reason=str(exc), retry=exc.damaged)
         with self._lock:
             if chunk.index in self.drop_once:
                 self.drop_once.discard(chunk.index)
                 return None
-            if chunk.samples.cables != self.cables:
-                return self._ack(chunk.trajectory_id, chunk.index, False,
-                                 f"chunk has {chunk.samples.cables} cables, this system {self.cables}")
-            if self.trajectory_id and chunk.trajectory_id != self.trajectory_id:
-                return self._ack(chunk.trajectory_id, chunk.index, False,
-                                 f"wrong trajectory id {chunk.trajectory_id}: buffering {self.trajectory_id}")
+            reason = self._refusal(chunk)
+            if reason:
+                ours = not self.trajectory_id or chunk.trajectory_id == self.trajectory_id
+                self._count_refusal(f"chunk {chunk.index}: {reason}", chunk.index if ours else None)
+                return self._ack(chunk.trajectory_id, chunk.index, False, reason)
             if not self.trajectory_id:
                 self.trajectory_id, self.chunks_total, self.duration = (chunk.trajectory_id, chunk.chunks_total,
                                                                         chunk.duration)
@@ -67,6 +79,31 @@ class SetpointBuffer:
                 self._extend_prefix()
                 self._lock.notify_all()
             return self._ack(chunk.trajectory_id, chunk.index, True, "")
+
+    def _refusal(self, chunk) -> str:
+        """Why this well-formed chunk must not be buffered (called under the lock), or ''."""
+        if chunk.samples.cables != self.cables:
+            return f"chunk has {chunk.samples.cables} cables, this system {self.cables}"
+        if self.trajectory_id and chunk.trajectory_id != self.trajectory_id:
+            return f"wrong trajectory id {chunk.trajectory_id}: buffering {self.trajectory_id}"
+        if self.limits is not None:
+            return self.limits.violation(chunk.samples) or ""
+        return ""
+
+    def _count_refusal(self, reason: str, index: int | None = None) -> None:
+        """Count a refusal; a chunk of this stream refused (index given) stops any wait for it (called under the
+        lock)."""
+        self.refused += 1
+        self.last_refusal = reason
+        if index is not None:
+            self._refused_indices.add(index)
+            self._lock.notify_all()
+
+    @property
+    def blocked(self) -> bool:
+        """The next chunk the stream needs was refused: waiting for it is pointless."""
+        with self._lock:
+            return self._prefix_chunks in self._refused_indices and self._prefix_chunks not in self._chunks
 
     def _ack(self, ident: str, index: int, accepted: bool, reason: str) -> bytes:
         return encode("ChunkAck", trajectory_id=ident, index=index, accepted=accepted, reason=reason,
@@ -114,7 +151,8 @@ class SetpointBuffer:
         with self._lock:
             return self._lock.wait_for(lambda: (self._samples is not None
                                                 and self._samples.columns["t"][-1] >= tau - EXACT_S)
-                                       or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total),
+                                       or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total)
+                                       or self._prefix_chunks in self._refused_indices,
                                        timeout=timeout_s)
 
     def first(self) -> PayloadSetpoint | None:

@@ -9,6 +9,12 @@ commands do not come is resent after `lockstep_resend_s` and abandoned with an e
 `lockstep_resends` tries. In real time the same loop is paced to the wall clock (times --speed) and
 flies the latest commands. Until every vehicle is armed and in OFFBOARD the physics holds the
 initial state (the pre-flight hold), so the flight starts exactly where the in-process loop does.
+
+Faults ([faults], docs/design.md "Faults"): each vehicle's offboard link passes a simulated radio
+(radio.py) that drops, delays and duplicates frames in simulated time; lockstep still counts a
+command's arrival before the radio (the clock is the simulator's, not the vehicle's). When the
+onboard stops answering in lockstep, the bridge goes on in real time so that the vehicles'
+failsafes act, and says so.
 """
 
 from __future__ import annotations
@@ -16,13 +22,15 @@ from __future__ import annotations
 import os
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.fault_injection import SelfFaults
 from cable_lift_common.frames import rot_of_wire_quat, wire_rows
 from cable_lift_common.mission import Mission
+from cable_lift_common.params.faults import LinkFault
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.vec_kernels import quats_of_rots
@@ -35,6 +43,7 @@ from cable_lift_common.wire.zenoh_session import open_session, reliable_publishe
 from .dynamics import SystemState
 from .dynamics.layout import body_states
 from .plant import PeriodReport, Plant, nested_ratio
+from .radio import COMMANDS, TELEMETRY, Radio
 from .truth_message import ground_truth
 from .vehicle import VehicleModes
 
@@ -86,10 +95,12 @@ class TickRecord:
 class VehicleEndpoint:
     """Vehicle k's (or the tracker's) two MAVLink link ends: toward the onboard computer and toward a GCS."""
 
-    def __init__(self, slot: int, system: int, component: int, opts: BridgeOptions) -> None:
+    def __init__(self, slot: int, system: int, component: int, opts: BridgeOptions,
+                 radios: tuple[Radio | None, Radio | None] = (None, None)) -> None:
         p = opts.ports
         self.slot = slot
         self.system = system
+        self.telemetry_radio, self.commands_radio = radios  # [faults] on the offboard link; None: a perfect link
         key = opts.signing_key
         self.offboard = mav.UdpLink(system, component, (opts.bind_host, p.vehicle_offboard_local(slot)),
                                     (opts.onboard_host, p.offboard(slot)), key=key, link_id=slot % 256)
@@ -128,14 +139,21 @@ class SimBridge:
         self._cable_lengths = np.ascontiguousarray(sysp.cable_lengths, dtype=float)
         self.endpoints: list[VehicleEndpoint] = []
         try:
+            faults = mission.spec.faults
             for k in range(self.n):
-                self.endpoints.append(VehicleEndpoint(k, mav.vehicle_system_id(k), mav.VEHICLE_COMPONENT, opts))
+                system = mav.vehicle_system_id(k)
+                radios = (Radio.for_link(faults, k, system, TELEMETRY, self.rate),
+                          Radio.for_link(faults, k, system, COMMANDS, self.rate))
+                self.endpoints.append(VehicleEndpoint(k, system, mav.VEHICLE_COMPONENT, opts, radios))
             self.tracker = VehicleEndpoint(PAYLOAD_SLOT, mav.TRACKER_SYSTEM, mav.TRACKER_COMPONENT, opts)
         except OSError as exc:
             for e in self.endpoints:
                 e.close()
             raise RuntimeFailure(f"sim-bridge: {exc}") from None
         self.released = False
+        self.free_running = False  # lockstep without an answering onboard: ticks paced to the wall clock
+        self.self_faults = SelfFaults(mission.spec.faults, PROCESS)
+        self._fault_windows = [False] * len(mission.spec.faults.link)
         self.tick = 0
         self.frames: list[tuple[str, bool, int, bytes]] = []
         self.resends = 0
@@ -202,7 +220,9 @@ class SimBridge:
         """Transmit every link's queued frames (a link's tick leaves at once) and keep them for the log."""
         for ep in (*self.endpoints, self.tracker):
             for name, link in ep.links():
-                self.frames.extend((name, False, ep.system, frame) for frame in link.flush())
+                radio = ep.telemetry_radio if name == OFFBOARD else None
+                sent = link.flush() if radio is None else link.transmit(radio.transmit(self.tick, link.take_queued()))
+                self.frames.extend((name, False, ep.system, frame) for frame in sent)
 
     def snapshot(self) -> Snapshot:
         """The current state's derived quantities, computed once per tick (compiled) for the telemetry and the truth."""
@@ -238,6 +258,12 @@ class SimBridge:
         self.flush_sends()
         self._sent_wall = time.perf_counter()
 
+    def _announce_mode(self, ep: VehicleEndpoint, veh: VehicleModes) -> None:
+        """A HEARTBEAT at once when arming or mode changed (besides the 1 Hz ones), so a failsafe is seen within
+        a tick."""
+        for _, link in ep.links():
+            link.queue(mav.heartbeat(vehicle=True, armed=veh.armed, mode=veh.mode, state=self._mav_state(veh)))
+
     @staticmethod
     def _mav_state(veh: VehicleModes) -> int:
         return mav.mavlink2.MAV_STATE_ACTIVE if veh.armed else mav.mavlink2.MAV_STATE_STANDBY
@@ -246,17 +272,36 @@ class SimBridge:
     def receive(self, timeout: float) -> None:
         """Wait up to `timeout` s for datagrams on any link and handle all that are waiting."""
         for ep, name, link in self._ready.wait(timeout):
-            for frame in link.receive():
-                self.frames.append((name, True, ep.system, frame))
-                if ep is self.tracker:
-                    continue  # the tracker only sends; what reaches it is logged and dropped
-                reason = link.refusal(frame)
-                if reason is not None:
-                    self._refused(ep, name, link, reason)
-                    continue
+            frames = link.receive()
+            self.frames.extend((name, True, ep.system, frame) for frame in frames)
+            if ep is self.tracker:
+                continue  # the tracker only sends; what reaches it is logged and dropped
+            radio = ep.commands_radio if name == OFFBOARD else None
+            if radio is not None:
+                self._note_echoes(ep, frames)
+                frames = radio.transmit(self.tick, frames)
+            self._deliver(ep, name, link, frames)
+
+    def _deliver(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, frames: list[bytes]) -> None:
+        """The vehicle acts on frames that reached it: signature checked, then decoded and handled."""
+        for frame in frames:
+            reason = link.refusal(frame)
+            if reason is not None:
+                self._refused(ep, name, link, reason)
+                continue
+            decoded = mav.decode_fields(frame)
+            if decoded is not None:
+                self._handle(ep, name, link, frame, *decoded)
+
+    def _note_echoes(self, ep: VehicleEndpoint, frames: list[bytes]) -> None:
+        """Lockstep's own bookkeeping on a faulty link: the onboard answered this tick, whatever the radio does."""
+        t_ms = int(round(self.t * 1e3))
+        for frame in frames:
+            if mav.frame_message_id(frame) == mav.MSG_ID["SET_ATTITUDE_TARGET"]:
                 decoded = mav.decode_fields(frame)
-                if decoded is not None:
-                    self._handle(ep, name, link, frame, *decoded)
+                if decoded is not None and decoded[1]["target_system"] == ep.system \
+                        and decoded[1]["time_boot_ms"] == t_ms:
+                    self._echoed[ep.slot] = True
 
     def _refused(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, reason: str) -> None:
         """A frame not acted on (signing): an event for the first of each reason on a link, then every 100th."""
@@ -282,7 +327,10 @@ class SimBridge:
                 return
             sender_system, sender_component = mav.frame_sender(frame)
             params = tuple(f[f"param{i}"] for i in range(1, 8))
+            before = (veh.armed, veh.mode)
             res = veh.command(self.t, f["command"], params)
+            if (veh.armed, veh.mode) != before:
+                self._announce_mode(ep, veh)
             link.queue(mav.command_ack(f["command"], res.result, sender_system,
                                                        sender_component, res.reason))
             ok = res.result == mav.RESULT_ACCEPTED
@@ -292,11 +340,16 @@ class SimBridge:
 
     # ------------------------------------------------------------------ one tick
     def _apply_commands(self) -> None:
-        """Failsafes, then what each autopilot tracks; release the pre-flight hold once all fly offboard."""
+        """Delayed commands now due, failsafes, then what each autopilot tracks; release the pre-flight hold once
+        all fly offboard."""
+        for ep in self.endpoints:
+            if ep.commands_radio is not None:
+                self._deliver(ep, OFFBOARD, ep.offboard, ep.commands_radio.due(self.tick))
         for ep, veh in zip(self.endpoints, self.vehicles):
             lost = veh.check_offboard_loss(self.t)
             if lost:
                 self.event("offboard_loss", lost, "warning", severity=mav.SEVERITY_CRITICAL, endpoint=ep)
+                self._announce_mode(ep, veh)
         outs = [veh.output() for veh in self.vehicles]
         rates = None if all(o[2] is None for o in outs) else np.array(
             [o[2] if o[2] is not None else np.zeros(3) for o in outs])
@@ -350,13 +403,18 @@ class SimBridge:
                 received.append(c.received)
                 lost.append(c.lost)
                 refused.append(sum(c.refused.values()))
+        radios = [r for ep in self.endpoints for r in (ep.telemetry_radio, ep.commands_radio) if r is not None]
         rtt = np.array(self.round_trips_ms) if self.round_trips_ms else np.zeros(1)
         self.pub_stats.put(encode(
             "BridgeStats", t=self.t, ticks=self.tick, link=names, sent=sent, received=received, lost=lost,
             refused=refused, signed=self.opts.signing_key is not None,
             resends=self.resends, round_trip_p50_ms=float(np.percentile(rtt, 50)),
             round_trip_p99_ms=float(np.percentile(rtt, 99)), round_trip_samples=len(self.round_trips_ms),
-            cpu_s=time.process_time() - self._cpu0, wall_s=time.perf_counter() - self._wall0, final=final))
+            cpu_s=time.process_time() - self._cpu0, wall_s=time.perf_counter() - self._wall0, final=final,
+            radio=[f"vehicle{mav.vehicle_system_id(r.slot)}/{r.direction}" for r in radios],
+            radio_passed=[r.counters.passed for r in radios], radio_dropped=[r.counters.dropped for r in radios],
+            radio_delayed=[r.counters.delayed for r in radios],
+            radio_duplicated=[r.counters.duplicated for r in radios], free_running=self.free_running))
 
     @property
     def commands_complete(self) -> bool:
@@ -420,11 +478,14 @@ class SimBridge:
                 tries += 1
                 if tries > rt.lockstep_resends:
                     missing = [self.endpoints[k].system for k in range(self.n) if not self._echoed[k]]
-                    raise RuntimeFailure(
-                        f"sim-bridge: lockstep stalled at tick {self.tick} (t = {self.t:.3f} s): no "
-                        f"SET_ATTITUDE_TARGET echoing it from vehicle(s) {missing} after {rt.lockstep_resends} resends "
-                        "over "
-                        f"{rt.lockstep_resends * rt.lockstep_resend_s:.1f} s; the onboard process stopped answering")
+                    self.free_running = True
+                    self.event("onboard_lost", f"lockstep stalled at tick {self.tick} (t = {self.t:.3f} s): no "
+                               f"SET_ATTITUDE_TARGET echoing it from vehicle(s) {missing} after "
+                               f"{rt.lockstep_resends} resends over {rt.lockstep_resends * rt.lockstep_resend_s:.1f} "
+                               "s; the onboard stopped answering, so the vehicles fly on in real time (their "
+                               "failsafes)", "error", statustext=False)
+                    self.flush()
+                    return
                 self.resends += 1
                 self.send_telemetry()
                 deadline = time.perf_counter() + rt.lockstep_resend_s
@@ -453,12 +514,25 @@ class SimBridge:
         self._apply_commands()
         record = self.record()
         self.advance()
+        self._faults_at_tick()
         self.send_telemetry()
         self._publish_pending()  # real time: a tick whose commands did not all come
         if self.opts.lockstep:
             self.publish(record)  # while the onboard computes this tick
         else:
             self._unpublished = record
+
+    def _faults_at_tick(self) -> None:
+        """Events where a [faults.link] window opens or closes, and this process's own faults due now."""
+        for i, f in enumerate(self.mission.spec.faults.link):
+            active = f.covers(self.t)
+            if active != self._fault_windows[i]:
+                self._fault_windows[i] = active
+                who = f"vehicle {f.vehicle}" if f.vehicle else "every vehicle"
+                self.event("fault", f"[faults.link] {i} {'begins' if active else 'ends'}: {f.direction} of {who}"
+                           + (f" ({_fault_words(f)})" if active else ""), "warning", statustext=False)
+        self.self_faults.check(self.t, lambda text: (self.event("fault", text, "warning", statustext=False),
+                                                     self.flush()))
 
     def _publish_pending(self) -> None:
         if self._unpublished is not None:
@@ -471,13 +545,14 @@ class SimBridge:
         if self.opts.lockstep:
             self.wait_for_onboard(self.mission.spec.runtime.startup_timeout_s)
             self.send_telemetry()
-            while not self._stop.is_set():
+            while not self._stop.is_set() and not self.free_running:
                 self.lockstep_tick()
+            self.opts = replace(self.opts, lockstep=False)  # free running from here (or stopping)
         else:
-            wall_start = time.perf_counter()
             self.send_telemetry()
-            while not self._stop.is_set():
-                self.realtime_tick(wall_start)
+        wall_start = time.perf_counter() - self.tick / (self.rate * self.opts.speed)
+        while not self._stop.is_set():
+            self.realtime_tick(wall_start)
 
     def close(self) -> None:
         """Final statistics, then release sockets and the zenoh session."""
@@ -503,3 +578,14 @@ def run_bridge(mission: Mission, state: SystemState, opts: BridgeOptions) -> int
     print(f"sim-bridge: stopped at t = {bridge.t:.2f} s after {bridge.tick} ticks, CPU {time.process_time():.2f} s "
           f"(pid {os.getpid()})", flush=True)
     return 0
+
+
+def _fault_words(f: LinkFault) -> str:
+    """A link fault's effects in a few words."""
+    if f.cut:
+        return "cut"
+    parts = [f"drop {f.drop:g}" if f.drop else "", f"duplicate {f.duplicate:g}" if f.duplicate else "",
+             f"delay {1e3 * f.delay_s:g} ms" if f.delay_s else "",
+             f"jitter {1e3 * f.jitter_s:g} ms" if f.jitter_s else ""]
+    return ", ".join(p for p in parts if p) or "no effect"
+

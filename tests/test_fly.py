@@ -22,7 +22,8 @@ def test_fly_runs_every_stage_into_one_directory(tmp_path):
     assert proc.returncode == 0, proc.stderr
     report = json.loads((out / "fly.json").read_text())
     assert json.loads((tmp_path / "report.json").read_text()) == report
-    assert set(report) == {"mission", "check", "stage1", "stage2", "tracking", "runtime", "sim_time_s",
+    assert report["failsafe"] is None  # the mission was flown
+    assert set(report) == {"mission", "check", "stage1", "stage2", "tracking", "runtime", "sim_time_s", "failsafe",
                            "wall_time_s", "files"}
     assert report["stage2"]["verified"] is True
     tracking = report["tracking"]

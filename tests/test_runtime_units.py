@@ -122,16 +122,19 @@ def test_sequence_runs_start_to_done_and_holds_on_abort(chunks):
     assert seq.state == State.HOVER and plan.fresh_controller
     while seq.state == State.HOVER:
         plan = step(view)
-    assert seq.state == State.ARMING and plan.send_arm and tick == 101
+    assert seq.state == State.ARMING and plan.arm_to == [0, 1, 2] and tick == 101
+    for _ in range(seq.retry_ticks - 1):  # vehicle 2's arm is not acknowledged: only it is asked again
+        assert step(VehicleView([True] * 3, [True, False, True], [False] * 3, "")).arm_to == []
+    assert step(VehicleView([True] * 3, [True, False, True], [False] * 3, "")).arm_to == [1]
     plan = step(VehicleView([True] * 3, [True] * 3, [False] * 3, ""))
-    assert seq.state == State.OFFBOARD and plan.send_offboard
+    assert seq.state == State.OFFBOARD and plan.offboard_to == [0, 1, 2]
     mode_tick = tick - 1
     plan = step(VehicleView([True] * 3, [True] * 3, [True] * 3, ""))
     assert seq.state == State.TRACK and not plan.fresh_controller
     assert seq.release_tick == mode_tick and plan.mission_time == pytest.approx(0.01)
     seq.pending = "abort"
     plan = step(view)
-    assert seq.state == State.HOLD and np.allclose(plan.setpoint.velocity, 0.0)
+    assert seq.state == State.HOLD and np.allclose(plan.setpoint.velocity, 0.0, atol=1e-6)  # barely moving yet
     hold = plan.setpoint.position
     assert np.allclose(step(view).setpoint.position, hold)
 

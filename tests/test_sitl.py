@@ -160,6 +160,8 @@ def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs
     truth = {decode("GroundTruth", d).tick: decode("GroundTruth", d) for _, d in a["/sim/truth"]}
     for _, data in a["/onboard/control"][::50]:  # the errors the onboard logs, from its wire-fed estimate
         c = decode("ControlOutput", data)
+        if c.tick not in truth:
+            continue  # the last tick answered before the stop: the bridge never advanced past it to publish it
         q = np.reshape(truth[c.tick].cable_directions, (-1, 3))
         np.testing.assert_allclose(c.swing_deg, np.degrees(swing_angles_rad(q)), atol=1e-3)
         np.testing.assert_allclose(c.cable_config_errors, 1.0 - np.sum(q * np.reshape(

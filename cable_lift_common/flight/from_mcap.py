@@ -86,8 +86,10 @@ def read_run(path: str | Path, topics: list[str] | None = None) -> RunRecord:
     return run
 
 
-def flight_log_from_mcap(path: str | Path, duration_s: float, rate_hz: float, wall_time_s: float = 0.0) -> FlightLog:
-    """The tracked window (mission time 0 .. duration_s) of a run's MCAP as a FlightLog."""
+def flight_log_from_mcap(path: str | Path, duration_s: float | None, rate_hz: float,
+                         wall_time_s: float = 0.0) -> FlightLog:
+    """The tracked window (mission time 0 .. duration_s; None: up to the last tick logged) of a run's MCAP as a
+    FlightLog."""
     return flight_log(read_run(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]), duration_s, rate_hz, wall_time_s, path)
 
 
@@ -100,12 +102,14 @@ def tracking_release(run: RunRecord, rate_hz: float, path: str | Path = "") -> i
     return int(first.tick) - int(round(first.mission_time * rate_hz))
 
 
-def flight_log(run: RunRecord, duration_s: float, rate_hz: float, wall_time_s: float = 0.0,
+def flight_log(run: RunRecord, duration_s: float | None, rate_hz: float, wall_time_s: float = 0.0,
                path: str | Path = "") -> FlightLog:
-    """The tracked window (mission time 0 .. duration_s) of a read run as a FlightLog."""
+    """The tracked window (mission time 0 .. duration_s; None: up to the last tick with truth and control, as
+    for a flight a failsafe ended) of a read run as a FlightLog."""
     truth, control = run.truth, run.control
     release = tracking_release(run, rate_hz, path)
-    ticks = int(round(duration_s * rate_hz))
+    ticks = int(round(duration_s * rate_hz)) if duration_s is not None else \
+        max(k for k in truth if k in control) - release
     window = range(release, release + ticks + 1)
     missing = [k for k in window if k not in truth or k not in control]
     if missing:

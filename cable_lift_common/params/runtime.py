@@ -42,3 +42,10 @@ class RuntimeParams:
                                    "ahead of the mission clock, s", check=in_range(0.1, 600.0), hint="e.g. 5")
     setpoint_chunk_s: float = param(1.0, doc="mission time per setpoint chunk, s", check=in_range(0.01, 60.0),
                                     hint="e.g. 1")
+    telemetry_loss_s: float = param(0.2, doc="simulated time a vehicle's ODOMETRY may be missing before the onboard "
+                                    "stops trusting its held estimate and enters the failsafe (shorter gaps are "
+                                    "ridden through on the held estimate)", check=in_range(0.02, 10.0),
+                                    hint="e.g. 0.2")
+    failsafe_hold_s: float = param(2.0, doc="after a failsafe the payload holds this long (simulated time), then "
+                                   "descends once every vehicle flies OFFBOARD", check=in_range(0.0, 600.0),
+                                   hint="e.g. 2")

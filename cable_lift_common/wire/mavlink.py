@@ -325,7 +325,15 @@ class UdpLink:
     def flush(self) -> list[bytes]:
         """Send the queued frames, as many per datagram as fit MAX_DATAGRAM: the peer reads a tick in one or a few
         system calls. Returns the frames that left (none with no peer yet: they are dropped)."""
+        return self.transmit(self.take_queued())
+
+    def take_queued(self) -> list[bytes]:
+        """The queued frames, taken off the queue unsent (for a simulated radio to pass on with `transmit`)."""
         frames, self._queued = self._queued, []
+        return frames
+
+    def transmit(self, frames: list[bytes]) -> list[bytes]:
+        """Send these packed frames now, as `flush` does; returns those that left."""
         if self.signer is not None and frames:
             self.signer.catch_up()  # the next datagram's stamps start from the wall clock
         if self.remote is None or not frames:

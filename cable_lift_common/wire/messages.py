@@ -91,6 +91,9 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("frames_lost_from_vehicle", "uint32", True, "gaps in vehicle i's sequence numbers (n)"),
         ("cpu_s", "double", False, "s, CPU time of the onboard process so far"),
         ("wall_s", "double", False, "s, wall time since the onboard process started"),
+        ("telemetry_held", "uint32", True, "ticks flown on vehicle i's held estimate, its ODOMETRY missing (n)"),
+        ("failsafe", "string", False, "the failsafe's cause, empty when none"),
+        ("chunks_refused", "uint32", False, "setpoint chunks refused (malformed, foreign, out of limits)"),
     ],
     "BridgeStats": [
         ("t", "double", False, "s, simulated time"),
@@ -109,6 +112,12 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("cpu_s", "double", False, "s, CPU time of the bridge so far"),
         ("wall_s", "double", False, "s, wall time since the bridge started"),
         ("final", "bool", False, "the bridge's last report before it exits"),
+        ("radio", "string", True, "per faulty radio ([faults.link]): vehicle<id>/telemetry or vehicle<id>/commands"),
+        ("radio_passed", "uint32", True, "frames handed to the radio"),
+        ("radio_dropped", "uint32", True, "frames the radio lost"),
+        ("radio_delayed", "uint32", True, "frames delivered one tick or more late"),
+        ("radio_duplicated", "uint32", True, "extra copies delivered"),
+        ("free_running", "bool", False, "lockstep gave up on a silent onboard: ticks paced to the wall clock"),
     ],
     "SetpointChunk": [
         ("trajectory_id", "string", False, "hash of the whole stream: chunks of another stream are refused"),
@@ -134,10 +143,12 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("accepted", "bool", False, "stored (or already held: duplicates are harmless)"),
         ("reason", "string", False, "why it was refused (empty when accepted)"),
         ("chunks_received", "uint32", False, "distinct chunks of this stream held"),
+        ("retry", "bool", False, "refused as damaged in transit (malformed, checksum): send it again"),
     ],
     "CommandRequest": [
-        ("name", "string", False, "start | abort | land | stop"),
+        ("name", "string", False, "start | abort | land | failsafe | stop"),
         ("trajectory_id", "string", False, "stream the command refers to (start)"),
+        ("reason", "string", False, "why (failsafe)"),
     ],
     "CommandReply": [
         ("accepted", "bool", False, "the command was taken"),

@@ -99,10 +99,15 @@ def encode_chunks(samples: SetpointSamples, chunk_s: float, rate_hz: float) -> t
     out = []
     for index, start in enumerate(bounds):
         part = samples.slice(start, min(start + per_chunk, samples.count)).columns
-        out.append(encode("SetpointChunk", trajectory_id=ident, index=index, chunks_total=len(bounds),
-                          duration=samples.duration, cables=samples.cables, checksum=checksum(part),
-                          **{k: part[k].ravel().tolist() for k in COLUMNS}))
+        out.append(encode_chunk(ident, index, len(bounds), samples.duration, part))
     return ident, out
+
+
+def encode_chunk(ident: str, index: int, chunks_total: int, duration: float, columns: dict[str, Array]) -> bytes:
+    """One serialized SetpointChunk of these columns, with their checksum."""
+    return encode("SetpointChunk", trajectory_id=ident, index=index, chunks_total=chunks_total, duration=duration,
+                  cables=int(columns["cable_forces"].shape[1]), checksum=checksum(columns),
+                  **{k: np.asarray(columns[k]).ravel().tolist() for k in COLUMNS})
 
 
 @dataclass(frozen=True)
@@ -117,7 +122,14 @@ class Chunk:
 
 
 class ChunkError(ValueError):
-    """A chunk that must not be flown; the message is the reason sent back in the ChunkAck."""
+    """A chunk that must not be flown; the message is the reason sent back in the ChunkAck.
+
+    `damaged`: it did not arrive as sent (not a chunk, wrong shapes, checksum), so sending it again may
+    help; otherwise it arrived as sent and its `index` and `trajectory_id` are known."""
+
+    def __init__(self, reason: str, damaged: bool = True, index: int | None = None, trajectory_id: str = "") -> None:
+        super().__init__(reason)
+        self.damaged, self.index, self.trajectory_id = damaged, index, trajectory_id
 
 
 def decode_chunk(data: bytes) -> Chunk:
@@ -140,8 +152,8 @@ def decode_chunk(data: bytes) -> Chunk:
     if checksum(cols) != msg.checksum:
         raise ChunkError("checksum mismatch")
     if not all(np.all(np.isfinite(v)) for v in cols.values()):
-        raise ChunkError("non-finite values")
+        raise ChunkError("non-finite values", False, int(msg.index), msg.trajectory_id)
     if np.any(np.diff(cols["t"]) <= 0.0):
-        raise ChunkError("sample times do not increase")
+        raise ChunkError("sample times do not increase", False, int(msg.index), msg.trajectory_id)
     return Chunk(msg.trajectory_id, int(msg.index), int(msg.chunks_total), float(msg.duration),
                  SetpointSamples(cols))

@@ -106,18 +106,21 @@ def run(args: argparse.Namespace) -> int:
     report["tracking"] = tracking_metrics(mission, result.log)["tracking"] if result.log is not None else None
     report["runtime"] = result.runtime
     report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
+    report["failsafe"] = result.failsafe or None
     plots = write_plots(mission, result.log, out) if result.log is not None else []
     report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
     if args.json:
         write_json(args.json, report)
     console.print(_summary(report, out))
+    result.raise_for_failsafe(out / "fly.json")
     return 0
 
 
 def _summary(report: dict, out: Path) -> Table:
     """One table of the headline figures of every stage."""
-    t = Table(title=f"fly {report['mission']}: done", show_header=False)
+    ending = "ended by the onboard failsafe" if report.get("failsafe") else "done"
+    t = Table(title=f"fly {report['mission']}: {ending}", show_header=False)
     t.add_column("stage", style="bold")
     t.add_column("result")
     if "stage1" in report:
@@ -136,7 +139,8 @@ def _summary(report: dict, out: Path) -> Table:
                   f"attitude RMS {tr['att_rms_deg']:.2f} deg, swing max {tr['max_swing_deg']:.1f} deg, "
                   f"slack {tr['slack_events']}, collision-free {tr['collision_free']}")
     chunks = rt["setpoint_chunks"]
-    t.add_row("runtime", f"{rt['mode']}, x{rt['real_time_factor']:.1f} real time ({report['sim_time_s']:.1f} s in "
+    rtf = f"x{rt['real_time_factor']:.1f}" if rt["real_time_factor"] else "x?"
+    t.add_row("runtime", f"{rt['mode']}, {rtf} real time ({report['sim_time_s']:.1f} s in "
               f"{report['wall_time_s']:.1f} s); setpoint chunks {chunks['acknowledged']}/{chunks['sent']} "
               f"(resent {chunks['resent']})")
     t.add_row("outputs", str(out))

@@ -25,6 +25,7 @@ class Child:
     name: str
     proc: subprocess.Popen
     log_path: Path
+    stopped_since: float | None = None  # monotonic time a freeze fault was first seen
 
     def exit_code(self) -> int | None:
         """Its exit code once it ended (negative: killed by that signal), else None."""
@@ -60,6 +61,15 @@ class Children:
         self.children.append(child)
         return child
 
+    def named(self, name: str) -> Child | None:
+        """The child called `name`, if started."""
+        return next((c for c in self.children if c.name == name), None)
+
+    @staticmethod
+    def resume(child: Child) -> None:
+        """Continue a stopped (frozen) child."""
+        _signal_group(child.proc, signal.SIGCONT)
+
     def first_dead(self) -> Child | None:
         """A child that has ended, if any."""
         return next((c for c in self.children if c.exit_code() is not None), None)
@@ -79,6 +89,7 @@ class Children:
         live = [c for c in self.children if c.proc.poll() is None]
         for c in live:
             _signal_group(c.proc, signal.SIGTERM)
+            _signal_group(c.proc, signal.SIGCONT)  # a frozen child handles its SIGTERM once continued
         deadline = time.monotonic() + GRACE_S
         for c in live:
             try:
@@ -96,3 +107,12 @@ def _signal_group(proc: subprocess.Popen, sig: int) -> None:
         os.killpg(proc.pid, sig)
     except (ProcessLookupError, PermissionError):
         pass
+
+
+def process_state(pid: int) -> str:
+    """The kernel's one-letter state of a process (R, S, T for stopped, Z ...), or '' when it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return ""
+    return stat.rsplit(")", 1)[-1].split()[0]

@@ -3,16 +3,20 @@
 The ground station listens on the run's zenoh endpoint; the children connect to it. It records
 every stream into `<run>/flight.mcap`, keeps the setpoint stream `setpoint_lead_s` ahead of the
 onboard's mission clock, and ends the run with one clear message (RuntimeFailure, exit code 5) when
-a child dies, a liveliness token goes, a vehicle's link is lost or the flight stalls. Whatever
-happens, the children are stopped and reaped and the MCAP is finished.
+a child dies, a liveliness token goes, a vehicle's link is lost or the flight stalls; when the onboard
+is the one lost, it first waits for the vehicles' failsafes and reports them. A flight that the
+onboard's failsafe ends (hold, then descent) finishes its log and report and exits with code 6.
+Whatever happens, the children are stopped and reaped and the MCAP is finished.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +25,7 @@ import zenoh
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
 
-from cable_lift_common.errors import RuntimeFailure
+from cable_lift_common.errors import EXIT_FAILSAFE, RuntimeFailure, UserError
 from cable_lift_common.flight.from_mcap import flight_log_from_mcap
 from cable_lift_common.flight.log import FlightLog
 from cable_lift_common.flight.scene_messages import CableScene, plan_scene
@@ -33,9 +37,10 @@ from cable_lift_common.wire.messages import decode, encode
 from cable_lift_common.wire.ports import run_ports
 from cable_lift_common.wire.zenoh_session import open_session
 
-from .children import Children
+from .children import Children, process_state
+from .chunk_faults import corrupt_chunk
 from .recorder import Recorder
-from .uploader import SetpointUploader
+from .uploader import ChunkRefused, SetpointUploader
 
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
 STALL_TIMEOUT_S = 10.0  # wall without a new onboard status while flying
@@ -46,6 +51,8 @@ STOP_TIMEOUT_S = 10.0
 #: waited over 10 s under a full test run): hand the GIL over ten times as often
 SWITCH_INTERVAL_S = 5e-4
 PROCESSES = ("sim_bridge", "onboard")
+FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
+FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
 
 @dataclass(frozen=True)
@@ -85,6 +92,13 @@ class SitlResult:
     mcap: Path | None
     sim_time_s: float
     wall_time_s: float
+    failsafe: str = ""  # the onboard failsafe that ended the flight, empty when the mission was flown
+
+    def raise_for_failsafe(self, report_path: Path) -> None:
+        """Exit code 6 with the failsafe's cause, once the report is written."""
+        if self.failsafe:
+            raise UserError(f"the flight ended in the onboard failsafe: {self.failsafe} (report: {report_path}; "
+                            "the events are in the MCAP)", EXIT_FAILSAFE)
 
 
 class SitlFlight:
@@ -101,6 +115,8 @@ class SitlFlight:
         self.flight_s = self.trajectory.duration + mission.spec.simulation.settle_time_s
         self.watch = Watch()
         self.children = Children(out)
+        self._continued: set[int] = set()  # indices of [[faults.process]] freezes already continued
+        self.failsafe = ""
 
     # ------------------------------------------------------------------ zenoh
     def _subscribe(self, session: zenoh.Session) -> list:
@@ -138,9 +154,10 @@ class SitlFlight:
                 session.declare_subscriber(topics.ONBOARD_EVENTS.key, on_event),
                 session.liveliness().declare_subscriber(f"{topics.ALIVE}/*", on_alive, history=True)]
 
-    def _command(self, session: zenoh.Session, key: str, name: str, trajectory_id: str = "") -> tuple[bool, str]:
-        for reply in session.get(key, payload=encode("CommandRequest", name=name, trajectory_id=trajectory_id),
-                                 timeout=2.0):
+    def _command(self, session: zenoh.Session, key: str, name: str, trajectory_id: str = "",
+                 reason: str = "") -> tuple[bool, str]:
+        request = encode("CommandRequest", name=name, trajectory_id=trajectory_id, reason=reason)
+        for reply in session.get(key, payload=request, timeout=2.0):
             if reply.ok is not None:
                 r = decode("CommandReply", reply.ok.payload.to_bytes())
                 return bool(r.accepted), r.reason
@@ -166,18 +183,59 @@ class SitlFlight:
         return ["--signing-key", str(create_key_file(key))]
 
     def _check_failures(self) -> None:
-        """RuntimeFailure naming the process when a child died or a liveliness token went."""
+        """RuntimeFailure naming the process when a child died or a liveliness token went (after the vehicles'
+        failsafes when it is the onboard)."""
+        self._continue_frozen()
         dead = self.children.first_dead()
         if dead is not None:
             code = dead.exit_code()
             words = dead.last_words()
-            raise RuntimeFailure(f"{dead.name.replace('_', '-')} exited with code {code} during the flight"
-                                 + (f": {words}" if words else "") + f" (log: {dead.log_path})")
+            how = f"was killed by {signal.Signals(-code).name}" if code < 0 else f"exited with code {code}"
+            why = f"{dead.name.replace('_', '-')} {how} during the flight" + \
+                (f": {words}" if words else "") + f" (log: {dead.log_path})"
+            if dead.name == "onboard":
+                why += self._vehicle_failsafes()
+            raise RuntimeFailure(why)
         with self.watch.lock:
             lost = list(self.watch.lost)
         if lost:
-            raise RuntimeFailure(f"lost the {lost[0].replace('_', '-')} process: its zenoh liveliness token went "
-                                 "(it died, hung or lost the network)")
+            child = self.children.named(lost[0])
+            state = process_state(child.proc.pid) if child is not None else ""
+            how = "it is frozen (stopped)" if state == "T" else "it died, hung or lost the network"
+            why = f"lost the {lost[0].replace('_', '-')} process: its zenoh liveliness token went ({how})"
+            if lost[0] == "onboard":
+                why += self._vehicle_failsafes()
+            raise RuntimeFailure(why)
+
+    def _vehicle_failsafes(self) -> str:
+        """Wait for every vehicle's failsafe after the onboard was lost; what the vehicles did, in words."""
+        n = self.mission.system.n
+        deadline = time.monotonic() + FAILSAFE_REPORT_S
+        while True:
+            with self.watch.lock:
+                losses = [e for e in self.watch.events if e.kind == "offboard_loss"]
+            if len(losses) >= n or time.monotonic() > deadline or self.children.named("sim_bridge") is None \
+                    or self.children.named("sim_bridge").exit_code() is not None:
+                break
+            time.sleep(0.05)
+        if len(losses) >= n:
+            return (f"; every vehicle entered its failsafe (HOLD) by t = {max(e.t for e in losses):.2f} s of "
+                    "simulated time")
+        return f"; only {len(losses)} of {n} vehicles reported their failsafe within {FAILSAFE_REPORT_S:.0f} s"
+
+    def _continue_frozen(self) -> None:
+        """SIGCONT a child that a [[faults.process]] freeze stopped, `for_s` wall seconds after it stopped."""
+        for i, fault in enumerate(self.mission.spec.faults.process):
+            if fault.action != "freeze" or fault.for_s is None or i in self._continued:
+                continue
+            child = self.children.named(fault.process)
+            if child is None or child.exit_code() is not None:
+                continue
+            if process_state(child.proc.pid) == "T":
+                child.stopped_since = child.stopped_since or time.monotonic()
+                if time.monotonic() - child.stopped_since >= fault.for_s:
+                    self.children.resume(child)
+                    self._continued.add(i)
 
     def _wait_alive(self) -> None:
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
@@ -222,10 +280,10 @@ class SitlFlight:
             for s in subscriptions:
                 s.undeclare()
             if recorder is None:
-                return SitlResult(None, self._runtime(uploader, wall), None, self.flight_s, wall)
+                return SitlResult(None, self._runtime(uploader, wall), None, self.flight_s, wall, self.failsafe)
             recorder.close()
-            log = flight_log_from_mcap(mcap, self.flight_s, self.rate, wall)
-            return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall)
+            log = flight_log_from_mcap(mcap, None if self.failsafe else self.flight_s, self.rate, wall)
+            return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall, self.failsafe)
         finally:
             self.children.stop_all()
             if recorder is not None:
@@ -257,9 +315,12 @@ class SitlFlight:
     def _run(self, session: zenoh.Session, recorder: Recorder | None) -> tuple[float, Any]:
         """Upload the lead, start, keep the stream ahead and watch until the onboard reports done."""
         rt = self.mission.spec.runtime
+        corrupt = {f.index: partial(corrupt_chunk, fault=f, mission=self.mission)
+                   for f in self.mission.spec.faults.chunk}
         uploader = SetpointUploader(session, self.trajectory, self.rate, rt.setpoint_chunk_s,
-                                    on_chunk=recorder.log_setpoint_chunk if recorder is not None else None)
-        uploader.upload_until(min(rt.setpoint_lead_s, uploader.duration))
+                                    on_chunk=recorder.log_setpoint_chunk if recorder is not None else None,
+                                    corrupt=corrupt, between_tries=self._check_failures)
+        uploader.upload_until(min(rt.setpoint_lead_s, uploader.duration))  # a refusal here: nothing has flown
         ok, reason = self._command(session, topics.ONBOARD_COMMAND, "start", uploader.trajectory_id)
         if not ok:
             raise RuntimeFailure(f"the onboard refused to start: {reason}")
@@ -278,7 +339,13 @@ class SitlFlight:
                         raise RuntimeFailure(f"the onboard mission sequence failed: {self._last_error()}")
                     if st.state in ("track", "done") and track_wall0 is None:
                         track_wall0 = now
-                    uploader.upload_until(st.mission_time + rt.setpoint_lead_s)
+                    if not self.failsafe:
+                        self._keep_ahead(session, uploader, st.mission_time + rt.setpoint_lead_s)
+                    if st.failsafe and not self.failsafe:
+                        self.failsafe = st.failsafe
+                    if self.failsafe and self._failsafe_over(st):
+                        done_wall = now
+                        break
                     self._check_links(st, now, link_lost_since)
                     if track_wall0 is not None and now - st_wall > STALL_TIMEOUT_S:
                         raise RuntimeFailure(f"no onboard status for {STALL_TIMEOUT_S:.0f} s: the flight stalled at "
@@ -290,6 +357,25 @@ class SitlFlight:
                         break
                 time.sleep(0.02)
         return (done_wall - track_wall0) if track_wall0 is not None else 0.0, uploader
+
+    def _keep_ahead(self, session: zenoh.Session, uploader: SetpointUploader, tau: float) -> None:
+        """Upload up to mission time tau; a refused chunk ends the upload and puts the onboard into its failsafe
+        (it brakes along what it holds, holds, then descends)."""
+        try:
+            uploader.upload_until(tau)
+        except ChunkRefused as exc:
+            self.failsafe = str(exc)
+            ok, reason = self._command(session, topics.ONBOARD_COMMAND, "failsafe", reason=str(exc))
+            if not ok:
+                raise RuntimeFailure(f"{exc}; the onboard refused the failsafe: {reason}") from None
+
+    def _failsafe_over(self, st: Any) -> bool:
+        """A failsafe flight has ended: landed, or still holding FAILSAFE_END_S after the failsafe."""
+        if st.state in ("landed", "failed"):
+            return True
+        with self.watch.lock:
+            began = next((e.t for e in self.watch.events if e.kind in ("failsafe", "chunk_refused")), None)
+        return began is not None and st.t - began > FAILSAFE_END_S
 
     def _check_links(self, st: Any, now: float, since: dict[int, float]) -> None:
         for k, ok in enumerate(st.vehicle_link_ok):
@@ -350,4 +436,17 @@ class SitlFlight:
             "cpu_s": cpu,
             "cpu_share": {k: (cpu[k] / walls[k] if walls.get(k) else None) for k in walls},
             "lockstep_resends": int(stats.resends) if stats else None,
+            "faults": self._fault_figures(stats, st),
         }
+
+    @staticmethod
+    def _fault_figures(stats: Any, st: Any) -> dict[str, Any]:
+        """What the [faults] did: each faulty radio's frames, ticks flown on held telemetry, refused chunks."""
+        radios = {}
+        if stats is not None:
+            for i, name in enumerate(stats.radio):
+                radios[name] = {"passed": int(stats.radio_passed[i]), "dropped": int(stats.radio_dropped[i]),
+                                "delayed": int(stats.radio_delayed[i]), "duplicated": int(stats.radio_duplicated[i])}
+        return {"radio": radios, "telemetry_held_ticks": [int(x) for x in st.telemetry_held],
+                "chunks_refused": int(st.chunks_refused), "failsafe": st.failsafe or None,
+                "bridge_free_running": bool(stats.free_running) if stats is not None else None}

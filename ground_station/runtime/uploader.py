@@ -1,13 +1,16 @@
 """The setpoint stream's upload: numbered chunks as zenoh queries, each acknowledged by the onboard.
 
-A chunk whose query gets no reply within `ACK_TIMEOUT_S` is sent again (duplicates are harmless:
-the onboard acknowledges a chunk it holds without changing anything); a refusal ends the run with
-the onboard's reason. The ground station keeps the uploaded stream `setpoint_lead_s` of mission time
-ahead of the onboard's mission clock (docs/design.md, "Runtime").
+A chunk whose query gets no reply within `ACK_TIMEOUT_S`, or that the onboard refused as damaged
+in transit (ChunkAck.retry), is sent again (duplicates are harmless: the onboard acknowledges a
+chunk it holds without changing anything); any other refusal (ChunkRefused) carries the onboard's
+reason, and the upload goes no further. The ground station keeps the uploaded
+stream `setpoint_lead_s` of mission time ahead of the onboard's mission clock (docs/design.md,
+"Runtime").
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
@@ -24,6 +27,10 @@ from cable_lift_common.wire.setpoint_stream import (
 
 ACK_TIMEOUT_S = 0.5
 MAX_TRIES = 20
+
+
+class ChunkRefused(RuntimeFailure):
+    """The onboard refused a chunk: its reason; the chunk is never flown."""
 
 
 @dataclass
@@ -43,7 +50,8 @@ class SetpointUploader:
     """Samples the reference at the controller rate, cuts it into chunks and uploads them in order."""
 
     def __init__(self, session: zenoh.Session, reference: PayloadReference, rate_hz: float, chunk_s: float,
-                 on_chunk=None) -> None:
+                 on_chunk=None, corrupt: dict[int, Callable[[bytes], bytes]] | None = None,
+                 between_tries: Callable[[], None] | None = None) -> None:
         self.session = session
         samples = sample_reference(reference, rate_hz)
         self.duration = samples.duration
@@ -52,6 +60,8 @@ class SetpointUploader:
         self.next = 0
         self.counters = UploadCounters()
         self.on_chunk = on_chunk  # called with each chunk once acknowledged (the recorder logs it)
+        self.corrupt = corrupt or {}  # [[faults.chunk]]: index -> what the chunk becomes before it is sent
+        self.between_tries = between_tries  # raises when the run is already lost (a dead or frozen onboard)
 
     @property
     def uploaded_until(self) -> float:
@@ -70,19 +80,25 @@ class SetpointUploader:
             self.next += 1
 
     def _upload(self, index: int) -> None:
-        data = self.chunks[index]
         for attempt in range(MAX_TRIES):
+            data = self.chunks[index]
+            if attempt == 0 and index in self.corrupt:
+                data = self.corrupt[index](data)  # damaged on its first way out only
             if attempt == 0:
                 self.counters.sent += 1
             else:
                 self.counters.resent += 1
+                if self.between_tries is not None:
+                    self.between_tries()
             replies = self.session.get(topics.SETPOINT_UPLOAD, payload=data, timeout=ACK_TIMEOUT_S)
             for reply in replies:
                 if reply.ok is None:
                     continue
                 ack = decode("ChunkAck", reply.ok.payload.to_bytes())
+                if not ack.accepted and ack.retry:
+                    break  # damaged in transit: send it again
                 if not ack.accepted:
-                    raise RuntimeFailure(f"the onboard refused setpoint chunk {index} of {len(self.chunks)}: "
+                    raise ChunkRefused(f"the onboard refused setpoint chunk {index} of {len(self.chunks)}: "
                                          f"{ack.reason}")
                 self.counters.acknowledged += 1
                 if self.on_chunk is not None:

@@ -1,0 +1,140 @@
+"""The fault table of docs/design.md ("Faults"), a lockstep flight per row: the fault injected for real, what each
+process does, the exit code, the log, no orphan process.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from sitl_helpers import free_port_base, processes_with
+from test_sitl import QUICK, fly, trajectory  # noqa: F401  (the module's trajectory fixture)
+
+from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
+from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.wire.messages import decode
+
+EVENT_TOPICS = ("/onboard/events", "/sim/events")
+
+
+def faulty(tmp_path: Path, faults: str) -> Path:
+    """quick_small with a [faults] section."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    path = tmp_path / "faulty.toml"
+    path.write_text(QUICK.read_text() + "\n" + faults)
+    return path
+
+
+def events(run: Path) -> list:
+    """Every onboard and bridge event of a run's MCAP (the file must read to its end)."""
+    stream = read_messages(run / "flight.mcap")
+    out = [decode("Event", m.data) for m in stream if m.topic in EVENT_TOPICS]
+    assert not stream.truncated
+    return out
+
+
+def fly_faulty(trajectory: Path, tmp_path: Path, faults: str):  # noqa: F811
+    base = free_port_base()
+    proc = fly(trajectory, tmp_path / "run", base, mission=faulty(tmp_path, faults))
+    assert not processes_with(f"--port-base {base}")
+    report = tmp_path / "run" / "fly.json"
+    return proc, (json.loads(report.read_text()) if report.exists() else None), events(tmp_path / "run")
+
+
+def kinds(evs: list) -> list[str]:
+    return [e.kind for e in evs]
+
+
+def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):  # noqa: F811
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
+                                   "start_s = 8.0\nend_s = 8.1\ncut = true\n")
+    assert proc.returncode == 0, proc.stderr
+    faults = report["runtime"]["faults"]
+    assert faults["telemetry_held_ticks"] == [0, 10, 0] and faults["failsafe"] is None
+    assert faults["radio"]["vehicle2/telemetry"]["dropped"] == 3 * 10 + 2  # 3 streams a tick, 1 Hz HEARTBEAT..
+    assert report["tracking"]["slack_events"] == 0 and report["tracking"]["pos_max_m"] < 0.02
+    assert "failsafe" not in kinds(evs) and kinds(evs).count("fault") == 2  # the window's start and end
+
+
+def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory, tmp_path):  # noqa: F811
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
+                                   "start_s = 8.0\nend_s = 8.5\ncut = true\n")
+    assert proc.returncode == EXIT_FAILSAFE, proc.stderr
+    assert "no ODOMETRY from vehicle 2 for 0.20 s" in proc.stderr and "Traceback" not in proc.stderr
+    failsafe = next(e for e in evs if e.kind == "failsafe")
+    assert 8.19 <= failsafe.t <= 8.21  # detected within telemetry_loss_s (0.2 s) of the cut
+    texts = [e.text for e in evs if e.kind == "transition"]
+    assert any("braking along the path" in t for t in texts) and any("landing -> landed" in t for t in texts)
+    tr = report["tracking"]
+    assert tr["slack_events"] == 0 and tr["collision_free"] and tr["pos_max_m"] < 0.1
+
+
+def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_with_all_three(trajectory,  # noqa: F811
+                                                                                           tmp_path):
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"commands\"\n"
+                                   "start_s = 8.0\nend_s = 9.0\ncut = true\n")
+    assert proc.returncode == EXIT_FAILSAFE, proc.stderr
+    loss = next(e for e in evs if e.kind == "offboard_loss")
+    failsafe = next(e for e in evs if e.kind == "failsafe")
+    assert "vehicle 2" in loss.text and 8.5 <= loss.t <= 8.52  # offboard_loss_timeout_s 0.5
+    assert "vehicle 2 left OFFBOARD" in failsafe.text and failsafe.t - loss.t <= 0.02  # seen within two ticks
+    back = [e for e in evs if e.kind == "command" and "vehicle 2 in OFFBOARD" in e.text]
+    assert len(back) == 2 and back[1].t > 9.0  # asked again once its link was back
+    landing = next(e for e in evs if e.kind == "transition" and "-> landing" in e.text)
+    assert landing.t > back[1].t
+    assert report["tracking"]["slack_events"] == 0 and report["tracking"]["collision_free"]
+
+
+@pytest.mark.parametrize("action, words", [("kill", "was killed by SIGKILL"), ("freeze", "it is frozen")])
+def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(trajectory, tmp_path,  # noqa: F811
+                                                                            action, words):
+    proc, _, evs = fly_faulty(trajectory, tmp_path, f"[[faults.process]]\nprocess = \"onboard\"\naction = "
+                              f"\"{action}\"\nat_s = 8.0\n" + ("for_s = 20\n" if action == "freeze" else ""))
+    assert proc.returncode == EXIT_RUNTIME, proc.stderr
+    assert words in proc.stderr and "every vehicle entered its failsafe (HOLD)" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
+    assert "onboard_lost" in kinds(evs) and kinds(evs).count("offboard_loss") == 3
+    assert any(e.kind == "fault" and action in e.text for e in evs)  # the onboard logged its own fault first
+
+
+def test_a_killed_sim_bridge_stops_the_run_with_one_message(trajectory, tmp_path):  # noqa: F811
+    proc, _, evs = fly_faulty(trajectory, tmp_path, "[[faults.process]]\nprocess = \"sim_bridge\"\naction = \"kill\"\n"
+                              "at_s = 8.0\n")
+    assert proc.returncode == EXIT_RUNTIME, proc.stderr
+    assert "sim-bridge was killed by SIGKILL" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("corruption, words", [("non_finite", "non-finite values"),
+                                               ("outside_workspace", "outside the workspace")])
+def test_a_refused_chunk_is_never_flown_and_the_flight_holds_then_descends(trajectory, tmp_path,  # noqa: F811
+                                                                          corruption, words):
+    proc, report, evs = fly_faulty(trajectory, tmp_path, f"[[faults.chunk]]\nindex = 8\ncorruption = "
+                                   f"\"{corruption}\"\n")
+    assert proc.returncode == EXIT_FAILSAFE, proc.stderr
+    assert "refused setpoint chunk 8 of 26" in proc.stderr and words in proc.stderr.replace("\n", " ")
+    refused = next(e for e in evs if e.kind == "chunk_refused")
+    assert words in refused.text and report["runtime"]["faults"]["chunks_refused"] == 1
+    assert report["runtime"]["setpoint_chunks"]["acknowledged"] == 8  # chunks 0..7: the stream stops before 8
+    assert "failsafe" in kinds(evs) and report["tracking"]["collision_free"]  # (its smoothness depends on the lead
+    # the ground station kept when the refusal came: docs/design.md, "Faults")
+
+
+def test_a_chunk_damaged_in_transit_is_sent_again_and_the_flight_is_unchanged(trajectory, tmp_path):  # noqa: F811
+    proc, report, _ = fly_faulty(trajectory, tmp_path, "[[faults.chunk]]\nindex = 3\ncorruption = \"bit_flip\"\n")
+    assert proc.returncode == 0, proc.stderr
+    assert report["runtime"]["setpoint_chunks"]["resent"] == 1 and report["runtime"]["faults"]["chunks_refused"] == 1
+    assert report["tracking"]["pos_max_m"] < 0.01
+
+
+def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajectory, tmp_path):  # noqa: F811
+    faults = "[faults]\nseed = 5\n[[faults.link]]\ndirection = \"both\"\ndrop = 0.05\nduplicate = 0.02\n"
+    runs = [fly_faulty(trajectory, tmp_path / name, faults) for name in ("a", "b")]
+    (pa, ra, _), (pb, rb, _) = runs
+    assert pa.returncode == 0 and pb.returncode == 0, pa.stderr + pb.stderr
+    assert ra["tracking"] == rb["tracking"]  # the mission window bit for bit (the hold after it lasts until the
+    # stop command, a wall-clock matter, so the whole run's counters differ a little)
+    radio = ra["runtime"]["faults"]["radio"]
+    assert set(radio) == {f"vehicle{k}/{d}" for k in (1, 2, 3) for d in ("telemetry", "commands")}
+    assert all(r["dropped"] > 0 and r["duplicated"] > 0 for r in radio.values())
+    assert ra["tracking"]["slack_events"] == 0 and ra["tracking"]["collision_free"]

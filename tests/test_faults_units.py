@@ -1,0 +1,258 @@
+"""The fault layer's pieces on their own: the simulated radio, held telemetry, chunk limits, the failsafe sequence,
+the [faults] rules (docs/design.md, "Faults")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+from cable_lift_common.analytic_reference import AnalyticReference, Line
+from cable_lift_common.frames import wire_rows
+from cable_lift_common.mission import MissionError, load_mission, mission_from_text
+from cable_lift_common.params.faults import ChunkFault, FaultsParams, LinkFault
+from cable_lift_common.wire import mavlink as mav
+from cable_lift_common.wire.messages import decode
+from cable_lift_common.wire.setpoint_stream import encode_chunks, sample_reference
+from ground_station.runtime.chunk_faults import corrupt_chunk
+from onboard.sequence import MissionSequence, State, VehicleView
+from onboard.setpoint_buffer import SetpointBuffer
+from onboard.setpoint_limits import SetpointLimits
+from onboard.telemetry import TickAssembler, estimate_from
+from sim_bridge.radio import COMMANDS, TELEMETRY, Radio
+
+QUICK = REPO / "missions" / "quick_small.toml"
+RATE = 100.0
+
+
+def radio(*faults: LinkFault, seed: int = 3, direction: str = TELEMETRY) -> Radio:
+    r = Radio.for_link(FaultsParams(seed=seed, link=faults), 1, 2, direction, RATE)
+    assert r is not None
+    return r
+
+
+def run_radio(r: Radio, ticks: int, per_tick: int = 4) -> list[list[bytes]]:
+    """Frames delivered at each tick when `per_tick` numbered frames go in every tick."""
+    return [r.transmit(k, [f"{k}:{i}".encode() for i in range(per_tick)]) for k in range(ticks)]
+
+
+def test_radio_only_concerns_its_vehicle_and_direction():
+    faults = FaultsParams(link=(LinkFault(vehicle=2, direction="commands", drop=0.5),))
+    assert Radio.for_link(faults, 1, 2, TELEMETRY, RATE) is None
+    assert Radio.for_link(faults, 0, 1, COMMANDS, RATE) is None
+    assert Radio.for_link(faults, 1, 2, COMMANDS, RATE) is not None
+    every = FaultsParams(link=(LinkFault(vehicle=0, direction="both", drop=0.5),))
+    assert all(Radio.for_link(every, k, k + 1, d, RATE) for k in range(3) for d in (TELEMETRY, COMMANDS))
+
+
+def test_radio_drops_at_its_rate_reproducibly_and_only_inside_its_window():
+    fault = LinkFault(drop=0.2, start_s=1.0, end_s=9.0)
+    a, b = run_radio(radio(fault), 1000), run_radio(radio(fault), 1000)
+    assert a == b  # the same seed: the same flight
+    assert run_radio(radio(fault, seed=4), 1000) != a
+    outside = [frames for k, frames in enumerate(a) if not 100 <= k < 900]
+    assert all(len(f) == 4 for f in outside)
+    lost = 4 * 800 - sum(len(f) for f in a[100:900])
+    assert 0.17 < lost / 3200 < 0.23  # binomial: sd 0.007
+
+
+def test_a_cut_loses_every_frame_of_its_window_and_nothing_else():
+    r = radio(LinkFault(cut=True, start_s=0.5, end_s=0.6))
+    out = run_radio(r, 100)
+    assert [len(f) for f in out[50:60]] == [0] * 10 and all(len(f) == 4 for f in out[:50] + out[60:])
+    assert r.counters.dropped == 40 and r.counters.passed == 400
+
+
+def test_delay_rounds_up_to_ticks_and_jitter_reorders():
+    out = run_radio(radio(LinkFault(delay_s=0.02)), 10, per_tick=1)
+    assert [f for f in out] == [[], [], [b"0:0"], [b"1:0"], [b"2:0"], [b"3:0"], [b"4:0"], [b"5:0"], [b"6:0"],
+                                [b"7:0"]]
+    r = radio(LinkFault(jitter_s=0.05))
+    frames = [f for tick in run_radio(r, 200, per_tick=1) for f in tick] + r.due(1000)
+    order = [int(f.split(b":")[0]) for f in frames]
+    assert sorted(order) == list(range(200)) and order != sorted(order)  # every frame arrives, out of order
+    assert r.counters.delayed > 0 and r.counters.dropped == 0
+
+
+def test_duplicates_arrive_twice():
+    r = radio(LinkFault(duplicate=1.0))
+    assert run_radio(r, 1, per_tick=2)[0] == [b"0:0", b"0:0", b"0:1", b"0:1"] and r.counters.duplicated == 2
+
+
+def odometry_rows(payload: np.ndarray, uavs: np.ndarray, velocity: np.ndarray) -> dict[int, list[float]]:
+    """The rows the onboard takes from ODOMETRY frames (packed and decoded for real) of level bodies here."""
+    p = np.vstack([uavs, payload[None]])
+    v = np.tile(velocity, (len(p), 1))
+    rows = wire_rows(p, v, np.tile(np.eye(3), (len(p), 1, 1)), np.zeros_like(p)).tolist()
+    link = mav.UdpLink(200, 191, ("127.0.0.1", 0))
+    try:
+        decoded = [mav.odometry_row(mav.decode_fields(link.pack(mav.odometry(0, r, mav.ESTIMATOR_MOCAP)))[1])[1]
+                   for r in rows]
+    finally:
+        link.close()
+    return {**{k: decoded[k] for k in range(len(uavs))}, -1: decoded[-1]}
+
+
+def test_the_tracker_closes_a_tick_and_a_missing_vehicle_is_held_relative_to_the_payload():
+    asm = TickAssembler(3)
+    uavs = np.array([[1.0, 0.0, 2.0], [-0.5, 0.9, 2.0], [-0.5, -0.9, 2.0]])
+    first = odometry_rows(np.zeros(3), uavs, np.array([0.5, 0.0, 0.0]))
+    for k in (0, 1, 2, -1):
+        asm.add(k, 10_000, first[k])
+    [tick] = asm.complete()
+    assert tick.held == {}
+    moved = np.array([0.1, 0.05, -0.02])
+    second = odometry_rows(moved, uavs + moved, np.array([0.6, 0.0, 0.0]))
+    for k in (0, 2, -1):  # vehicle 2's row (index 1) is lost
+        asm.add(k, 20_000, second[k])
+    [tick] = asm.complete()
+    assert set(tick.held) == {1} and tick.held[1][0] == pytest.approx(0.01)
+    est = estimate_from(tick.parts, 3, tick.held)
+    np.testing.assert_allclose(est.uav_positions[1], uavs[1] + moved, atol=1e-5)  # the cable's offset, held
+    np.testing.assert_allclose(est.uav_velocities[1], [0.6, 0.0, 0.0], atol=1e-5)
+    asm.add(1, 20_000, second[1])  # arriving after its tick was flown: ignored
+    assert asm.complete() == []
+
+
+def test_a_vehicle_never_heard_is_flown_at_its_hover_place_and_ticks_without_the_tracker_are_dropped():
+    asm = TickAssembler(3)
+    payload = np.array([2.0, 1.0, 5.0])
+    rows = odometry_rows(payload, np.eye(3), np.array([0.3, 0.0, 0.0]))
+    for k in (0, 2):
+        asm.add(k, 10_000, rows[k])
+    assert asm.complete() == [] and not asm.closed_with_gaps  # no tracker row yet: the tick stays open
+    asm.add(-1, 10_000, rows[-1])
+    assert asm.closed_with_gaps
+    [tick] = asm.complete()
+    assert tick.held == {1: (pytest.approx(0.01), None)}
+    offsets = np.array([[0.3, 0.0, 1.0], [-0.2, 0.2, 1.0], [-0.2, -0.2, 1.0]])
+    est = estimate_from(tick.parts, 3, tick.held, offsets)
+    np.testing.assert_allclose(est.uav_positions[1], payload + offsets[1], atol=1e-5)
+    np.testing.assert_allclose(est.uav_velocities[1], [0.3, 0.0, 0.0], atol=1e-5)
+    np.testing.assert_allclose(est.uav_positions[0], [1.0, 0.0, 0.0], atol=1e-5)  # the heard ones as they are
+    for k in (0, 1, 2):  # tick 2 without its tracker row, then tick 3 whole
+        asm.add(k, 20_000, rows[k])
+    for k in (0, 1, 2, -1):
+        asm.add(k, 30_000, rows[k])
+    assert [t.stamp_us for t in asm.complete()] == [30_000]
+
+
+@pytest.fixture(scope="module")
+def mission_and_chunks():
+    mission = load_mission(QUICK)
+    ref = AnalyticReference([Line(mission.tracking_start, mission.tracking_start + [3.0, 0.0, 0.0])],
+                            mission.system, 2.0, 1.0)
+    return mission, encode_chunks(sample_reference(ref, RATE), 1.0, RATE)
+
+
+@pytest.mark.parametrize("corruption, words", [
+    ("bit_flip", ""), ("trajectory_id", "wrong trajectory id"), ("non_finite", "non-finite"),
+    ("outside_workspace", "outside the workspace"), ("too_fast", "speed"), ("tension", "cable forces")])
+def test_every_corrupted_chunk_is_refused_with_its_reason(mission_and_chunks, corruption, words):
+    mission, (ident, data) = mission_and_chunks
+    buf = SetpointBuffer(3, SetpointLimits.of(mission))
+    assert decode("ChunkAck", buf.add(data[0])).accepted
+    bad = corrupt_chunk(data[1], ChunkFault(index=1, corruption=corruption), mission)
+    ack = decode("ChunkAck", buf.add(bad))
+    assert not ack.accepted and words in ack.reason and buf.refused == 1
+    assert ack.retry == (corruption == "bit_flip")  # only damage in transit is worth sending again
+    assert not buf.covers(1.5)  # never flown
+    assert buf.blocked == (corruption not in ("bit_flip", "trajectory_id"))  # a foreign chunk blocks nothing
+    assert buf.wait_for(1.5, 0.0 if not buf.blocked else 5.0) == buf.blocked  # no wait for a refused chunk
+    assert decode("ChunkAck", buf.add(data[1])).accepted  # the good chunk still goes in
+
+
+def test_a_rotation_that_is_not_one_is_refused(mission_and_chunks):
+    mission, (_, data) = mission_and_chunks
+    from cable_lift_common.wire.setpoint_stream import decode_chunk
+
+    samples = decode_chunk(data[0]).samples
+    samples.columns["rotation"][3] *= 1.01
+    assert "not a rotation" in SetpointLimits.of(mission).violation(samples)
+
+
+def sequence_in_track(mission, data):
+    buf = SetpointBuffer(3)
+    for c in data:
+        buf.add(c)
+    seq = MissionSequence(mission.system, RATE, 1.0, 0.5, 2.0, 1.0, lambda p: (p - [0, 0, 1], "down 1 m"),
+                          failsafe_hold_s=1.0)
+    seq.start(buf.duration)
+    tick = 0
+    ok = [True] * 3
+    while seq.state != State.TRACK:
+        seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok))
+        tick += 1
+    return seq, buf, tick
+
+
+def test_a_failsafe_brakes_along_the_path_holds_and_descends_once_every_vehicle_is_offboard(mission_and_chunks):
+    mission, (_, data) = mission_and_chunks
+    seq, buf, tick = sequence_in_track(mission, data)
+    ok, lost = [True] * 3, [True, False, True]
+    plans = []
+    for _ in range(150):  # 1.5 s into the 3 m leg: moving at about 1.4 m/s
+        plans.append(seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok)))
+        tick += 1
+    seq.request_failsafe("vehicle 2 left OFFBOARD")
+    while seq.state != State.LANDING and tick < 2000:
+        plans.append(seq.step(tick, buf.first(), buf.sample, buf.covers,
+                              VehicleView(ok, ok, ok, "", lost if tick < 900 else ok)))
+        tick += 1
+    assert seq.state == State.LANDING and tick >= 900  # it waited for vehicle 2 to fly OFFBOARD again
+    positions = np.array([p.setpoint.position for p in plans])
+    velocities = np.array([p.setpoint.velocity for p in plans])
+    steps = np.linalg.norm(np.diff(velocities, axis=0), axis=1) * RATE
+    assert steps.max() < 1.05 * 1.0  # no velocity step: the braking's deceleration stays within a_max
+    assert np.all(np.diff(positions[:, 0]) >= -1e-12)  # it stops along the leg, never backwards
+    at_rest = [i for i, p in enumerate(plans) if i > 150 and not np.any(p.setpoint.velocity)]
+    assert at_rest and np.allclose(positions[at_rest[0]:-1], positions[at_rest[0]])  # then holds
+    retried = [p.offboard_to for p in plans if p.offboard_to]
+    assert retried and all(r == [1] for r in retried)  # OFFBOARD asked again of vehicle 2 only
+
+
+def test_braking_derivatives_are_those_of_the_time_scaled_path(mission_and_chunks):
+    mission, (_, data) = mission_and_chunks
+    seq, buf, tick = sequence_in_track(mission, data)
+    for _ in range(120):
+        seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(*[[True] * 3] * 3, "", [True] * 3))
+        tick += 1
+    seq.pending = "abort"
+    sps = []
+    for _ in range(60):
+        sps.append(seq.step(tick, buf.first(), buf.sample, buf.covers,
+                            VehicleView(*[[True] * 3] * 3, "", [True] * 3)).setpoint)
+        tick += 1
+    p = np.array([s.position for s in sps])
+    v = np.array([s.velocity for s in sps])
+    a = np.array([s.acceleration for s in sps])
+    np.testing.assert_allclose((p[2:] - p[:-2]) * RATE / 2, v[1:-1], atol=2e-3)  # central differences
+    np.testing.assert_allclose((v[2:] - v[:-2]) * RATE / 2, a[1:-1], atol=2e-2)
+
+
+def with_faults(text: str) -> str:
+    return QUICK.read_text() + "\n" + text
+
+
+@pytest.mark.parametrize("faults, key, words", [
+    ("[[faults.link]]\nvehicle = 4\ndrop = 0.1\n", "faults.link[0].vehicle", "does not exist"),
+    ("[[faults.link]]\nstart_s = 5\nend_s = 4\ncut = true\n", "faults.link[0].end_s", "before it begins"),
+    ("[[faults.link]]\ndrop = 1.5\n", "faults.link[0].drop", "probability"),
+    ("[[faults.link]]\ndirection = \"sideways\"\n", "faults.link[0].direction", "must be one of"),
+    ("[[faults.process]]\nprocess = \"onboard\"\naction = \"kill\"\nat_s = 3\nfor_s = 1\n",
+     "faults.process[0].for_s", "only a freeze"),
+    ("[[faults.chunk]]\nindex = 2\ncorruption = \"gremlins\"\n", "faults.chunk[0].corruption", "must be one of"),
+])
+def test_broken_fault_rules_are_refused_naming_the_key(faults, key, words):
+    with pytest.raises(MissionError) as err:
+        mission_from_text(with_faults(faults), "faulty.toml")
+    assert err.value.key == key and words in err.value.rule and err.value.line is not None
+
+
+def test_a_valid_faults_section_loads():
+    m = mission_from_text(with_faults("[faults]\nseed = 9\n[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
+                                      "jitter_s = 0.02\n[[faults.process]]\nprocess = \"onboard\"\n"
+                                      "action = \"freeze\"\nat_s = 4\nfor_s = 2\n"), "ok.toml")
+    f = m.spec.faults
+    assert f.seed == 9 and f.link[0].jitter_s == 0.02 and f.process[0].for_s == 2 and f.any
+    assert not load_mission(QUICK).spec.faults.any
