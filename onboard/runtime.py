@@ -240,11 +240,11 @@ class Onboard:
         if kind == "ODOMETRY":
             self.assembler.add(k, *mav.odometry_row(f))
         elif kind == "HEARTBEAT":
-            was_flying = veh.armed and veh.mode == "OFFBOARD"
+            was_flying = veh.in_offboard
             veh.heard = True
             veh.armed = bool(f["base_mode"] & mav.mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
             veh.mode = mav.mode_name(f["custom_mode"])
-            if was_flying and not (veh.armed and veh.mode == "OFFBOARD") and not veh.left_offboard:
+            if was_flying and not veh.in_offboard and not veh.left_offboard:
                 veh.left_offboard = f"vehicle {veh.system} left OFFBOARD (now {veh.mode}" + \
                     ("" if veh.armed else ", disarmed") + "): its failsafe, so its commands were lost"
         elif kind == "COMMAND_ACK" and f["target_system"] == mav.ONBOARD_SYSTEM:
@@ -291,7 +291,7 @@ class Onboard:
         view = VehicleView([v.heard for v in self.vehicles], [v.arm_acked for v in self.vehicles],
                            [v.offboard_acked for v in self.vehicles],
                            next((v.denied for v in self.vehicles if v.denied), ""),
-                           [v.armed and v.mode == "OFFBOARD" for v in self.vehicles])
+                           [v.in_offboard for v in self.vehicles])
         with self._lock:
             plan = seq.step(tick, self.buffer.first(), self.buffer.sample, self.buffer.covers, view)
         for text in plan.transitions:

@@ -211,6 +211,15 @@ class MissionSequence:
                                sp.angular_acceleration * s * s + sp.angular_velocity * ds,
                                hover + (sp.cable_forces - hover) * s * s)
 
+    def _brake_from(self, tick: int, ref: PayloadSetpoint) -> Brake | None:
+        """A stop along the path from TRACK (None elsewhere, or at the trajectory's end): decelerating at
+        BRAKE_SHARE a_max, or harder so that it stops within what is buffered (it stops at tau0 + T / 2)."""
+        if self.state != State.TRACK or ref.t >= self.duration:
+            return None
+        speed, tau0 = float(np.linalg.norm(ref.velocity)), self.mission_time(tick)
+        room = 2.0 * (self.coverage() - tau0) if self.coverage is not None else np.inf
+        return Brake(tau0, tick, max(min(speed / (BRAKE_SHARE * self.a_max), room), 1.0 / self.rate))
+
     def _apply_pending(self, tick: int, plan: TickPlan) -> None:
         what, self.pending = self.pending, None
         ref = self.last_setpoint
@@ -222,26 +231,23 @@ class MissionSequence:
             plan.transitions.append(f"failsafe while {self.state.value}: {self.failsafe_reason}; carrying on")
             return
         self.hold = self.hover_at(ref.position, ref.rotation)
-        braking = ""
-        if self.state == State.TRACK and ref.t < self.duration:
-            speed, tau0 = float(np.linalg.norm(ref.velocity)), self.mission_time(tick)
-            room = 2.0 * (self.coverage() - tau0) if self.coverage is not None else np.inf  # stops at tau0 + T / 2
-            self.brake = Brake(tau0, tick, max(min(speed / (BRAKE_SHARE * self.a_max), room), 1.0 / self.rate))
-            braking = f"braking along the path for {self.brake.duration:.2f} s, then "
+        self.brake = self._brake_from(tick, ref)  # every hold from TRACK brakes first
+        braking = f"braking along the path for {self.brake.duration:.2f} s, then " if self.brake else ""
         if what == "abort":
             self._go(State.HOLD, tick, plan, f"abort commanded: {braking}holding")
             return
         if what == "failsafe":
-            self._descend_tick = tick + int(round(self.brake.duration * self.rate)) if self.brake else tick
-            self._descend_tick += self.failsafe_hold_ticks
+            braking_ticks = int(round(self.brake.duration * self.rate)) if self.brake else 0
+            self._descend_tick = tick + braking_ticks + self.failsafe_hold_ticks
             self._go(State.HOLD, tick, plan, f"failsafe: {self.failsafe_reason}; {braking}holding "
                      f"{self.failsafe_hold_ticks / self.rate:.1f} s, then descending once every vehicle flies "
                      "OFFBOARD")
             return
         end, why = self.landing_target(ref.position)
         if end is None:
-            self._go(State.HOLD, tick, plan, f"land refused ({why}): holding the current setpoint")
+            self._go(State.HOLD, tick, plan, f"land refused ({why}): {braking}holding")
             return
+        self.brake = None  # the descent is its own reference
         self.landing = AnalyticReference([Line(ref.position, end)], self.system, self.v_max, self.a_max)
         self._landing_t0 = tick / self.rate
         self._go(State.LANDING, tick, plan, f"land commanded: {why}")

@@ -57,9 +57,8 @@ class SetpointBuffer:
             chunk = decode_chunk(data)
         except ChunkError as exc:
             with self._lock:
-                ours = exc.index is not None and exc.trajectory_id in ("", self.trajectory_id or exc.trajectory_id)
-                self._count_refusal(str(exc) if exc.index is None else f"chunk {exc.index}: {exc}",
-                                    exc.index if ours else None)
+                self._count_refusal(str(exc) if exc.index is None else f"chunk {exc.index}: {exc}", exc.index,
+                                    exc.trajectory_id)
             return encode("ChunkAck", trajectory_id=exc.trajectory_id, index=exc.index or 0, accepted=False,
                           reason=str(exc), retry=exc.damaged)
         with self._lock:
@@ -68,8 +67,7 @@ class SetpointBuffer:
                 return None
             reason = self._refusal(chunk)
             if reason:
-                ours = not self.trajectory_id or chunk.trajectory_id == self.trajectory_id
-                self._count_refusal(f"chunk {chunk.index}: {reason}", chunk.index if ours else None)
+                self._count_refusal(f"chunk {chunk.index}: {reason}", chunk.index, chunk.trajectory_id)
                 return self._ack(chunk.trajectory_id, chunk.index, False, reason)
             if not self.trajectory_id:
                 self.trajectory_id, self.chunks_total, self.duration = (chunk.trajectory_id, chunk.chunks_total,
@@ -90,12 +88,12 @@ class SetpointBuffer:
             return self.limits.violation(chunk.samples) or ""
         return ""
 
-    def _count_refusal(self, reason: str, index: int | None = None) -> None:
-        """Count a refusal; a chunk of this stream refused (index given) stops any wait for it (called under the
-        lock)."""
+    def _count_refusal(self, reason: str, index: int | None = None, trajectory_id: str = "") -> None:
+        """Count a refusal; a chunk of this stream (or of the first one) refused stops any wait for it (called
+        under the lock)."""
         self.refused += 1
         self.last_refusal = reason
-        if index is not None:
+        if index is not None and (not self.trajectory_id or trajectory_id == self.trajectory_id):
             self._refused_indices.add(index)
             self._lock.notify_all()
 
@@ -103,7 +101,11 @@ class SetpointBuffer:
     def blocked(self) -> bool:
         """The next chunk the stream needs was refused: waiting for it is pointless."""
         with self._lock:
-            return self._prefix_chunks in self._refused_indices and self._prefix_chunks not in self._chunks
+            return self._blocked()
+
+    def _blocked(self) -> bool:
+        # the prefix always stops at a chunk it does not hold (_extend_prefix), so that chunk was refused
+        return self._prefix_chunks in self._refused_indices
 
     def _ack(self, ident: str, index: int, accepted: bool, reason: str) -> bytes:
         return encode("ChunkAck", trajectory_id=ident, index=index, accepted=accepted, reason=reason,
@@ -152,7 +154,7 @@ class SetpointBuffer:
             return self._lock.wait_for(lambda: (self._samples is not None
                                                 and self._samples.columns["t"][-1] >= tau - EXACT_S)
                                        or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total)
-                                       or self._prefix_chunks in self._refused_indices,
+                                       or self._blocked(),
                                        timeout=timeout_s)
 
     def first(self) -> PayloadSetpoint | None:

@@ -37,6 +37,11 @@ class VehicleLinkState:
     offboard_acked: bool = False
     denied: str = ""
 
+    @property
+    def in_offboard(self) -> bool:
+        """The newest HEARTBEAT says armed in OFFBOARD."""
+        return self.armed and self.mode == "OFFBOARD"
+
     def link_ok(self, now: float, timeout_s: float) -> bool:
         """Any frame from the vehicle within the timeout: the link is up even before its first HEARTBEAT (1 Hz),
         which only the mission sequence waits for."""

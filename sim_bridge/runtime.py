@@ -295,13 +295,19 @@ class SimBridge:
 
     def _note_echoes(self, ep: VehicleEndpoint, frames: list[bytes]) -> None:
         """Lockstep's own bookkeeping on a faulty link: the onboard answered this tick, whatever the radio does."""
-        t_ms = int(round(self.t * 1e3))
         for frame in frames:
             if mav.frame_message_id(frame) == mav.MSG_ID["SET_ATTITUDE_TARGET"]:
                 decoded = mav.decode_fields(frame)
-                if decoded is not None and decoded[1]["target_system"] == ep.system \
-                        and decoded[1]["time_boot_ms"] == t_ms:
-                    self._echoed[ep.slot] = True
+                if decoded is not None and decoded[1]["target_system"] == ep.system:
+                    self._note_echo(ep.slot, decoded[1]["time_boot_ms"])
+
+    def _note_echo(self, k: int, t_ms: int) -> None:
+        """Vehicle k's command stamped t_ms came: it echoes this tick once (lockstep's wait; the round trip in real
+        time)."""
+        if t_ms == int(round(self.t * 1e3)) and not self._echoed[k]:
+            self._echoed[k] = True
+            if not self.opts.lockstep:
+                self.round_trips_ms.append(1e3 * (time.perf_counter() - self._sent_wall))
 
     def _refused(self, ep: VehicleEndpoint, name: str, link: mav.UdpLink, reason: str) -> None:
         """A frame not acted on (signing): an event for the first of each reason on a link, then every 100th."""
@@ -318,10 +324,7 @@ class SimBridge:
                 return  # pymavlink peers send every packet to every address they heard from
             target = mav.attitude_target_to_enu(f, self.max_thrust[k])
             veh.on_setpoint(self.t, target)
-            if target.t_ms == int(round(self.t * 1e3)) and not self._echoed[k]:
-                self._echoed[k] = True
-                if not self.opts.lockstep:
-                    self.round_trips_ms.append(1e3 * (time.perf_counter() - self._sent_wall))
+            self._note_echo(k, target.t_ms)  # already noted on arrival when the link has a commands radio
         elif kind == "COMMAND_LONG":
             if f["target_system"] not in (ep.system, 0):
                 return

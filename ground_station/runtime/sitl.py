@@ -117,6 +117,7 @@ class SitlFlight:
         self.children = Children(out)
         self._continued: set[int] = set()  # indices of [[faults.process]] freezes already continued
         self.failsafe = ""
+        self._failsafe_since: float | None = None  # simulated time the ground station first saw the failsafe
 
     # ------------------------------------------------------------------ zenoh
     def _subscribe(self, session: zenoh.Session) -> list:
@@ -214,8 +215,8 @@ class SitlFlight:
         while True:
             with self.watch.lock:
                 losses = [e for e in self.watch.events if e.kind == "offboard_loss"]
-            if len(losses) >= n or time.monotonic() > deadline or self.children.named("sim_bridge") is None \
-                    or self.children.named("sim_bridge").exit_code() is not None:
+            bridge = self.children.named("sim_bridge")
+            if len(losses) >= n or time.monotonic() > deadline or bridge is None or bridge.exit_code() is not None:
                 break
             time.sleep(0.05)
         if len(losses) >= n:
@@ -343,6 +344,8 @@ class SitlFlight:
                         self._keep_ahead(session, uploader, st.mission_time + rt.setpoint_lead_s)
                     if st.failsafe and not self.failsafe:
                         self.failsafe = st.failsafe
+                    if self.failsafe and self._failsafe_since is None:
+                        self._failsafe_since = st.t
                     if self.failsafe and self._failsafe_over(st):
                         done_wall = now
                         break
@@ -370,12 +373,8 @@ class SitlFlight:
                 raise RuntimeFailure(f"{exc}; the onboard refused the failsafe: {reason}") from None
 
     def _failsafe_over(self, st: Any) -> bool:
-        """A failsafe flight has ended: landed, or still holding FAILSAFE_END_S after the failsafe."""
-        if st.state in ("landed", "failed"):
-            return True
-        with self.watch.lock:
-            began = next((e.t for e in self.watch.events if e.kind in ("failsafe", "chunk_refused")), None)
-        return began is not None and st.t - began > FAILSAFE_END_S
+        """A failsafe flight has ended: landed, or still holding FAILSAFE_END_S after the failsafe was seen."""
+        return st.state in ("landed", "failed") or st.t - self._failsafe_since > FAILSAFE_END_S
 
     def _check_links(self, st: Any, now: float, since: dict[int, float]) -> None:
         for k, ok in enumerate(st.vehicle_link_ok):
