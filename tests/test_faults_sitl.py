@@ -138,3 +138,5 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
     assert set(radio) == {f"vehicle{k}/{d}" for k in (1, 2, 3) for d in ("telemetry", "commands")}
     assert all(r["dropped"] > 0 and r["duplicated"] > 0 for r in radio.values())
     assert ra["tracking"]["slack_events"] == 0 and ra["tracking"]["collision_free"]
+    # lockstep counts each command on arrival, before its radio drops it: never a resend, never free running
+    assert ra["runtime"]["lockstep_resends"] == 0 and ra["runtime"]["faults"]["bridge_free_running"] is False

@@ -67,6 +67,8 @@ def test_delay_rounds_up_to_ticks_and_jitter_reorders():
     out = run_radio(radio(LinkFault(delay_s=0.02)), 10, per_tick=1)
     assert [f for f in out] == [[], [], [b"0:0"], [b"1:0"], [b"2:0"], [b"3:0"], [b"4:0"], [b"5:0"], [b"6:0"],
                                 [b"7:0"]]
+    out = run_radio(radio(LinkFault(delay_s=0.013)), 3, per_tick=1)
+    assert out == [[], [b"0:0"], [b"1:0"]]  # 1.3 ticks: the nearest tick, one
     r = radio(LinkFault(jitter_s=0.05))
     frames = [f for tick in run_radio(r, 200, per_tick=1) for f in tick] + r.due(1000)
     order = [int(f.split(b":")[0]) for f in frames]
@@ -112,6 +114,26 @@ def test_the_tracker_closes_a_tick_and_a_missing_vehicle_is_held_relative_to_the
     np.testing.assert_allclose(est.uav_velocities[1], [0.6, 0.0, 0.0], atol=1e-5)
     asm.add(1, 20_000, second[1])  # arriving after its tick was flown: ignored
     assert asm.complete() == []
+
+
+def test_a_row_that_comes_after_its_tick_is_the_newest_to_hold_from():
+    asm = TickAssembler(3)
+    uavs = np.array([[1.0, 0.0, 2.0], [-0.5, 0.9, 2.0], [-0.5, -0.9, 2.0]])
+    for stamp, x in ((10_000, 0.0), (20_000, 0.01), (30_000, 0.02)):
+        rows = odometry_rows(np.array([x, 0.0, 0.0]), uavs + [x, 0.0, 0.0], np.zeros(3))
+        for k in (0, 2, -1):  # vehicle 2's row is late every tick
+            asm.add(k, stamp, rows[k])
+        if stamp == 10_000:
+            asm.add(1, stamp, rows[1])
+        [tick] = asm.complete()
+        late = rows[1]
+    assert tick.held[1][0] == pytest.approx(0.02)  # held from tick 1
+    asm.add(1, 30_000, late)  # tick 3's row arrives once tick 3 was flown
+    rows = odometry_rows(np.array([0.03, 0.0, 0.0]), uavs + [0.03, 0.0, 0.0], np.zeros(3))
+    for k in (0, 2, -1):
+        asm.add(k, 40_000, rows[k])
+    [tick] = asm.complete()
+    assert tick.held[1][0] == pytest.approx(0.01)  # now held from tick 3
 
 
 def test_a_vehicle_never_heard_is_flown_at_its_hover_place_and_ticks_without_the_tracker_are_dropped():
@@ -228,6 +250,10 @@ def test_braking_derivatives_are_those_of_the_time_scaled_path(mission_and_chunk
     a = np.array([s.acceleration for s in sps])
     np.testing.assert_allclose((p[2:] - p[:-2]) * RATE / 2, v[1:-1], atol=2e-3)  # central differences
     np.testing.assert_allclose((v[2:] - v[:-2]) * RATE / 2, a[1:-1], atol=2e-2)
+    j = np.array([s.jerk for s in sps])
+    np.testing.assert_allclose((a[3:-1] - a[1:-3]) * RATE / 2, j[2:-2], atol=2e-2)  # inside the braking
+    snap = np.array([s.snap for s in sps])
+    np.testing.assert_allclose((j[4:-2] - j[2:-4]) * RATE / 2, snap[3:-3], atol=5e-2)
 
 
 def with_faults(text: str) -> str:
@@ -256,3 +282,24 @@ def test_a_valid_faults_section_loads():
     f = m.spec.faults
     assert f.seed == 9 and f.link[0].jitter_s == 0.02 and f.process[0].for_s == 2 and f.any
     assert not load_mission(QUICK).spec.faults.any
+
+
+def test_braking_scales_the_attitude_rates_as_the_time_scaling_demands(mission_and_chunks):
+    mission, _ = mission_and_chunks
+    from cable_lift_common.reference import PayloadSetpoint
+    from cable_lift_common.so3 import rot_z
+    from onboard.sequence import Brake
+
+    def sample(tau: float) -> PayloadSetpoint:  # yaw 0.3 tau^2 about z, at rest otherwise
+        z, forces = np.zeros(3), np.tile([0.0, 0.0, 16.0], (3, 1))
+        return PayloadSetpoint(tau, z, z, z, z, z, rot_z(0.3 * tau * tau), np.array([0.0, 0.0, 0.6 * tau]),
+                               np.array([0.0, 0.0, 0.6]), forces)
+
+    seq = MissionSequence(mission.system, RATE, 1.0, 0.5, 2.0, 1.0, lambda p: (None, ""))
+    seq.brake = Brake(2.0, 0, 1.5)
+    sps = [seq._braking_setpoint(k, sample, lambda tau: True) for k in range(100)]
+    yaw = np.unwrap([np.arctan2(s.rotation[1, 0], s.rotation[0, 0]) for s in sps])
+    w = np.array([s.angular_velocity[2] for s in sps])
+    dw = np.array([s.angular_acceleration[2] for s in sps])
+    np.testing.assert_allclose((yaw[2:] - yaw[:-2]) * RATE / 2, w[1:-1], atol=1e-4)
+    np.testing.assert_allclose((w[2:] - w[:-2]) * RATE / 2, dw[1:-1], atol=1e-4)
