@@ -67,10 +67,8 @@ def _open_log(args: argparse.Namespace, mission: Mission, reference: PayloadRefe
     out.mkdir(parents=True, exist_ok=True)
     mcap = out / "flight.mcap"
     mcap.unlink(missing_ok=True)
-    lim = mission.limits
     writer = RunWriter(mcap, metadata={"mission": mission.name, "trajectory": str(args.reference or "analytic"),
-                                       "mode": "in-process"},
-                       cables=CableScene(mission.system.attach_points, lim.tension_min, lim.tension_max))
+                                       "mode": "in-process"}, cables=CableScene.for_mission(mission))
     writer.write_mission(Path(args.mission).read_text(encoding="utf-8"), path=str(args.mission))
     path_json = Path(args.reference).parent / "path.json" if args.reference else None
     writer.log_plan(plan_scene(mission, reference, path_json))

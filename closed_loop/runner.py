@@ -26,37 +26,36 @@ from onboard.control_message import control_output
 from onboard.controller import CentralizedController, SystemEstimate
 from onboard.controller.geometric import ControlOutput
 from sim_bridge.dynamics import SystemState
-from sim_bridge.dynamics.layout import body_states
 from sim_bridge.initial_state import initial_state
 from sim_bridge.plant import PeriodReport, Plant
 from sim_bridge.truth_message import ground_truth
 
+Bodies = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # SystemState.bodies: (p, v, R, omega), UAVs first
 
-def estimate(s: SystemState, mission: Mission) -> SystemEstimate:
-    """The onboard estimate from the true state (perfect sensing)."""
+
+def estimate(s: SystemState, mission: Mission, bodies: Bodies | None = None) -> SystemEstimate:
+    """The onboard estimate from the true state (perfect sensing); `bodies`: this state's, once computed."""
     sysp = mission.system
+    p, v, _, _ = bodies if bodies is not None else s.bodies(sysp.attach_points, sysp.cable_lengths)
     return SystemEstimate(s.payload_position.copy(), s.payload_velocity.copy(), s.payload_rotation.copy(),
-                          s.payload_omega.copy(), s.uav_positions(sysp.attach_points, sysp.cable_lengths),
-                          s.uav_velocities(sysp.attach_points, sysp.cable_lengths), s.uav_rotations.copy(),
-                          s.uav_omegas.copy())
+                          s.payload_omega.copy(), p[:-1], v[:-1], s.uav_rotations.copy(), s.uav_omegas.copy())
 
 
 class TickLog:
     """Each tick's GroundTruth and ControlOutput into a RunWriter, in batches of BATCH_TICKS as published."""
 
-    def __init__(self, writer: RunWriter, mission: Mission) -> None:
-        self.writer, self.mission = writer, mission
+    def __init__(self, writer: RunWriter) -> None:
         self.truth_handler = writer.stream_handler(topics.TRUTH)
         self.control_handler = writer.stream_handler(topics.CONTROL)
         self.truth: list[bytes] = []
         self.control: list[bytes] = []
 
-    def tick(self, k: int, t: float, plant: Plant, sp: PayloadSetpoint, out: ControlOutput, est: SystemEstimate,
-             ctrl: CentralizedController, report: PeriodReport | None, last: bool) -> None:
+    def tick(self, k: int, t: float, plant: Plant, bodies: Bodies, tensions: np.ndarray, sp: PayloadSetpoint,
+             out: ControlOutput, est: SystemEstimate, ctrl: CentralizedController, report: PeriodReport | None,
+             last: bool) -> None:
         """Tick k's messages at t (after its commands, before the plant moves on)."""
-        sysp = self.mission.system
-        p, v, r, _ = body_states(plant.state.y, sysp.attach_points, sysp.cable_lengths)
-        self.truth.append(ground_truth(t, k, True, plant.state, p, v, quats_of_rots(r), plant.tensions(),
+        p, v, r, _ = bodies
+        self.truth.append(ground_truth(t, k, True, plant.state, p, v, quats_of_rots(r), tensions,
                                        plant.autopilot.thrust.copy(), report, plant.dynamics.slack_events,
                                        plant.saturated_ticks))
         self.control.append(control_output(t, k, t, "done" if last else "track", sp, out,
@@ -80,7 +79,7 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     n = sysp.n
     log = {k: [] for k in ("t", "p", "r", "rp", "rr", "q", "qd", "ur", "urd", "ux", "ten")}
     t_min, t_max = np.full(n, np.inf), np.full(n, -np.inf)
-    tick_log = TickLog(writer, mission) if writer is not None else None
+    tick_log = TickLog(writer) if writer is not None else None
     report = None
     plant.load_kernels()
     CentralizedController(sysp, ctl).step(estimate(s, mission), PayloadSetpoint.hover(s.payload_position.copy(),
@@ -89,7 +88,8 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     for k in range(ticks + 1):
         t = plant.dynamics.t
         sp = reference.sample(t)
-        est = estimate(s, mission)
+        bodies = s.bodies(sysp.attach_points, sysp.cable_lengths)  # once a tick: estimate and logs
+        est = estimate(s, mission, bodies)
         out = ctrl.step(est, sp)
         plant.set_targets(out.rotations, out.thrusts, out.body_rates)
         log["t"].append(t)
@@ -101,10 +101,11 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
         log["qd"].append(out.cable_directions_desired)
         log["ur"].append(s.uav_rotations.copy())
         log["urd"].append(out.rotations)
-        log["ux"].append(s.uav_positions(sysp.attach_points, sysp.cable_lengths))
-        log["ten"].append(plant.tensions())
+        tensions = plant.tensions()  # under the commands just set
+        log["ux"].append(bodies[0][:-1])
+        log["ten"].append(tensions)
         if tick_log is not None:
-            tick_log.tick(k, t, plant, sp, out, est, ctrl, report, k == ticks)
+            tick_log.tick(k, t, plant, bodies, tensions, sp, out, est, ctrl, report, k == ticks)
         if k == ticks:
             break
         rep = report = plant.advance()

@@ -22,19 +22,19 @@ PLAN_EVERY_NS = 5 * 10**9  # simulated time between two sends of the plan
 
 
 class LiveView:
-    """Channels made on first use (protobuf bytes with their schema), a clock, and the plan kept for re-sending."""
+    """The served channels (protobuf bytes), a clock, and the plan kept for re-sending."""
 
     def __init__(self, port: int, name: str, channels: list[tuple[str, str, bytes]]) -> None:
         """channels: (topic, schema name, schema data) of every channel known in advance, made before the server
         starts: a channel made while a client connects can reach it advertised yet unknown to its session
         ("Unknown channel ID" on subscribing, seen here), so no stream the view serves is made on first use."""
         self._context = foxglove.Context()
-        self._channels = ProtobufChannels(self._context)
-        for topic, schema_name, schema_data in channels:
-            self._channels.get(topic, schema_name, schema_data)
+        made = ProtobufChannels(self._context)
+        self._served = {topic: made.get(topic, schema_name, schema_data).base
+                        for topic, schema_name, schema_data in channels}
         self._server = foxglove.start_server(name=name, host=LIVE_HOST, port=port, capabilities=[Capability.Time],
                                              context=self._context)
-        self._plan: tuple[str, str, bytes, bytes] | None = None
+        self._plan: tuple[str, bytes] | None = None
         self._plan_sent_ns = 0
 
     @property
@@ -42,13 +42,15 @@ class LiveView:
         """Where a Foxglove client connects."""
         return f"ws://{LIVE_HOST}:{self._server.port}"
 
-    def log(self, topic: str, schema_name: str, schema_data: bytes, data: bytes, ns: int) -> None:
-        """Serve one message (clients subscribed to the topic get it)."""
-        self._channels.get(topic, schema_name, schema_data).base.log(data, ns, None)
+    def log(self, topic: str, data: bytes, ns: int) -> None:
+        """Serve one message on a served topic (clients subscribed to it get it); other topics are not served."""
+        channel = self._served.get(topic)
+        if channel is not None:
+            channel.log(data, ns, None)
 
-    def set_plan(self, topic: str, schema_name: str, schema_data: bytes, data: bytes) -> None:
+    def set_plan(self, topic: str, data: bytes) -> None:
         """The plan: served now and again every PLAN_EVERY_NS of simulated time."""
-        self._plan = (topic, schema_name, schema_data, data)
+        self._plan = (topic, data)
         self.log(*self._plan, 0)
 
     def clock(self, ns: int) -> None:

@@ -75,7 +75,6 @@ class RunWriter:
     def __init__(self, path: str | Path, *, metadata: dict[str, str] | None = None,
                  cables: CableScene | None = None, live_port: int | None = None) -> None:
         """live_port: also serve a thinned copy live to Foxglove (live_view.LiveView; 0 picks a free port)."""
-        mavlink_schema.load_kernels()  # now: the first MAVLink batch must not pay for loading the kernel
         self._context = foxglove.Context()  # our own: nothing logged here reaches another sink of the process
         # LZ4: 0.7 us a message cheaper than zstd here, the file larger (docs/design.md, "Recording")
         options = foxglove.mcap.MCAPWriteOptions(chunk_size=CHUNK_SIZE - CHUNK_MARGIN,
@@ -111,7 +110,7 @@ class RunWriter:
         """Record the plan's SceneUpdate (scene_messages.plan_scene) once, on /plan/scene at log time 0."""
         self._log(PLAN_TOPIC, SceneUpdateChannel(PLAN_TOPIC, context=self._context), scene, 0)
         if self._live is not None:
-            self._live.set_plan(PLAN_TOPIC, _SCENE.name, bytes(_SCENE.data), scene.encode())
+            self._live.set_plan(PLAN_TOPIC, scene.encode())
 
     def write_setpoint_chunk(self, data: bytes) -> None:
         """An uploaded SetpointChunk, on /setpoints at mission origin + its first sample time (held until the
@@ -190,10 +189,10 @@ class RunWriter:
                 self._cable_channel.base.log(scene, ns, None)
                 cables += 1
             if self._live is not None and truth.tick % LIVE_EVERY == 0:
-                self._live_copy(topic, "GroundTruth", pb, ns)
-                self._live.log(TF_TOPIC, transforms.SCHEMA.name, bytes(transforms.SCHEMA.data), tf, ns)
+                self._live.log(topic, pb, ns)
+                self._live.log(TF_TOPIC, tf, ns)
                 if scene is not None:
-                    self._live.log(CABLES_TOPIC, CableScene.SCHEMA.name, bytes(CableScene.SCHEMA.data), scene, ns)
+                    self._live.log(CABLES_TOPIC, scene, ns)
         if self._live is not None and ticks:
             self._live.clock(log_time_ns(ticks[-1].t))
         self._count({topic: len(ticks), TF_TOPIC: len(ticks), **({CABLES_TOPIC: cables} if cables else {})})
@@ -207,7 +206,7 @@ class RunWriter:
             pb, ns = control.SerializeToString(), log_time_ns(control.t)
             channel.base.log(pb, ns, None)
             if self._live is not None and control.tick % LIVE_EVERY == 0:
-                self._live_copy(topic, "ControlOutput", pb, ns)
+                self._live.log(topic, pb, ns)
             if self._origin is None and control.state == "track":
                 self._origin = control.t - control.mission_time
                 self._write_held_chunks(self._origin)
@@ -220,12 +219,8 @@ class RunWriter:
         log = event_log(event, ns)
         self._log(EVENTS_TOPIC, self._events, log, ns)
         if self._live is not None:
-            self._live_copy(topic, "Event", data, ns)
-            self._live.log(EVENTS_TOPIC, _LOG.name, bytes(_LOG.data), log.encode(), ns)
-
-    def _live_copy(self, topic: str, message: str, data: bytes, ns: int) -> None:
-        """A project message to the live view, with its schema."""
-        self._live.log(topic, messages.full_name(message), messages.file_descriptor_set(message), data, ns)
+            self._live.log(topic, data, ns)
+            self._live.log(EVENTS_TOPIC, log.encode(), ns)
 
     def _on_mavlink(self, data: bytes) -> None:
         """Each frame of a batch as its own decoded message at its tick's time (UNKNOWN when it does not decode)."""

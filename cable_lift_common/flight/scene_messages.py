@@ -150,6 +150,11 @@ class CableScene:
             self._line.points.add()
             self._line.colors.add(b=0.15, a=1.0)
 
+    @classmethod
+    def for_mission(cls, mission: Any) -> "CableScene":
+        """The cables of a mission's system, coloured over its [T_l, T_u]."""
+        return cls(mission.system.attach_points, mission.limits.tension_min, mission.limits.tension_max)
+
     def update(self, truth: Any, ns: int) -> bytes:
         """The encoded SceneUpdate of one GroundTruth (payload pose, UAV positions, tensions)."""
         r = quat_wxyz_to_rot(truth.payload_quaternion_wxyz)

@@ -109,7 +109,7 @@ def split_frames(datagram: bytes) -> list[bytes]:
             frames.append(datagram[start:])
             break
         end = start + 12 + datagram[start + 1] + (
-            mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if datagram[start + 2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0)
+            mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if datagram[start + 2] & SIGNED_FLAG else 0)
         frames.append(datagram[start:end])
         start = end
     return frames
@@ -134,7 +134,6 @@ def decode_frame(frame: bytes) -> mavlink2.MAVLink_message | None:
 class PayloadLayout:
     """How one message's payload unpacks: its struct, CRC extra, and each field's slice of the unpacked tuple."""
 
-    msg_id: int
     name: str
     crc_extra: int
     unpacker: struct.Struct
@@ -142,7 +141,7 @@ class PayloadLayout:
 
 
 @cache
-def payload_layout(msg_id: int) -> PayloadLayout | None:
+def _payload_layout(msg_id: int) -> PayloadLayout | None:
     """The payload layout of a message id of the common dialect (None for an id it does not define)."""
     cls = mavlink2.mavlink_map.get(msg_id)
     if cls is None:
@@ -153,7 +152,7 @@ def payload_layout(msg_id: int) -> PayloadLayout | None:
     slices = tuple((name, start, start + items if kinds[name] != "char" and lengths[name] > 0 else -1,
                     kinds[name] == "char")
                    for name, start, items in zip(cls.ordered_fieldnames, starts, cls.lengths))
-    return PayloadLayout(msg_id, cls.msgname, cls.crc_extra, cls.unpacker, slices)
+    return PayloadLayout(cls.msgname, cls.crc_extra, cls.unpacker, slices)
 
 
 def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
@@ -161,17 +160,17 @@ def _crc_ok(frame: bytes, end: int, crc_extra: int) -> bool:
     return _crc16(frame[1:end] + bytes((crc_extra,))) == frame[end] | (frame[end + 1] << 8)
 
 
-def checked_layout(frame: bytes) -> PayloadLayout | None:
+def _checked_layout(frame: bytes) -> PayloadLayout | None:
     """The layout of a MAVLink 2 frame of a known message whose length and CRC check out, or None.
 
     Like a parser without a key, it does not check signatures.
     """
     msg_id = frame_message_id(frame)
-    layout = None if msg_id is None else payload_layout(msg_id)
+    layout = None if msg_id is None else _payload_layout(msg_id)
     if layout is None:
         return None
     end = 10 + frame[1]
-    signature = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if frame[2] & mavlink2.MAVLINK_IFLAG_SIGNED else 0
+    signature = mavlink2.MAVLINK_SIGNATURE_BLOCK_LEN if frame[2] & SIGNED_FLAG else 0
     if len(frame) != end + 2 + signature or not _crc_ok(frame, end, layout.crc_extra):
         return None
     return layout
@@ -182,7 +181,7 @@ def decode_fields(frame: bytes) -> tuple[str, dict[str, Any]] | None:
 
     About six times cheaper than pymavlink's parser (the hot paths decode every frame with it).
     """
-    layout = checked_layout(frame)
+    layout = _checked_layout(frame)
     if layout is None:
         return None
     size = layout.unpacker.size  # MAVLink 2 drops trailing zero bytes of the payload: put them back

@@ -3,7 +3,7 @@
 Each message type is a small program, built once by `mavlink_schema` from its field table: for every
 payload item in wire order, the field key to write, where the item sits in the payload, its size on the
 wire and its size in the message (integers widen to fixed32/fixed64, sign-extended when signed; floats
-copy). The kernel checks each frame as `mavlink.checked_layout` does (magic, known id, length, CRC with
+copy). The kernel checks each frame as `mavlink.decode_fields` does (magic, known id, length, CRC with
 the message's CRC extra), restores MAVLink 2's truncated trailing zeros, and writes the envelope, the
 payload fields, the link name and the raw frame. Frames it does not encode (text fields, or not valid)
 are left to the caller, which encodes them one by one.
@@ -14,9 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..compiled import njit
+from .mavlink_signing import SIGNED_FLAG
 
 MAGIC, HEADER, CHECKSUM, SIGNATURE = 0xFD, 10, 2, 13  # MAVLink 2: start byte, header, CRC and signature bytes
-SIGNED_FLAG = 0x01
 # op columns: key length (1 or 2), key bytes, offset in the payload, size on the wire, size encoded, signed
 KEY_LEN, KEY0, KEY1, OFFSET, WIRE_SIZE, SIZE, SIGNED = range(7)
 # envelope keys (mavlink_schema.ENVELOPE): frame_t double, frame_tick fixed64, frame_to_vehicle bool,

@@ -42,16 +42,16 @@ class ReviewedRun:
         return k / rate
 
 
-def mcap_of(target: str | Path) -> Path:
-    """The MCAP a review argument names: a run directory (its flight.mcap) or an MCAP file."""
+def mcap_of(target: str | Path, command: str = "review") -> Path:
+    """The MCAP a command's argument names: a run directory (its flight.mcap) or an MCAP file."""
     path = Path(target)
     if path.is_dir():
         path = path / MCAP_NAME
         if not path.is_file():
-            raise UserError(f"review: {target} has no {MCAP_NAME}; give a run directory that `ground-station fly` "
-                            "wrote (logs/<time>-<mission>/) or an MCAP file")
+            raise UserError(f"{command}: {target} has no {MCAP_NAME}; give a run directory that `ground-station "
+                            "fly` wrote (logs/<time>-<mission>/) or an MCAP file")
     elif not path.is_file():
-        raise UserError(f"review: {target} not found; give a run directory (logs/<time>-<mission>/) or its "
+        raise UserError(f"{command}: {target} not found; give a run directory (logs/<time>-<mission>/) or its "
                         f"{MCAP_NAME}")
     return path
 

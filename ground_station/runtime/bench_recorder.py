@@ -21,7 +21,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.errors import exit_code_of
 from cable_lift_common.flight.mcap_reader import decode_with_schema, read_messages, read_metadata
 from cable_lift_common.flight.run_writer import stream_topic
 from cable_lift_common.flight.scene_messages import CableScene
@@ -29,16 +29,10 @@ from cable_lift_common.mission import mission_from_text
 from cable_lift_common.wire import messages, topics
 from cable_lift_common.wire.zenoh_session import open_session
 
+from ..review.load import mcap_of
 from .recorder import Recorder
 
 _BATCHED = {topics.TRUTH: ("GroundTruth", "ticks"), topics.CONTROL: ("ControlOutput", "outputs")}
-
-
-def _mcap_of(run: Path) -> Path:
-    path = run / "flight.mcap" if run.is_dir() else run
-    if not path.is_file():
-        raise UserError(f"bench_recorder: {path} is not a flight MCAP; give a run directory or its flight.mcap")
-    return path
 
 
 def published_samples(mcap: Path) -> list[tuple[topics.Topic, bytes]]:
@@ -89,8 +83,7 @@ def cable_scene(mcap: Path) -> CableScene | None:
     text = read_metadata(mcap).get("mission", {}).get("text")
     if text is None:
         return None
-    mission = mission_from_text(text, mcap)
-    return CableScene(mission.system.attach_points, mission.limits.tension_min, mission.limits.tension_max)
+    return CableScene.for_mission(mission_from_text(text, mcap))
 
 
 def time_recorder(samples: list[tuple[topics.Topic, bytes]], cables: CableScene | None,
@@ -115,7 +108,7 @@ def time_recorder(samples: list[tuple[topics.Topic, bytes]], cables: CableScene 
 
 def run(args: argparse.Namespace) -> None:
     """Time the passes and print the table."""
-    mcap = _mcap_of(args.run)
+    mcap = mcap_of(args.run, "bench_recorder")
     samples, cables = published_samples(mcap), cable_scene(mcap)
     counts: dict[str, int] = defaultdict(int)
     for topic, _ in samples:

@@ -19,7 +19,7 @@ import zenoh
 
 from cable_lift_common.flight.run_writer import RunWriter
 from cable_lift_common.flight.scene_messages import CableScene
-from cable_lift_common.wire import topics
+from cable_lift_common.wire import mavlink_schema, topics
 
 _STOP = None  # queue sentinel: everything before it is written, then the writer thread ends
 FIFO_CAPACITY = 1 << 20  # samples a subscription holds before zenoh's receive path waits (never, at 3000 msg/s)
@@ -50,6 +50,7 @@ class Recorder:
 
     def __init__(self, path: str | Path, session: zenoh.Session, *, metadata: dict[str, str] | None = None,
                  cables: CableScene | None = None, live_port: int | None = None) -> None:
+        mavlink_schema.load_kernels()  # now: the first MAVLink batch must not pay for loading the kernel
         self._file = RunWriter(path, metadata=metadata, cables=cables, live_port=live_port)
         self.live_url = self._file.live_url
         self._error: BaseException | None = None

@@ -296,11 +296,10 @@ class SitlFlight:
 
     def _open_recorder(self, session: zenoh.Session, mcap: Path) -> Recorder:
         """The run's recorder, with the mission, the plan and the cable scene."""
-        lim = self.mission.limits
         recorder = Recorder(mcap, session, metadata={"mission": self.mission.name,
                                                      "trajectory": str(self.trajectory_path),
                                                      "mode": "realtime" if self.opts.realtime else "lockstep"},
-                            cables=CableScene(self.mission.system.attach_points, lim.tension_min, lim.tension_max),
+                            cables=CableScene.for_mission(self.mission),
                             live_port=self.opts.live_port)
         if recorder.live_url:
             self.console.print(f"live view: in Foxglove, Open connection -> Foxglove WebSocket -> {recorder.live_url}")

@@ -58,13 +58,14 @@ class SystemState:
 
     def uav_positions(self, attach_points: Array, cable_lengths: Array) -> Array:
         """(n, 3) UAV positions xi_i = xi_0 + R_0 rho_i + l_i q_i (body_states)."""
-        return self._bodies(attach_points, cable_lengths)[0][:-1]
+        return self.bodies(attach_points, cable_lengths)[0][:-1]
 
     def uav_velocities(self, attach_points: Array, cable_lengths: Array) -> Array:
         """(n, 3) UAV velocities v_0 + R_0 (Omega_0 x rho_i) + l_i (omega_i x q_i) (body_states)."""
-        return self._bodies(attach_points, cable_lengths)[1][:-1]
+        return self.bodies(attach_points, cable_lengths)[1][:-1]
 
-    def _bodies(self, attach_points: Array, cable_lengths: Array) -> tuple[Array, Array, Array, Array]:
+    def bodies(self, attach_points: Array, cable_lengths: Array) -> tuple[Array, Array, Array, Array]:
+        """Every body's (p, v, R, omega), the n UAVs then the payload, in one compiled call (body_states)."""
         return body_states(self.y, np.ascontiguousarray(attach_points, dtype=float),
                            np.ascontiguousarray(cable_lengths, dtype=float))
 
