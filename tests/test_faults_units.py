@@ -303,3 +303,24 @@ def test_braking_scales_the_attitude_rates_as_the_time_scaling_demands(mission_a
     dw = np.array([s.angular_acceleration[2] for s in sps])
     np.testing.assert_allclose((yaw[2:] - yaw[:-2]) * RATE / 2, w[1:-1], atol=1e-4)
     np.testing.assert_allclose((w[2:] - w[:-2]) * RATE / 2, dw[1:-1], atol=1e-4)
+
+
+def test_every_setpoint_the_onboard_flies_takes_the_one_compiled_control_kernel(mission_and_chunks):
+    """A second specialization would compile in the middle of a flight (a landing once stalled lockstep 7 s)."""
+    mission, (_, data) = mission_and_chunks
+    from onboard.controller import CentralizedController
+    from onboard.controller.law import control_kernel
+
+    seq, buf, tick = sequence_in_track(mission, data)
+    ok = [True] * 3
+    plans = [seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok))]
+    seq.pending = "abort"  # braking, then the hold
+    plans += [seq.step(tick + k, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok))
+              for k in range(1, 400)]
+    landing = AnalyticReference([Line(mission.tracking_start, mission.tracking_start - [0, 0, 2.0])],
+                                mission.system, 2.0, 1.0).sample(0.5)
+    est = estimate_from(odometry_rows(mission.tracking_start, mission.tracking_start + np.eye(3), np.zeros(3)), 3)
+    ctrl = CentralizedController(mission.system, mission.spec.controller)
+    for sp in [p.setpoint for p in plans[::50]] + [landing, seq.hover_at(mission.tracking_start, np.eye(3))]:
+        ctrl.step(est, sp)
+    assert len(control_kernel.signatures) == 1, control_kernel.signatures

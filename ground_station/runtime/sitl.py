@@ -11,7 +11,9 @@ Whatever happens, the children are stopped and reaped and the MCAP is finished.
 
 from __future__ import annotations
 
+import contextlib
 import signal
+import subprocess
 import sys
 import threading
 import time
@@ -52,6 +54,7 @@ STOP_TIMEOUT_S = 10.0
 SWITCH_INTERVAL_S = 5e-4
 PROCESSES = ("sim_bridge", "onboard")
 FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
+REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
 FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
 
@@ -187,6 +190,14 @@ class SitlFlight:
         """RuntimeFailure naming the process when a child died or a liveliness token went (after the vehicles'
         failsafes when it is the onboard)."""
         self._continue_frozen()
+        with self.watch.lock:
+            lost = list(self.watch.lost)
+            stalled = next((e for e in self.watch.events if e.kind == "onboard_lost"), None)
+        if lost:  # a killed child's connection drops a moment before it can be reaped: let its exit speak first
+            child = self.children.named(lost[0])
+            if child is not None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.proc.wait(REAP_WAIT_S)
         dead = self.children.first_dead()
         if dead is not None:
             code = dead.exit_code()
@@ -197,8 +208,6 @@ class SitlFlight:
             if dead.name == "onboard":
                 why += self._vehicle_failsafes()
             raise RuntimeFailure(why)
-        with self.watch.lock:
-            lost = list(self.watch.lost)
         if lost:
             child = self.children.named(lost[0])
             state = process_state(child.proc.pid) if child is not None else ""
@@ -207,6 +216,9 @@ class SitlFlight:
             if lost[0] == "onboard":
                 why += self._vehicle_failsafes()
             raise RuntimeFailure(why)
+        if stalled is not None:  # the onboard lives (its token is there) but let lockstep wait too long
+            raise RuntimeFailure(f"sim-bridge: {stalled.text}; yet the onboard process is alive: it was too slow "
+                                 "(an overloaded machine, or code compiled in the middle of the flight)")
 
     def _vehicle_failsafes(self) -> str:
         """Wait for every vehicle's failsafe after the onboard was lost; what the vehicles did, in words."""

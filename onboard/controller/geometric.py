@@ -51,6 +51,14 @@ class ControlOutput:
     moment: Array  # (3,) M_d, body
 
 
+def kernel_array(a: Array, dtype: type = float) -> Array:
+    """`a` as the control kernel takes every array: float64, C-contiguous and writable. numba compiles one
+    specialization per argument type, read-only included, so one read-only input (a constant attitude, say)
+    would compile a second kernel in the middle of a flight (seconds on a cold cache: a lockstep stall)."""
+    a = np.ascontiguousarray(a, dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 class CentralizedController:
     """The onboard computer's controller for the whole system (one call per control tick)."""
 
@@ -80,7 +88,7 @@ class CentralizedController:
         rot, thrust = np.empty((n, 3, 3)), np.empty(n)
         q_d, mu, q = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
         f_d, m_d = np.empty(3), np.empty(3)
-        c = np.ascontiguousarray
+        c = kernel_array
         control_kernel(c(est.payload_position, float), c(est.payload_velocity, float), c(est.payload_rotation, float),
                        c(est.payload_omega, float), c(est.uav_positions, float), c(est.uav_velocities, float), e_int,
                        c(sp.position, float), c(sp.velocity, float), c(sp.acceleration, float), c(sp.jerk, float),
