@@ -253,6 +253,9 @@ def mission_from_text(text: str, path: str | Path) -> Mission:
         raise MissionError(path, "", f"TOML syntax error: {msg}" + (f" (column {col})" if col else ""),
                            "fix the TOML syntax at that line (strings need quotes, arrays brackets, "
                            "one key = value per line)", line) from None
+    except RecursionError:  # tomllib recurses once per nested array or inline table
+        raise MissionError(path, "", "TOML nested too deeply to parse", "no mission value nests more than a few "
+                           "arrays or tables deep") from None
     src = Source(str(path), text)
     spec = load_table(MissionSpec, raw, "", src)
     warnings: list[str] = []
@@ -478,6 +481,10 @@ def _check_faults(m: Mission, src: Source) -> None:
         if f.for_s is not None and f.action != "freeze":
             raise src.error(f"faults.process[{i}].for_s", f"only a freeze lasts a while (action is {f.action!r})",
                             "remove for_s, or set action = \"freeze\"")
+    for i, f in enumerate(m.spec.faults.ground_link):
+        if f.end_s <= f.start_s:
+            raise src.error(f"faults.ground_link[{i}].end_s", f"the window ends ({f.end_s} s) before it begins "
+                            f"({f.start_s} s)", "make end_s larger than start_s")
 
 
 __all__ = ["Mission", "MissionError", "MissionSpec", "load_mission", "generate_forest", "GRAVITY"]

@@ -62,4 +62,6 @@ class SetpointLimits:
         error = np.abs(np.einsum("nji,njk->nik", r, r) - np.eye(3)).max()
         if error > ROTATION_TOLERANCE:
             return f"an attitude is not a rotation (|R^T R - I| = {error:.2g})"
+        if np.any(np.linalg.det(r) < 0.0):  # orthogonal, yet a reflection: R^T R = I holds for it too
+            return "an attitude is a reflection (det R = -1), not a rotation"
         return None

@@ -4,11 +4,15 @@ A tick is flown when the payload tracker's ODOMETRY of that time_usec has arrive
 vehicle's ODOMETRY of the same stamp that came (a missing one is held: TickAssembler);
 `SystemEstimate` is built from those messages alone (the onboard never sees the simulator's memory).
 Messages the onboard does not use are counted from their header and not decoded
-(cable_lift_common.wire.mavlink.frame_message_id).
+(cable_lift_common.wire.mavlink.frame_message_id). An ODOMETRY no tick can be flown on (a non-finite
+value, a quaternion near zero, a stamp the SET_ATTITUDE_TARGET echo cannot carry or far ahead of the
+last tick flown) is counted in `TickAssembler.refused` and dropped, and a COMMAND_ACK of a command
+the onboard does not send (or an IN_PROGRESS one) in `VehicleLinkState.acks_ignored`.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -21,6 +25,10 @@ from .controller import SystemEstimate
 
 USED = {mav.MSG_ID[name] for name in ("ODOMETRY", "HEARTBEAT", "COMMAND_ACK")}
 PAYLOAD_HISTORY = 200  # ticks of the tracker's rows kept, so that a late vehicle row can still be held from
+ACKED_COMMANDS = (mav.CMD_ARM_DISARM, mav.CMD_DO_SET_MODE)  # the commands the onboard sends
+MAX_STAMP_US = (2**32 - 1) * 1000  # the tick's SET_ATTITUDE_TARGET echoes the stamp in time_boot_ms, a uint32 of ms
+MAX_AHEAD_US = 60_000_000  # a stamp further past the last tick flown is refused: it would make every later tick late
+NON_FINITE, BAD_QUATERNION, BAD_STAMP = "non_finite", "bad_quaternion", "bad_stamp"  # why an ODOMETRY is refused
 
 
 @dataclass
@@ -36,6 +44,7 @@ class VehicleLinkState:
     arm_acked: bool = False
     offboard_acked: bool = False
     denied: str = ""
+    acks_ignored: int = 0  # COMMAND_ACKs of commands the onboard did not send, or not final (IN_PROGRESS)
 
     @property
     def in_offboard(self) -> bool:
@@ -48,11 +57,15 @@ class VehicleLinkState:
         return now - self.last_frame_wall < timeout_s
 
     def on_ack(self, f: dict) -> None:
-        """COMMAND_ACK (decoded fields) for our arm or mode command."""
+        """COMMAND_ACK (decoded fields) for our arm or mode command; any other ack is counted and ignored, so a
+        stray denial cannot fail the mission."""
+        if f["command"] not in ACKED_COMMANDS or f["result"] == mav.mavlink2.MAV_RESULT_IN_PROGRESS:
+            self.acks_ignored += 1
+            return
         ok = f["result"] == mav.RESULT_ACCEPTED
         if f["command"] == mav.CMD_ARM_DISARM:
             self.arm_acked = ok
-        elif f["command"] == mav.CMD_DO_SET_MODE:
+        else:
             self.offboard_acked = ok
         if not ok and not self.denied:
             self.denied = (f"vehicle {self.system} denied command {f['command']} (result {f['result']}, "
@@ -80,8 +93,11 @@ class TickAssembler:
     row that arrives after its tick was flown still becomes the newest one to hold from.
     """
 
-    def __init__(self, vehicles: int) -> None:
+    def __init__(self, vehicles: int, max_ahead_us: int = MAX_AHEAD_US) -> None:
+        """max_ahead_us: how far past the last tick flown a stamp may be (lockstep: one controller period)."""
         self.vehicles = vehicles
+        self.max_ahead_us = max_ahead_us
+        self.refused: dict[str, int] = {}  # ODOMETRY rows dropped, per reason
         self._pending: dict[int, dict[int, list[float]]] = {}
         self.last_complete = -1
         self._fresh: list[tuple[int, list[float], list[float]] | None] = [None] * vehicles  # (stamp, row, payload)
@@ -89,12 +105,27 @@ class TickAssembler:
 
     def add(self, source: int, t_us: int, row: list[float]) -> None:
         """An ODOMETRY's fields (mav.odometry_row) from source: vehicle index 0..n-1, or -1 for the tracker."""
+        reason = self._refusal(t_us, row)
+        if reason is not None:
+            self.refused[reason] = self.refused.get(reason, 0) + 1
+            return
         if t_us <= self.last_complete:
             fresh = self._fresh[source] if source >= 0 else None
             if source >= 0 and t_us in self._payload_rows and (fresh is None or fresh[0] < t_us):
                 self._fresh[source] = (t_us, row, self._payload_rows[t_us])  # late, but newer than the held one
             return  # its tick was flown (or it is a resent tick)
         self._pending.setdefault(t_us, {})[source] = row
+
+    def _refusal(self, t_us: int, row: list[float]) -> str | None:
+        """Why a row must not be flown on, or None: NaN would stay in the controller's integral, a zero quaternion
+        divides by zero in the estimate, and a far-future stamp would close a tick that makes the real ones late."""
+        if not math.isfinite(sum(row)):  # NaN or inf anywhere (float32 fields cannot overflow the sum)
+            return NON_FINITE
+        if not math.hypot(*row[3:7]) > 0.5:  # ODOMETRY carries unit quaternions
+            return BAD_QUATERNION
+        if t_us > MAX_STAMP_US or (self.last_complete >= 0 and t_us > self.last_complete + self.max_ahead_us):
+            return BAD_STAMP
+        return None
 
     @property
     def closed_with_gaps(self) -> bool:

@@ -5,6 +5,8 @@ Rules (docs/design.md, "Runtime"), all in simulated time:
 - OFFBOARD is accepted only while setpoints stream faster than 2 Hz: more than two
   SET_ATTITUDE_TARGETs in the last second and the newest younger than OFFBOARD_MIN_PERIOD_S;
   it is denied when disarmed (result_param2 REASON_NOT_ARMED) or without a stream (REASON_NO_STREAM);
+- a parameter that encodes no state (arm param1 other than 0 or 1, a non-finite mode) is denied, as PX4's
+  commander denies an unsupported ARM_DISARM param (REASON_BAD_PARAM, REASON_UNKNOWN_MODE);
 - in OFFBOARD, no setpoint for longer than the offboard-loss timeout (PX4's COM_OF_LOSS_T) puts the
   vehicle into HOLD, its failsafe: level attitude, thrust for its share of the hover.
 What the autopilot tracks: OFFBOARD the latest setpoint; HOLD armed the failsafe command; disarmed
@@ -13,6 +15,7 @@ zero thrust.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -23,9 +26,10 @@ from cable_lift_common.wire import mavlink as mav
 
 OFFBOARD_MIN_RATE_HZ = 2.0
 OFFBOARD_MIN_PERIOD_S = 1.0 / OFFBOARD_MIN_RATE_HZ
-REASON_NOT_ARMED, REASON_NO_STREAM, REASON_UNKNOWN_MODE = 1, 2, 3
+REASON_NOT_ARMED, REASON_NO_STREAM, REASON_UNKNOWN_MODE, REASON_BAD_PARAM = 1, 2, 3, 4
 REASONS = {REASON_NOT_ARMED: "not armed", REASON_NO_STREAM: "no setpoint stream above 2 Hz",
-           REASON_UNKNOWN_MODE: "mode not supported (OFFBOARD and HOLD only)"}
+           REASON_UNKNOWN_MODE: "mode not supported (OFFBOARD and HOLD only)",
+           REASON_BAD_PARAM: "param1 must be 1 (arm) or 0 (disarm)"}
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,9 @@ class VehicleModes:
     def command(self, t: float, command: int, params: tuple[float, ...]) -> CommandResult:
         """Handle a COMMAND_LONG (arm/disarm, DO_SET_MODE) at simulated time t."""
         if command == mav.CMD_ARM_DISARM:
+            if not -0.5 < params[0] < 1.5:  # NaN too: a garbled param must not disarm a flying vehicle
+                return CommandResult(mav.RESULT_DENIED, REASON_BAD_PARAM, f"vehicle {self.system_id}: arm/disarm "
+                                     f"param1 {params[0]} denied, {REASONS[REASON_BAD_PARAM]}")
             arm = params[0] >= 0.5
             changed = arm != self.armed
             self.armed = arm
@@ -90,7 +97,7 @@ class VehicleModes:
             return CommandResult(mav.RESULT_ACCEPTED, 0, f"vehicle {self.system_id} {word}" +
                                  ("" if changed else " (already)"))
         if command == mav.CMD_DO_SET_MODE:
-            mode = (int(params[1]), int(params[2]))
+            mode = (_mode_number(params[1]), _mode_number(params[2]))
             if mode == mav.MODE_HOLD:
                 self.mode = mode
                 return CommandResult(mav.RESULT_ACCEPTED, 0, f"vehicle {self.system_id} in HOLD")
@@ -126,3 +133,8 @@ class VehicleModes:
         if self.mode == mav.MODE_OFFBOARD:
             return self.target_rotation, self.target_thrust, self.target_rates
         return np.eye(3), self.hover_thrust, None
+
+
+def _mode_number(param: float) -> int:
+    """A DO_SET_MODE main or sub mode from its float param; -1 (no mode) for NaN or inf, which int() refuses."""
+    return int(param) if math.isfinite(param) else -1

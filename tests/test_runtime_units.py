@@ -17,7 +17,7 @@ from cable_lift_common.frames import (
 from cable_lift_common.so3 import exp_so3, quat_wxyz_to_rot
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire.messages import decode
-from cable_lift_common.wire.setpoint_stream import decode_chunk, encode_chunks, sample_reference
+from cable_lift_common.wire.setpoint_stream import decode_chunk, encode_chunk, encode_chunks, sample_reference
 from onboard.sequence import MissionSequence, State, VehicleView
 from onboard.setpoint_buffer import SetpointBuffer
 from onboard.telemetry import VehicleLinkState
@@ -94,7 +94,8 @@ def test_setpoint_buffer_refuses_bad_chunks_and_ignores_duplicates(chunks):
     assert np.array_equal(sp.position, decode_chunk(data[1]).samples.columns["position"][23])
     half = buf.sample(1.235)  # between samples: interpolated
     assert np.allclose(half.position, ref.sample(1.235).position, atol=1e-4)
-    foreign = data[2].replace(ident.encode(), b"0" * 16)  # another stream's chunk, while this one is buffered
+    two = decode_chunk(data[2])  # another stream's chunk (its own valid checksum), while this one is buffered
+    foreign = encode_chunk("0" * 16, two.index, two.chunks_total, two.duration, two.samples.columns)
     assert "wrong trajectory id" in decode("ChunkAck", buf.add(foreign)).reason
 
 

@@ -33,6 +33,9 @@ from ..frames import flu_to_frd, rot_of_wire_quat  # noqa: E402
 from ..so3 import Array  # noqa: E402
 from .mavlink_signing import SIGNED_FLAG, Signer, Verifier  # noqa: E402
 
+MALFORMED = "malformed"  # a frame refused because it does not decode (length, CRC, unknown message)
+FOREIGN = "foreign_sender"  # a frame refused because its sender is not the one peer of the link
+
 VEHICLE_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 ONBOARD_SYSTEM, ONBOARD_COMPONENT = 200, mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 TRACKER_SYSTEM, TRACKER_COMPONENT = 201, mavlink2.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY
@@ -53,6 +56,7 @@ MODE_NAMES = {MODE_HOLD: "HOLD", MODE_OFFBOARD: "OFFBOARD", (PX4_MAIN_AUTO, PX4_
 IGNORE_BODY_RATES = 0b111
 IGNORE_THRUST = mavlink2.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
 IGNORE_ATTITUDE = mavlink2.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+MAX_BODY_RATES = tuple(math.radians(d) for d in (220.0, 220.0, 200.0))  # rad/s: PX4's MC_{ROLL,PITCH,YAW}RATE_MAX
 
 
 def vehicle_system_id(k: int) -> int:
@@ -250,7 +254,8 @@ class LinkCounters:
     sent: int = 0
     received: int = 0
     lost: int = 0
-    refused: dict[str, int] = field(default_factory=dict)  # frames not acted on, per reason (mavlink_signing)
+    refused: dict[str, int] = field(default_factory=dict)  # frames not acted on, per reason (signing, MALFORMED,
+    # FOREIGN)
     _last_seq: int | None = None
 
     def count_received(self, frame: bytes) -> None:
@@ -374,6 +379,18 @@ class UdpLink:
         if reason is not None:
             self.counters.refused[reason] = self.counters.refused.get(reason, 0) + 1
         return reason
+
+    def decode(self, frame: bytes) -> tuple[str, dict[str, Any]] | None:
+        """`decode_fields` of a received frame; one that does not decode is counted as refused (MALFORMED), so
+        dropped garbage shows in the link's counters."""
+        decoded = decode_fields(frame)
+        if decoded is None:
+            self.count_refused(MALFORMED)
+        return decoded
+
+    def count_refused(self, reason: str) -> None:
+        """Count a received frame that is not acted on."""
+        self.counters.refused[reason] = self.counters.refused.get(reason, 0) + 1
 
     def close(self) -> None:
         """Release the port."""
@@ -508,7 +525,12 @@ class AttitudeTarget:
 
 
 def attitude_target_to_enu(f: dict[str, Any], max_thrust_n: float) -> AttitudeTarget:
-    """Decode SET_ATTITUDE_TARGET fields, honouring type_mask (rates, thrust and attitude may each be ignored)."""
+    """Decode SET_ATTITUDE_TARGET fields, honouring type_mask (rates, thrust and attitude may each be ignored).
+
+    What no autopilot can fly is not taken: a non-finite or near-zero quaternion and a non-finite thrust are
+    ignored (the previous value is kept), thrust is clipped to [0, 1], and body rates are clipped to PX4's
+    MC_*RATE_MAX (non-finite: zero), since a feed-forward of 1000 rad/s drives the simulation to NaN.
+    """
     mask = int(f["type_mask"])
     q = f["q"]
     norm = math.sqrt(sum(c * c for c in q))
@@ -520,7 +542,8 @@ def attitude_target_to_enu(f: dict[str, Any], max_thrust_n: float) -> AttitudeTa
     rates = None
     if mask & IGNORE_BODY_RATES != IGNORE_BODY_RATES:
         raw = [f["body_roll_rate"], f["body_pitch_rate"], f["body_yaw_rate"]]
-        rates = flu_to_frd([0.0 if mask & (1 << i) or not math.isfinite(v) else v for i, v in enumerate(raw)])
+        rates = flu_to_frd([0.0 if mask & (1 << i) or not math.isfinite(v) else min(max(v, -top), top)
+                            for i, (v, top) in enumerate(zip(raw, MAX_BODY_RATES))])
     return AttitudeTarget(int(f["time_boot_ms"]), rotation, thrust, rates)
 
 

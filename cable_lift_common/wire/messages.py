@@ -94,6 +94,11 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("telemetry_held", "uint32", True, "ticks flown on vehicle i's held estimate, its ODOMETRY missing (n)"),
         ("failsafe", "string", False, "the failsafe's cause, empty when none"),
         ("chunks_refused", "uint32", False, "setpoint chunks refused (malformed, foreign, out of limits)"),
+        ("frames_refused_from_vehicle", "uint32", True, "frames from vehicle i not acted on: unsigned, bad "
+                                                        "signature, replayed or malformed (n)"),
+        ("odometry_refused", "uint32", False, "ODOMETRY rows dropped: non-finite, a quaternion near zero, a stamp "
+                                              "out of reach (onboard.telemetry)"),
+        ("acks_ignored", "uint32", False, "COMMAND_ACKs of commands the onboard did not send, or not final"),
     ],
     "BridgeStats": [
         ("t", "double", False, "s, simulated time"),
@@ -103,8 +108,8 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("received", "uint32", True, "frames received on the link"),
         ("lost", "uint32", True, "gaps in the peer's sequence numbers"),
         ("resends", "uint32", False, "lockstep ticks whose telemetry was sent again"),
-        ("refused", "uint32", True, "frames received on the link and not acted on: unsigned, bad signature or "
-                                    "replayed (mavlink_signing)"),
+        ("refused", "uint32", True, "frames received on the link and not acted on: unsigned, bad signature, "
+                                    "replayed (mavlink_signing) or malformed"),
         ("signed", "bool", False, "MAVLink 2 signing is on"),
         ("round_trip_p50_ms", "double", False, "ms, telemetry sent -> its command back (realtime mode)"),
         ("round_trip_p99_ms", "double", False, "ms"),
@@ -125,7 +130,7 @@ MESSAGES: dict[str, list[tuple[str, str, bool, str]]] = {
         ("chunks_total", "uint32", False, "number of chunks in the stream"),
         ("duration", "double", False, "s, trajectory duration (the last sample's t)"),
         ("cables", "uint32", False, "n, cables per sample"),
-        ("checksum", "uint32", False, "CRC-32 of the little-endian float64 columns below, in order"),
+        ("checksum", "uint32", False, "CRC-32 of the header and the columns (setpoint_stream.checksum)"),
         ("t", "double", True, "s, mission time of each of the N samples"),
         ("position", "double", True, "m, ENU (N x 3)"),
         ("velocity", "double", True, "m/s, ENU (N x 3)"),

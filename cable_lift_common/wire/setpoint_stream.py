@@ -3,12 +3,14 @@
 The ground station samples its `PayloadReference` at t_j = j / rate (plus the end), so the onboard
 controller meets the very setpoints the in-process loop computes; chunks (`SetpointChunk`) carry
 every `PayloadSetpoint` field as columns, the stream's id (a hash of all samples) and a CRC-32 of
-the chunk's columns, so a corrupted or foreign chunk is refused.
+the chunk's header fields and columns, so a corrupted or foreign chunk is refused.
 """
 
 from __future__ import annotations
 
 import hashlib
+import math
+import struct
 import zlib
 from dataclasses import dataclass
 
@@ -75,9 +77,13 @@ def _column_bytes(cols: dict[str, Array]) -> list[bytes]:
     return [np.ascontiguousarray(cols[k], dtype="<f8").tobytes() for k in COLUMNS]
 
 
-def checksum(cols: dict[str, Array]) -> int:
-    """CRC-32 of the columns' little-endian float64 bytes in COLUMNS order."""
-    crc = 0
+_HEADER = struct.Struct("<IId")  # index, chunks_total, duration
+
+
+def checksum(ident: str, index: int, chunks_total: int, duration: float, cols: dict[str, Array]) -> int:
+    """CRC-32 of the header (index, chunks_total, duration, trajectory id) and the columns' little-endian float64
+    bytes in COLUMNS order: the header too, as a flipped index or id would file the chunk elsewhere unseen."""
+    crc = zlib.crc32(_HEADER.pack(index, chunks_total, duration) + ident.encode())
     for b in _column_bytes(cols):
         crc = zlib.crc32(b, crc)
     return crc
@@ -106,7 +112,8 @@ def encode_chunks(samples: SetpointSamples, chunk_s: float, rate_hz: float) -> t
 def encode_chunk(ident: str, index: int, chunks_total: int, duration: float, columns: dict[str, Array]) -> bytes:
     """One serialized SetpointChunk of these columns, with their checksum."""
     return encode("SetpointChunk", trajectory_id=ident, index=index, chunks_total=chunks_total, duration=duration,
-                  cables=int(columns["cable_forces"].shape[1]), checksum=checksum(columns),
+                  cables=int(columns["cable_forces"].shape[1]),
+                  checksum=checksum(ident, index, chunks_total, duration, columns),
                   **{k: np.asarray(columns[k]).ravel().tolist() for k in COLUMNS})
 
 
@@ -133,7 +140,7 @@ class ChunkError(ValueError):
 
 
 def decode_chunk(data: bytes) -> Chunk:
-    """Parse and check one chunk: shapes, finite values, increasing times, checksum."""
+    """Parse and check one chunk: shapes, checksum, finite values, increasing times within the duration."""
     try:
         msg = decode("SetpointChunk", data)
     except Exception as exc:  # protobuf's DecodeError and friends: garbage on the wire
@@ -149,11 +156,14 @@ def decode_chunk(data: bytes) -> Chunk:
         if values.size != int(np.prod(shape)):
             raise ChunkError(f"column {key} has {values.size} values, not {int(np.prod(shape))}")
         cols[key] = values.reshape(shape)
-    if checksum(cols) != msg.checksum:
+    if checksum(msg.trajectory_id, msg.index, msg.chunks_total, msg.duration, cols) != msg.checksum:
         raise ChunkError("checksum mismatch")
     if not all(np.all(np.isfinite(v)) for v in cols.values()):
         raise ChunkError("non-finite values", False, int(msg.index), msg.trajectory_id)
     if np.any(np.diff(cols["t"]) <= 0.0):
         raise ChunkError("sample times do not increase", False, int(msg.index), msg.trajectory_id)
+    if not (math.isfinite(msg.duration) and msg.duration >= cols["t"][-1]):  # the sequence ends at the duration
+        raise ChunkError(f"duration {msg.duration} s is not a finite time at or after the chunk's last sample "
+                         f"({cols['t'][-1]:.3f} s)", False, int(msg.index), msg.trajectory_id)
     return Chunk(msg.trajectory_id, int(msg.index), int(msg.chunks_total), float(msg.duration),
                  SetpointSamples(cols))
