@@ -1,9 +1,11 @@
 """The onboard's buffer of the payload setpoint stream: chunks in, the setpoint for any mission time out.
 
 Chunks arrive over zenoh (a query per chunk, answered with a ChunkAck); a chunk of another stream
-than the first one seen, a malformed one or one outside the mission's limits (setpoint_limits) is
-refused with its reason and counted, a duplicate is acknowledged again and changes nothing. A
-refused chunk is never flown: the stream stops before it, and the onboard holds there. The
+than the first one seen, a malformed one, one whose chunk count or duration differ from its
+stream's, one whose times do not continue its neighbours' or one outside the mission's limits
+(setpoint_limits) is refused with its reason and counted, a duplicate is acknowledged again and
+changes nothing. A refused chunk is never flown: the stream stops before it, and the onboard holds
+there. The
 setpoint at mission time tau is the sample at tau when one is there (the ground station samples at
 the controller rate, so this is the normal case), otherwise interpolated between the bracketing
 samples (linear; geodesic for the attitude), and the last sample after the end.
@@ -84,6 +86,14 @@ class SetpointBuffer:
             return f"chunk has {chunk.samples.cables} cables, this system {self.cables}"
         if self.trajectory_id and chunk.trajectory_id != self.trajectory_id:
             return f"wrong trajectory id {chunk.trajectory_id}: buffering {self.trajectory_id}"
+        if self.trajectory_id and (chunk.chunks_total, chunk.duration) != (self.chunks_total, self.duration):
+            return (f"chunk says {chunk.chunks_total} chunks over {chunk.duration} s, its stream "
+                    f"{self.chunks_total} over {self.duration} s")
+        times = chunk.samples.columns["t"]
+        before, after = self._chunks.get(chunk.index - 1), self._chunks.get(chunk.index + 1)
+        if (before is not None and before.columns["t"][-1] >= times[0]) or (
+                after is not None and times[-1] >= after.columns["t"][0]):  # the prefix's times must increase
+            return "its sample times do not continue its neighbours'"
         if self.limits is not None:
             return self.limits.violation(chunk.samples) or ""
         return ""
@@ -148,14 +158,20 @@ class SetpointBuffer:
         """The setpoint at tau is known: inside the contiguous prefix, or after the end of a complete stream."""
         return self.covered_until >= tau - EXACT_S or self.complete
 
-    def wait_for(self, tau: float, timeout_s: float) -> bool:
-        """Block until the buffer covers tau (True) or timeout_s of wall time passed (False)."""
+    def wait_for(self, tau: float, timeout_s: float, give_up=lambda: False) -> bool:
+        """Block until the buffer covers tau (True), or until timeout_s of wall time passed or `give_up()` holds
+        after a wake() (False)."""
         with self._lock:
             return self._lock.wait_for(lambda: (self._samples is not None
                                                 and self._samples.columns["t"][-1] >= tau - EXACT_S)
                                        or (self.chunks_total > 0 and len(self._chunks) == self.chunks_total)
-                                       or self._blocked(),
+                                       or self._blocked() or give_up(),
                                        timeout=timeout_s)
+
+    def wake(self) -> None:
+        """Make a wait_for look at its give_up condition again."""
+        with self._lock:
+            self._lock.notify_all()
 
     def first(self) -> PayloadSetpoint | None:
         """The stream's first sample (the hover setpoint before tracking), None before chunk 0 arrived."""

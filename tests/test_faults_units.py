@@ -284,11 +284,12 @@ def test_a_valid_faults_section_loads():
     assert not load_mission(QUICK).spec.faults.any
 
 
-def test_braking_scales_the_attitude_rates_as_the_time_scaling_demands(mission_and_chunks):
+@pytest.mark.parametrize("s0, s1", [(1.0, 0.0), (0.0, 1.0), (0.6, 0.0)])  # a brake, a resumption, a brake mid-way
+def test_a_time_warp_scales_the_attitude_rates_as_the_time_scaling_demands(mission_and_chunks, s0, s1):
     mission, _ = mission_and_chunks
     from cable_lift_common.reference import PayloadSetpoint
     from cable_lift_common.so3 import rot_z
-    from onboard.sequence import Brake
+    from onboard.sequence import TimeWarp
 
     def sample(tau: float) -> PayloadSetpoint:  # yaw 0.3 tau^2 about z, at rest otherwise
         z, forces = np.zeros(3), np.tile([0.0, 0.0, 16.0], (3, 1))
@@ -296,8 +297,8 @@ def test_braking_scales_the_attitude_rates_as_the_time_scaling_demands(mission_a
                                np.array([0.0, 0.0, 0.6]), forces)
 
     seq = MissionSequence(mission.system, RATE, 1.0, 0.5, 2.0, 1.0, lambda p: (None, ""))
-    seq.brake = Brake(2.0, 0, 1.5)
-    sps = [seq._braking_setpoint(k, sample, lambda tau: True) for k in range(100)]
+    seq.warp = TimeWarp(2.0, 0, 1.5, s0, s1)
+    sps = [seq._warped_setpoint(k, sample) for k in range(100)]
     yaw = np.unwrap([np.arctan2(s.rotation[1, 0], s.rotation[0, 0]) for s in sps])
     w = np.array([s.angular_velocity[2] for s in sps])
     dw = np.array([s.angular_acceleration[2] for s in sps])
@@ -324,3 +325,61 @@ def test_every_setpoint_the_onboard_flies_takes_the_one_compiled_control_kernel(
     for sp in [p.setpoint for p in plans[::50]] + [landing, seq.hover_at(mission.tracking_start, np.eye(3))]:
         ctrl.step(est, sp)
     assert len(control_kernel.signatures) == 1, control_kernel.signatures
+
+
+def test_a_time_warp_runs_its_rate_linearly_and_ends_exactly_at_s1():
+    from onboard.sequence import TimeWarp
+
+    brake = TimeWarp(3.0, 10, 2.0, 1.0, 0.0)  # tau = 3 + t - t^2 / 4 until t = 2
+    assert brake.time_scale(0.0) == (3.0, 1.0, -0.5) and brake.time_scale(1.0) == (3.75, 0.5, -0.5)
+    assert brake.time_scale(2.0) == (4.0, 0.0, 0.0) == brake.time_scale(7.0)  # at rest: the clock stands
+    resume = TimeWarp(4.0, 0, 2.0, 0.0, 1.0)  # tau = 4 + t^2 / 4 until t = 2, then rate 1
+    assert resume.time_scale(1.0) == (4.25, 0.5, 0.5) and resume.time_scale(3.0) == (6.0, 1.0, 0.0)
+
+
+def test_a_lost_ground_station_flies_the_buffer_rests_at_its_end_and_resumes_when_back(mission_and_chunks):
+    mission, (_, data) = mission_and_chunks
+    buf = SetpointBuffer(3)
+    for c in data[:2]:  # 2 s of the 3.5 s leg buffered when the ground station goes
+        buf.add(c)
+    seq = MissionSequence(mission.system, RATE, 1.0, 0.5, 2.0, 1.0, lambda p: (p - [0, 0, 1], "down 1 m"),
+                          coverage=lambda: np.inf if buf.complete else buf.covered_until)
+    seq.start(buf.duration)
+    ok, tick, plans = [True] * 3, 0, []
+
+    def step(ground: bool) -> None:
+        nonlocal tick
+        plans.append(seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok), ground))
+        tick += 1
+
+    while seq.state != State.TRACK:
+        step(True)
+    start = len(plans)
+    while seq.state != State.PAUSED:
+        step(False)
+    paused_at = plans[-1].mission_time
+    taus = np.arange(0.0, 2.0, 1.0 / RATE)  # flown on at full speed while the rest left room to brake at a_max / 2
+    room = np.array([buf.covered_until - tau - np.linalg.norm(buf.sample(tau).velocity) / 0.5 / 2.0 for tau in taus])
+    assert abs(paused_at - taus[np.argmax(room <= 1.5 / RATE)]) < 0.5 / RATE
+    for _ in range(400):
+        step(False)
+    stop = seq.mission_time(tick)
+    assert buf.covered_until - 2.0 / RATE <= stop <= buf.covered_until  # at rest where the stream ends
+    assert not np.any(plans[-1].setpoint.velocity) and plans[-1].mission_time == stop
+    for c in data[2:]:
+        buf.add(c)
+    step(False)
+    assert seq.state == State.PAUSED  # the stream alone does not resume: the ground station must be back
+    step(True)
+    assert seq.state == State.TRACK and "ground station is back" in plans[-1].transitions[0]
+    resumed = len(plans) - 1
+    while seq.state != State.DONE:
+        step(True)
+    v = np.array([p.setpoint.velocity for p in plans[start:]])
+    assert np.linalg.norm(np.diff(v, axis=0), axis=1).max() * RATE < 1.05  # no velocity step: within a_max
+    taus = np.array([p.mission_time for p in plans[resumed:]])
+    rate_one = np.flatnonzero(np.isclose(np.diff(taus), 1.0 / RATE, rtol=0, atol=1e-9))
+    assert rate_one.size and np.all(np.diff(rate_one) == 1)  # sped up once, then the clock runs at rate 1 to the end
+    late = plans[resumed + rate_one[0] + 5]
+    np.testing.assert_allclose(late.setpoint.position, buf.sample(late.mission_time).position, atol=1e-12)
+    np.testing.assert_allclose(late.setpoint.velocity, buf.sample(late.mission_time).velocity, atol=1e-12)

@@ -3,7 +3,9 @@
 Link faults are played by each vehicle's simulated radio in the sim bridge (sim_bridge/radio.py);
 process faults by the process itself at the first tick at or after `at_s` (a real SIGKILL or
 SIGSTOP), and the ground station continues a frozen process after `for_s`; chunk faults by the
-ground station's uploader (ground_station/runtime/chunk_faults.py). Empty by default.
+ground station's uploader (ground_station/runtime/chunk_faults.py); a ground-link cut by the ground
+station, which closes its link session (setpoints, commands, its liveliness token) for the window.
+Empty by default.
 """
 
 from __future__ import annotations
@@ -69,6 +71,15 @@ class ChunkFault:
 
 
 @dataclass(frozen=True)
+class GroundLinkFault:
+    """The ground station's zenoh link session closed for a window (its log session records on)."""
+
+    start_s: float = param(doc="simulated time the ground station closes its link session, s", check=non_negative,
+                           hint="e.g. start_s = 6")
+    end_s: float = param(doc="simulated time it opens it again, s", check=non_negative, hint="e.g. end_s = 14")
+
+
+@dataclass(frozen=True)
 class FaultsParams:
     """The faults of one flight; none by default."""
 
@@ -77,8 +88,10 @@ class FaultsParams:
     link: tuple[LinkFault, ...] = param((), doc="[[faults.link]] tables", hint="see README, Faults")
     process: tuple[ProcessFault, ...] = param((), doc="[[faults.process]] tables", hint="see README, Faults")
     chunk: tuple[ChunkFault, ...] = param((), doc="[[faults.chunk]] tables", hint="see README, Faults")
+    ground_link: tuple[GroundLinkFault, ...] = param((), doc="[[faults.ground_link]] tables",
+                                                     hint="see README, Faults")
 
     @property
     def any(self) -> bool:
         """Some fault is configured."""
-        return bool(self.link or self.process or self.chunk)
+        return bool(self.link or self.process or self.chunk or self.ground_link)

@@ -15,8 +15,9 @@ class RuntimeParams:
     port_base: int = param(DEFAULT_BASE, doc="every UDP/TCP port of a run is an offset from this "
                            "(cable_lift_common/wire/ports.py; PX4's multi-vehicle SITL layout at 14540)",
                            check=in_range(1024, 65535 - HIGHEST_OFFSET), hint="e.g. 14540, or 24540 for a second run")
-    zenoh_endpoint: str | None = param(None, doc="the ground station's zenoh listener (default "
-                                       "tcp/127.0.0.1:<port_base + 20>)", hint='e.g. "tcp/127.0.0.1:14560"')
+    zenoh_endpoint: str | None = param(None, doc="the ground station's zenoh link listener; its log listener "
+                                       "takes the next port (default tls/127.0.0.1:<port_base + 20>, tcp/ with "
+                                       "--no-zenoh-tls)", hint='e.g. "tls/127.0.0.1:14560"')
     telemetry_rate_hz: float | None = param(None, doc="rate of ATTITUDE_QUATERNION and LOCAL_POSITION_NED on "
                                             "the offboard link, Hz (default: the controller rate; ODOMETRY, which "
                                             "the onboard flies on, always streams at the controller rate); must "
@@ -49,3 +50,7 @@ class RuntimeParams:
     failsafe_hold_s: float = param(2.0, doc="after a failsafe the payload holds this long (simulated time), then "
                                    "descends once every vehicle flies OFFBOARD", check=in_range(0.0, 600.0),
                                    hint="e.g. 2")
+    ground_loss_s: float = param(20.0, doc="simulated time the ground station may stay lost (its zenoh session "
+                                 "gone) before the onboard enters its failsafe, like PX4's data-link loss "
+                                 "(COM_DL_LOSS_T); until then it flies the buffered stream and waits at its end",
+                                 check=in_range(0.5, 600.0), hint="e.g. 20")

@@ -21,7 +21,7 @@ DEFAULT_BASE = 14540
 MAX_VEHICLES = 9
 PAYLOAD_SLOT = 9  # the payload tracker uses the ports a tenth vehicle would
 GCS_OFFSET = 10  # 14550
-ZENOH_OFFSET = 20  # 14560: the ground station's zenoh listener
+ZENOH_OFFSET = 20  # 14560: the ground station's zenoh link listener (setpoints, commands); its log listener is next
 LOCAL_OFFBOARD_OFFSET = 40  # 14580 + k
 LOCAL_GCS_OFFSET = 4030  # 18570 + k
 HIGHEST_OFFSET = LOCAL_GCS_OFFSET + PAYLOAD_SLOT
@@ -62,17 +62,34 @@ class PortMap:
     def all_ports(self, vehicles: int) -> list[int]:
         """Every port a run with this many vehicles binds (for tests that look for a free base)."""
         slots = [*range(vehicles), PAYLOAD_SLOT]
-        return sorted({self.gcs, self.zenoh, *(self.offboard(k) for k in slots),
+        return sorted({self.gcs, self.zenoh, self.zenoh + 1, *(self.offboard(k) for k in slots),
                        *(self.vehicle_offboard_local(k) for k in slots), *(self.vehicle_gcs_local(k) for k in slots)})
 
 
-def default_zenoh_endpoint(ports: PortMap, host: str = "127.0.0.1") -> str:
-    """The ground station's zenoh endpoint when none is given."""
-    return f"tcp/{host}:{ports.zenoh}"
+def default_zenoh_endpoint(ports: PortMap, host: str = "127.0.0.1", protocol: str = "tls") -> str:
+    """The ground station's zenoh link endpoint when none is given."""
+    return f"{protocol}/{host}:{ports.zenoh}"
 
 
-def run_ports(mission: "Mission", port_base: int | None, zenoh_endpoint: str | None) -> tuple[PortMap, str]:
-    """A process's ports and zenoh endpoint: its options first, then the mission's [runtime], then the defaults."""
+def log_endpoint(link: str) -> str:
+    """The ground station's log listener: its link endpoint's next port (tcp/host:P -> tcp/host:P+1)."""
+    head, _, port = link.rpartition(":")
+    if not head or not port.isdigit() or not 0 < int(port) < 65535:
+        raise UserError(f"zenoh endpoint {link!r} has no port to put the log listener next to; give one as "
+                        "proto/host:port, e.g. tcp/127.0.0.1:14560")
+    return f"{head}:{int(port) + 1}"
+
+
+def ground_station_endpoints(link: str) -> list[str]:
+    """What the sim bridge and the onboard connect to: the ground station's link and log sessions (the link one
+    may go and come back, docs/design.md "Faults"; the log one records on)."""
+    return [link, log_endpoint(link)]
+
+
+def run_ports(mission: "Mission", port_base: int | None, zenoh_endpoint: str | None,
+              tls: bool = True) -> tuple[PortMap, str]:
+    """A process's ports and zenoh endpoint: its options first, then the mission's [runtime], then the defaults
+    (tls/ or tcp/ as zenoh TLS is on or off)."""
     if mission.system.n > MAX_VEHICLES:
         raise UserError(f"mission {mission.name} has {mission.system.n} UAVs; the SITL port layout takes at most "
                         f"{MAX_VEHICLES}")
@@ -81,7 +98,8 @@ def run_ports(mission: "Mission", port_base: int | None, zenoh_endpoint: str | N
         ports = PortMap(port_base if port_base is not None else rt.port_base)
     except ValueError as exc:
         raise UserError(f"--port-base: {exc}") from None
-    return ports, zenoh_endpoint or rt.zenoh_endpoint or default_zenoh_endpoint(ports)
+    return ports, zenoh_endpoint or rt.zenoh_endpoint or default_zenoh_endpoint(ports,
+                                                                                protocol="tls" if tls else "tcp")
 
 
 def add_port_arguments(p: argparse.ArgumentParser, zenoh_help: str = "the ground station's zenoh endpoint to "
@@ -89,5 +107,5 @@ def add_port_arguments(p: argparse.ArgumentParser, zenoh_help: str = "the ground
     """--port-base N and --zenoh ENDPOINT, worded the same in every process."""
     p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
                    f"[runtime] port_base, {DEFAULT_BASE})")
-    p.add_argument("--zenoh", metavar="ENDPOINT", help=f"{zenoh_help} (default tcp/127.0.0.1:<port base + "
-                   f"{ZENOH_OFFSET}>)")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help=f"{zenoh_help} (default tls/127.0.0.1:<port base + "
+                   f"{ZENOH_OFFSET}>, tcp/ with --no-zenoh-tls)")
