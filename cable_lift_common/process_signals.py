@@ -3,13 +3,29 @@ process."""
 
 from __future__ import annotations
 
+import ctypes
+import os
 import selectors
 import signal
 import socket
+import sys
 from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
 T = TypeVar("T")
+PARENT_ENV = "CABLE_LIFT_PARENT_PID"  # set by the ground station for the children it starts
+PR_SET_PDEATHSIG = 1
+
+
+def stop_with_parent() -> None:
+    """A child that `fly` started gets SIGTERM when `fly` dies (Linux), so a crashed or killed ground station leaves
+    no process behind; started by hand (no PARENT_ENV), it lives on its own."""
+    parent = os.environ.get(PARENT_ENV)
+    if parent is None or not sys.platform.startswith("linux"):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != int(parent):  # it died before the request was made
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def run_until_stopped(run: Callable[[], None], stop: Callable[[], None], close: Callable[[], None]) -> None:

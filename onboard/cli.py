@@ -12,8 +12,17 @@ from collections.abc import Sequence
 
 from cable_lift_common.errors import exit_code_of
 from cable_lift_common.mission import load_mission
-from cable_lift_common.wire.mavlink_signing import add_signing_arguments, signing_key_from
+from cable_lift_common.process_signals import stop_with_parent
+from cable_lift_common.wire.mavlink_signing import (
+    add_signing_arguments,
+    signing_key_from,
+)
 from cable_lift_common.wire.ports import add_port_arguments, run_ports
+from cable_lift_common.wire.zenoh_security import (
+    add_zenoh_security_arguments,
+    identity_from,
+)
+from cable_lift_common.wire.zenoh_session import ZenohAccess
 
 from .runtime import OnboardOptions, run_onboard
 
@@ -29,16 +38,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drop-chunk", type=int, action="append", default=[], metavar="INDEX",
                    help="test hook: ignore the first arrival of this setpoint chunk (the ground station resends it)")
     add_signing_arguments(p)
+    add_zenoh_security_arguments(p)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Load the mission, open the links, fly."""
     mission = load_mission(args.mission)
-    ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
+    key = signing_key_from(args, "onboard")
+    identity = identity_from(args, "onboard", "onboard")
+    ports, endpoint = run_ports(mission, args.port_base, args.zenoh, tls=identity is not None)
     opts = OnboardOptions(lockstep=not args.realtime, ports=ports, zenoh_endpoint=endpoint,
                           vehicle_host=args.vehicle_host, drop_chunks=frozenset(args.drop_chunk),
-                          signing_key=signing_key_from(args, "onboard"))
+                          signing_key=key,
+                          zenoh_access=ZenohAccess(identity, args.zenoh_router))
     print(f"onboard: {mission.name}, {mission.system.n} vehicles, ports from {ports.base}, zenoh {endpoint}",
           flush=True)
     return run_onboard(mission, opts)
@@ -46,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: errors as one paragraph and an exit code, no traceback."""
+    stop_with_parent()
     args = build_parser().parse_args(argv)
     return exit_code_of(lambda: run(args))
 

@@ -11,16 +11,20 @@ an underrun.
 
 Failsafes (docs/design.md, "Faults"): a vehicle whose ODOMETRY is missing is flown on its held
 estimate; missing longer than `telemetry_loss_s`, or a vehicle seen leaving OFFBOARD, puts the
-sequence into its failsafe (hold, then a coordinated descent).
+sequence into its failsafe (hold, then a coordinated descent). A lost ground station (its liveliness
+token gone) is not waited for: the onboard flies what is buffered, brakes to rest where it ends
+(PAUSED), resumes when the ground station is back, and enters the failsafe after `ground_loss_s`.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from dataclasses import dataclass
 
 import numpy as np
+import zenoh
 
 from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.fault_injection import SelfFaults
@@ -32,8 +36,8 @@ from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode, encode_batch
-from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
-from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
+from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap, ground_station_endpoints
+from cable_lift_common.wire.zenoh_session import PLAIN, ZenohAccess, open_session, reliable_publisher
 
 from .control_message import control_output
 from .controller import CentralizedController, SystemEstimate
@@ -61,6 +65,7 @@ class OnboardOptions:
     bind_host: str = "127.0.0.1"
     drop_chunks: frozenset[int] = frozenset()
     signing_key: bytes | None = None  # MAVLink 2 signing (mavlink_signing); None: unsigned (--no-signing)
+    zenoh_access: ZenohAccess = PLAIN  # TLS identity and router (zenoh_session); PLAIN: tcp, no ACL
 
 
 class Onboard:
@@ -87,7 +92,8 @@ class Onboard:
                 link.close()
             raise RuntimeFailure(f"onboard: {exc}") from None
         self.vehicles = [VehicleLinkState(mav.vehicle_system_id(k)) for k in range(self.n)]
-        self.assembler = TickAssembler(self.n)
+        # lockstep: the bridge sends tick k + 1 only once tick k is answered, so a stamp further ahead is forged
+        self.assembler = TickAssembler(self.n, math.ceil(1e6 / self.rate)) if opts.lockstep else TickAssembler(self.n)
         self.buffer = SetpointBuffer(self.n, SetpointLimits.of(mission))
         self.buffer.drop_once = set(opts.drop_chunks)
         self.sequence = MissionSequence(sysp, self.rate, rt.hover_stream_s, mission.spec.simulation.settle_time_s,
@@ -107,18 +113,35 @@ class Onboard:
         self._lock = threading.Lock()
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self.t = 0.0
+        self._ground_up = threading.Event()  # the ground station's liveliness token is there (or was never gone)
+        self._ground_up.set()
+        self._ground_lost_t: float | None = None  # simulated time the lost ground station was first missed
         self._control_batch: list[bytes] = []
         self._open_zenoh()
 
     # ------------------------------------------------------------------ zenoh side
     def _open_zenoh(self) -> None:
-        self.session = open_session(connect=[self.opts.zenoh_endpoint])
+        self.session = open_session(connect=ground_station_endpoints(self.opts.zenoh_endpoint),
+                                    access=self.opts.zenoh_access)
         self.pub_control = reliable_publisher(self.session, topics.CONTROL)
         self.pub_status = reliable_publisher(self.session, topics.STATUS)
         self.pub_events = reliable_publisher(self.session, topics.ONBOARD_EVENTS)
         self.q_setpoints = self.session.declare_queryable(topics.SETPOINT_UPLOAD, self._on_chunk)
         self.q_commands = self.session.declare_queryable(topics.ONBOARD_COMMAND, self._on_command)
         self.token = self.session.liveliness().declare_token(topics.alive_key(PROCESS))
+        self.ground_watch = self.session.liveliness().declare_subscriber(topics.alive_key("ground_station"),
+                                                                         self._on_ground_station)
+
+    def _on_ground_station(self, sample) -> None:
+        """The ground station's token went (its link is lost: stop waiting for setpoints) or came back."""
+        if sample.kind == zenoh.SampleKind.DELETE and self._ground_up.is_set():
+            self._ground_up.clear()
+            self.buffer.wake()
+            self.event("ground_station_lost", "the ground station's zenoh link is lost: flying the buffered stream "
+                       f"({max(self.buffer.covered_until, 0.0):.2f} s), then waiting at its end", "warning")
+        elif sample.kind == zenoh.SampleKind.PUT and not self._ground_up.is_set():
+            self._ground_up.set()
+            self.event("ground_station_back", "the ground station's zenoh link is back")
 
     def _on_chunk(self, query) -> None:
         refused = self.buffer.refused
@@ -196,9 +219,10 @@ class Onboard:
         self.pub_events.put(encode("Event", t=self.t, source=PROCESS, level=level, kind=kind, text=text))
 
     def stop(self) -> None:
-        """End the loop (thread- and signal-safe)."""
+        """End the loop (thread- and signal-safe), also from inside a wait for setpoints."""
         self._stop.set()
         self._waker.wake()
+        self.buffer.wake()
 
     # ------------------------------------------------------------------ MAVLink in
     def receive(self, timeout: float) -> None:
@@ -210,20 +234,23 @@ class Onboard:
                 for frame in self.tracker.receive():  # only what is acted on is checked (signing costs)
                     if mav.frame_message_id(frame) == mav.MSG_ID["ODOMETRY"] and not self._refused(
                             self.tracker, "the tracker", frame):
-                        decoded = mav.decode_fields(frame)
+                        decoded = self.tracker.decode(frame)
                         if decoded is not None:
                             self.assembler.add(-1, *mav.odometry_row(decoded[1]))
                 continue
             veh = self.vehicles[k]
             for frame in self.links[k].receive():  # the link is up while frames it acts on arrive, verified
-                if mav.frame_message_id(frame) in USED and mav.frame_sender(frame) == (veh.system,
-                                                                                      mav.VEHICLE_COMPONENT):
-                    if self._refused(self.links[k], f"vehicle {veh.system}", frame):
-                        continue
-                    veh.last_frame_wall = now
-                    decoded = mav.decode_fields(frame)
-                    if decoded is not None:
-                        self._handle_vehicle(k, veh, *decoded)
+                if mav.frame_message_id(frame) not in USED:
+                    continue
+                if mav.frame_sender(frame) != (veh.system, mav.VEHICLE_COMPONENT):
+                    self.links[k].count_refused(mav.FOREIGN)
+                    continue
+                if self._refused(self.links[k], f"vehicle {veh.system}", frame):
+                    continue
+                veh.last_frame_wall = now
+                decoded = self.links[k].decode(frame)
+                if decoded is not None:
+                    self._handle_vehicle(k, veh, *decoded)
 
     def _refused(self, link: mav.UdpLink, who: str, frame: bytes) -> bool:
         """A frame not to act on (signing): True, with an event for the first of each reason, then every 100th."""
@@ -266,7 +293,24 @@ class Onboard:
                 self._failsafe(veh.left_offboard)
         if self.buffer.blocked and self.sequence.release_tick is not None:
             self._failsafe(f"the next setpoint chunk was refused ({self.buffer.last_refusal})")
+        self._check_ground_station()
         self.run_tick(tick.stamp_us, estimate_from(tick.parts, self.n, tick.held, self.hover_offsets))
+
+    def _stop_waiting(self) -> bool:
+        """A wait for setpoints is pointless: stopping, or the ground station that would send them is lost."""
+        return self._stop.is_set() or not self._ground_up.is_set()
+
+    def _check_ground_station(self) -> None:
+        """The failsafe once the ground station has been lost `ground_loss_s` of simulated time while flying."""
+        if self._ground_up.is_set():
+            self._ground_lost_t = None
+            return
+        if self._ground_lost_t is None:
+            self._ground_lost_t = self.t
+        loss = self.mission.spec.runtime.ground_loss_s
+        if self.t - self._ground_lost_t >= loss and self.sequence.release_tick is not None:
+            self._failsafe(f"the ground station has been lost for {self.t - self._ground_lost_t:.1f} s "
+                           f"(ground_loss_s {loss:g})")
 
     def _failsafe(self, reason: str) -> None:
         """Ask the sequence for its failsafe (the first cause is kept) and say so once."""
@@ -283,9 +327,11 @@ class Onboard:
         self.t = stamp_us * 1e-6
         tick = int(round(self.t * self.rate))
         seq = self.sequence
-        if self.opts.lockstep and seq.state == State.TRACK:
+        ground = self._ground_up.is_set()
+        if self.opts.lockstep and seq.state == State.TRACK and ground:
             tau = seq.mission_time(tick)
-            if not self.buffer.covers(tau) and not self.buffer.wait_for(tau, SETPOINT_WAIT_S):
+            if not self.buffer.covers(tau) and not self.buffer.wait_for(tau, SETPOINT_WAIT_S, self._stop_waiting) \
+                    and not self._stop_waiting():
                 self.event("setpoint_wait", f"no setpoint for mission time {tau:.2f} s after {SETPOINT_WAIT_S:.0f} s "
                            "of waiting", "warning")
         view = VehicleView([v.heard for v in self.vehicles], [v.arm_acked for v in self.vehicles],
@@ -293,7 +339,7 @@ class Onboard:
                            next((v.denied for v in self.vehicles if v.denied), ""),
                            [v.in_offboard for v in self.vehicles])
         with self._lock:
-            plan = seq.step(tick, self.buffer.first(), self.buffer.sample, self.buffer.covers, view)
+            plan = seq.step(tick, self.buffer.first(), self.buffer.sample, self.buffer.covers, view, ground)
         for text in plan.transitions:
             self.event("transition", text, "error" if seq.state == State.FAILED else "info")
         if plan.underrun:
@@ -357,7 +403,10 @@ class Onboard:
             frames_from_vehicle=[link.counters.received for link in self.links],
             frames_lost_from_vehicle=[link.counters.lost for link in self.links],
             cpu_s=time.process_time() - self._cpu0, wall_s=now - self._wall0, telemetry_held=self.telemetry_held,
-            failsafe=self.sequence.failsafe_reason, chunks_refused=self.buffer.refused))
+            failsafe=self.sequence.failsafe_reason, chunks_refused=self.buffer.refused,
+            frames_refused_from_vehicle=[sum(link.counters.refused.values()) for link in self.links],
+            odometry_refused=sum(self.assembler.refused.values()),
+            acks_ignored=sum(v.acks_ignored for v in self.vehicles)))
 
     # ------------------------------------------------------------------ loop
     def run(self) -> None:
@@ -406,6 +455,7 @@ class Onboard:
             self.publish_status(self.sequence.mission_time(int(round(self.t * self.rate))))
             self.event("stopped", f"onboard stopped at t = {self.t:.3f} s in state {self.sequence.state.value}")
         finally:
+            self.ground_watch.undeclare()
             self.token.undeclare()
             self.session.close()
             self._ready.close()

@@ -12,11 +12,20 @@ from collections.abc import Sequence
 
 from cable_lift_common.errors import UserError, exit_code_of
 from cable_lift_common.mission import Mission, load_mission
+from cable_lift_common.process_signals import stop_with_parent
 from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.trajectory_file import Trajectory
-from cable_lift_common.wire.mavlink_signing import add_signing_arguments, signing_key_from
+from cable_lift_common.wire.mavlink_signing import (
+    add_signing_arguments,
+    signing_key_from,
+)
 from cable_lift_common.wire.ports import add_port_arguments, run_ports
+from cable_lift_common.wire.zenoh_security import (
+    add_zenoh_security_arguments,
+    identity_from,
+)
+from cable_lift_common.wire.zenoh_session import ZenohAccess
 
 from .initial_state import initial_state
 from .runtime import BridgeOptions, run_bridge
@@ -37,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--onboard-host", default="127.0.0.1", metavar="HOST", help="host of the onboard computer")
     p.add_argument("--gcs-host", default="127.0.0.1", metavar="HOST", help="host of the ground control station")
     add_signing_arguments(p)
+    add_zenoh_security_arguments(p)
     return p
 
 
@@ -55,10 +65,13 @@ def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
     """Validated options: speed, ports, endpoint."""
     if args.speed <= 0 or args.speed > 1000:
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
-    ports, endpoint = run_ports(mission, args.port_base, args.zenoh)
+    key = signing_key_from(args, "sim-bridge")
+    identity = identity_from(args, "sim_bridge", "sim-bridge")
+    ports, endpoint = run_ports(mission, args.port_base, args.zenoh, tls=identity is not None)
     return BridgeOptions(lockstep=not args.realtime, speed=args.speed, ports=ports, zenoh_endpoint=endpoint,
                          onboard_host=args.onboard_host, gcs_host=args.gcs_host,
-                         signing_key=signing_key_from(args, "sim-bridge"))
+                         signing_key=key,
+                         zenoh_access=ZenohAccess(identity, args.zenoh_router))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: errors as one paragraph and an exit code, no traceback."""
+    stop_with_parent()
     args = build_parser().parse_args(argv)
     return exit_code_of(lambda: run(args))
 

@@ -37,8 +37,8 @@ from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.messages import decode, encode, encode_batch
-from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
-from cable_lift_common.wire.zenoh_session import open_session, reliable_publisher
+from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap, ground_station_endpoints
+from cable_lift_common.wire.zenoh_session import PLAIN, ZenohAccess, open_session, reliable_publisher
 
 from .dynamics import SystemState
 from .dynamics.layout import body_states
@@ -63,6 +63,7 @@ class BridgeOptions:
     gcs_host: str = "127.0.0.1"
     bind_host: str = "127.0.0.1"
     signing_key: bytes | None = None  # MAVLink 2 signing (mavlink_signing); None: unsigned (--no-signing)
+    zenoh_access: ZenohAccess = PLAIN  # TLS identity and router (zenoh_session); PLAIN: tcp, no ACL
 
 
 @dataclass(frozen=True)
@@ -175,7 +176,8 @@ class SimBridge:
 
     # ------------------------------------------------------------------ zenoh side
     def _open_zenoh(self) -> None:
-        self.session = open_session(connect=[self.opts.zenoh_endpoint])
+        self.session = open_session(connect=ground_station_endpoints(self.opts.zenoh_endpoint),
+                                    access=self.opts.zenoh_access)
         self.pub_truth = reliable_publisher(self.session, topics.TRUTH)
         self.pub_frames = reliable_publisher(self.session, topics.MAVLINK)
         self.pub_events = reliable_publisher(self.session, topics.SIM_EVENTS)
@@ -289,7 +291,7 @@ class SimBridge:
             if reason is not None:
                 self._refused(ep, name, link, reason)
                 continue
-            decoded = mav.decode_fields(frame)
+            decoded = link.decode(frame)  # a frame that does not decode is counted (refused: malformed)
             if decoded is not None:
                 self._handle(ep, name, link, frame, *decoded)
 

@@ -140,3 +140,101 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
     assert ra["tracking"]["slack_events"] == 0 and ra["tracking"]["collision_free"]
     # lockstep counts each command on arrival, before its radio drops it: never a resend, never free running
     assert ra["runtime"]["lockstep_resends"] == 0 and ra["runtime"]["faults"]["bridge_free_running"] is False
+
+
+def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
+        trajectory, tmp_path):  # noqa: F811
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.ground_link]]\nstart_s = 6\nend_s = 14\n")
+    assert proc.returncode == 0, proc.stderr
+    cuts = report["runtime"]["faults"]["ground_link_cuts"]
+    assert len(cuts) == 1 and 6.0 <= cuts[0][0] < 12.0 and cuts[0][1] >= 14.0  # timed from the status: late when
+    # the machine is loaded (4.4 s seen under the full suite)
+    lost = next(e for e in evs if e.kind == "ground_station_lost")
+    back = next(e for e in evs if e.kind == "ground_station_back")
+    texts = [(e.t, e.text) for e in evs if e.kind == "transition"]
+    paused = next(t for t, text in texts if "track -> paused" in text)
+    resumed = next(t for t, text in texts if "paused -> track" in text)
+    assert cuts[0][0] <= lost.t < cuts[0][0] + 0.2  # the token goes with the session
+    assert lost.t < paused < cuts[0][1] <= back.t <= resumed  # flown on, paused, resumed only once it was back
+    lead = 5.0  # [runtime] setpoint_lead_s: what was buffered when the link went
+    assert paused > lost.t + 0.5 * lead  # it did not stop at once: it flew what it held
+    ground = [decode("Event", m.data) for m in read_messages(tmp_path / "run" / "flight.mcap")
+              if m.topic == "/ground_station/events"]
+    assert [e.kind for e in ground] == ["fault", "fault"]  # the log session recorded through the cut
+    tr = report["tracking"]
+    assert tr["slack_events"] == 0 and tr["collision_free"] and tr["pos_max_m"] < 0.05
+    assert report["sim_time_s"] > 25.4 + 3.0 + (resumed - paused)  # the whole flight is in the log, pause and all
+    assert "done" in [t.split(" -> ")[-1].split(":")[0] for _, t in texts]
+
+
+def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_failsafe(trajectory,  # noqa: F811
+                                                                                    tmp_path):
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 3\n"
+                                   "[[faults.ground_link]]\nstart_s = 6\nend_s = 60\n")
+    assert proc.returncode == EXIT_FAILSAFE, proc.stderr
+    assert "the ground station has been lost for 3.0 s (ground_loss_s 3)" in proc.stderr.replace("\n", " ")
+    lost = next(e for e in evs if e.kind == "ground_station_lost")
+    failsafe = next(e for e in evs if e.kind == "failsafe")
+    assert 3.0 <= failsafe.t - lost.t <= 3.0 + 0.02
+    assert any("-> hold: failsafe: the ground station has been lost" in e.text for e in evs
+               if e.kind == "transition")  # then a descent, where the clearance allows it
+    assert report["tracking"]["slack_events"] == 0 and report["runtime"]["faults"]["ground_link_cuts"][0][1] is None
+
+
+def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_nothing(trajectory,  # noqa: F811
+                                                                                         tmp_path):
+    """Random bytes, damaged frames, unsigned frames, and frames signed with the run's own key but absurd inside
+    (NaN odometry, a stamp a minute ahead, NaN attitude targets), sent at every onboard and vehicle port mid-flight."""
+    import math
+    import random
+    import time
+
+    from sitl_helpers import wait_for
+    from test_sitl import fly_in_background, in_process
+
+    from cable_lift_common.wire import mavlink as mav
+    from cable_lift_common.wire.ports import PAYLOAD_SLOT, PortMap
+
+    base, run = free_port_base(), tmp_path / "run"
+    ports, rng, nan = PortMap(base), random.Random(5), math.nan
+    with fly_in_background(trajectory, run, base) as gs:
+        wait_for(lambda: (run / "mavlink_signing.key").exists(), 60, "the run's key")
+        key = (run / "mavlink_signing.key").read_bytes()
+        forgers = {who: mav.UdpLink(sysid, 1, ("127.0.0.1", 0), key=key, link_id=77)
+                   for who, sysid in (("vehicle", 1), ("onboard", mav.ONBOARD_SYSTEM))}
+        plain = mav.UdpLink(1, 1, ("127.0.0.1", 0))
+        row = [nan] * 3 + [0.0] * 6 + [1.0, 0.0, 0.0, 0.0] + [0.0] * 3
+        gcs = mav.UdpLink(255, 190, ("127.0.0.1", ports.gcs))  # the flight has begun once a vehicle says armed
+
+        def armed() -> bool:
+            beats = [mav.decode_fields(f) for f in gcs.receive() if mav.frame_message_id(f) == mav.MSG_ID["HEARTBEAT"]]
+            return any(b and b[1]["base_mode"] & mav.mavlink2.MAV_MODE_FLAG_SAFETY_ARMED for b in beats)
+        wait_for(armed, 60, "an armed vehicle")
+        gcs.close()
+        sent = 0
+        for i in range(400):  # about 2 s of wall time, some 20 s of the lockstep flight
+            odometry = forgers["vehicle"].pack(mav.odometry(10**12 if i % 2 else 10**6, row, 0))
+            target = forgers["onboard"].pack(mav.attitude_target(1, 1000, [nan] * 4, nan))
+            valid = plain.pack(mav.odometry(10**6, row, 0))
+            for port, frame in [(ports.offboard(rng.choice([0, 1, 2, PAYLOAD_SLOT])), odometry),
+                                (ports.vehicle_offboard_local(rng.randrange(3)), target)]:
+                damaged = bytearray(frame)
+                damaged[rng.randrange(len(damaged))] ^= 1 << rng.randrange(8)
+                for datagram in (frame, bytes(damaged), valid, frame[:rng.randrange(len(frame))],
+                                 rng.randbytes(rng.randrange(300))):
+                    plain.sock.sendto(datagram, ("127.0.0.1", port))
+                    sent += 1
+            time.sleep(0.005)
+        for link in (*forgers.values(), plain):
+            link.close()
+        _, err = gs.communicate(timeout=120)
+    assert gs.returncode == 0, err
+    report = json.loads((run / "fly.json").read_text())
+    mavlink, faults = report["runtime"]["mavlink"], report["runtime"]["faults"]
+    for k in (1, 2, 3):  # each link end counted what it dropped (vehicles 2 and 3: the forger claims to be 1)
+        assert mavlink[f"vehicle{k}"]["from_vehicle"]["refused"] > 50 and mavlink[f"vehicle{k}"]["to_vehicle"][
+            "refused"] > 50, mavlink
+    assert faults["odometry_refused"] > 10 and faults["failsafe"] is None
+    tracking, ref = report["tracking"], in_process(trajectory)  # the flight is unchanged: as the in-process loop
+    assert abs(tracking["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6 and tracking["slack_events"] == 0
+    assert sent > 3000 and not processes_with(f"--port-base {base}")

@@ -36,6 +36,7 @@ from cable_lift_common.wire.mavlink_schema import message_class
 from cable_lift_common.wire.mavlink_signing import KEY_FILE, create_key_file, now_units
 from cable_lift_common.wire.messages import decode
 from cable_lift_common.wire.ports import PortMap
+from cable_lift_common.wire.zenoh_security import create_pki
 from closed_loop.runner import run_closed_loop
 
 QUICK = MISSIONS / "quick_small.toml"
@@ -183,12 +184,13 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
     common = ["--port-base", str(base)]
     logs = {name: (tmp_path / f"{name}.log").open("wb") for name in ("bridge", "onboard")}
     common += ["--signing-key", str(create_key_file(tmp_path / KEY_FILE))]  # as `fly` hands its children one
+    common += ["--zenoh-tls", str(create_pki(tmp_path / "zenoh_tls"))]  # made beforehand, as for several hosts
     bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), *common, "--initial", str(trajectory)],
                               stdout=logs["bridge"], stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
     onboard = subprocess.Popen([sys.executable, "-m", "onboard", str(QUICK), *common, "--drop-chunk", "2"],
                                stdout=logs["onboard"], stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
     try:
-        proc = fly(trajectory, tmp_path / "run", base, "--attach")
+        proc = fly(trajectory, tmp_path / "run", base, "--attach", "--zenoh-tls", str(tmp_path / "zenoh_tls"))
         assert proc.returncode == 0, proc.stderr
         assert bridge.wait(20) == 0 and onboard.wait(20) == 0  # the ground station stopped them
     finally:
@@ -223,6 +225,16 @@ def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orp
     stream = read_messages(tmp_path / "run" / "flight.mcap")  # a run that ends in an error still finishes its file
     assert sum(1 for _ in stream) > 0 and not stream.truncated
     assert not processes_with(f"--port-base {base}")
+
+
+def test_a_ground_station_killed_mid_flight_takes_its_children_with_it(trajectory, tmp_path):
+    base = free_port_base()
+    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
+        wait_for(lambda: (tmp_path / "run" / "flight.mcap").exists(), 60, "the recording")
+        wait_for(lambda: len(processes_with(f"{QUICK} --port-base {base}")) == 2, 60, "both children")
+        os.kill(gs.pid, signal.SIGKILL)  # the ground station alone: its children are in process groups of their own
+        gs.wait(10)
+        wait_for(lambda: not processes_with(f"--port-base {base}"), 15, "the children to stop")
 
 
 class FakeOnboard:
@@ -273,7 +285,8 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
     key = key_file.read_bytes()
     log = (tmp_path / "bridge.log").open("wb")
     bridge = subprocess.Popen([sys.executable, "-m", "sim_bridge", str(QUICK), "--realtime", "--speed", "2",
-                               "--port-base", str(base), "--signing-key", str(key_file)], stdout=log,
+                               "--port-base", str(base), "--signing-key", str(key_file), "--no-zenoh-tls"],
+                              stdout=log,
                               stderr=subprocess.STDOUT, start_new_session=True, cwd=REPO)
     gcs = None
     try:

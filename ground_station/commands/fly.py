@@ -23,6 +23,7 @@ from cable_lift_common.flight.metrics import tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
 from cable_lift_common.wire.ports import add_port_arguments
+from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments
 
 from ..pipeline import plan_and_smooth, start_run
 from ..runtime.sitl import SitlFlight, SitlOptions
@@ -54,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, metavar="PORT",
                    help=f"also stream the recorded channels live to Foxglove (WebSocket on 127.0.0.1:PORT, default "
                         f"{LIVE_PORT}; 0 picks a free port, printed)")
-    add_port_arguments(p, "the zenoh endpoint this ground station listens on")
+    add_port_arguments(p, "the zenoh endpoint this ground station listens on (its log session takes the next port)")
+    add_zenoh_security_arguments(p, required=False)
     p.set_defaults(run=run)
 
 
@@ -80,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
     if args.speed <= 0 or args.speed > 1000:
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
     check_live_port(args.live, args.no_record)
+    if args.attach and not (args.zenoh_tls or args.no_zenoh_tls):
+        raise UserError("--attach: the running sim-bridge and onboard hold their zenoh certificates already; give "
+                        "the same --zenoh-tls DIR (made with `ground-station pki DIR`), or --no-zenoh-tls for all")
     mission, out = start_run(args.mission, args.out, args.json)
     console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
     report: dict[str, Any] = {"mission": mission.name, "check": summarize(mission)}
@@ -98,7 +103,11 @@ def run(args: argparse.Namespace) -> int:
         tree_segments = plan.tree.positions[plan.tree.edges()]  # (E, 2, 3), for the plan in the log
     opts = SitlOptions(realtime=args.realtime, speed=args.speed, attach=args.attach, port_base=args.port_base,
                        zenoh_endpoint=args.zenoh, record=not args.no_record, live_port=args.live,
-                       signing=not args.no_signing)
+                       signing=not args.no_signing, zenoh_tls=not args.no_zenoh_tls, zenoh_tls_dir=args.zenoh_tls,
+                       zenoh_router=args.zenoh_router)
+    if args.no_zenoh_tls:
+        console.print("[yellow]warning:[/yellow] zenoh TLS and access control are off (--no-zenoh-tls): anyone who "
+                      "reaches the zenoh endpoints can upload setpoints and command the onboard")
     if args.no_signing:
         console.print("[yellow]warning:[/yellow] MAVLink signing is off (--no-signing): anyone on the network can "
                       "command the vehicles")

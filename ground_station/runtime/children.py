@@ -2,7 +2,8 @@
 
 Each child runs `python -m <package> ...` with its output in `<run>/<name>.log`. `stop_all` ends
 every group still alive (SIGTERM, then SIGKILL after a grace period) and reaps it, so no exit path
-of the ground station (an error, Ctrl-C, a failed child) leaves a process behind.
+of the ground station (an error, Ctrl-C, a failed child) leaves a process behind; and a child gets
+SIGTERM from the kernel if the ground station itself dies (process_signals.stop_with_parent).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from cable_lift_common.process_signals import PARENT_ENV
 
 GRACE_S = 3.0  # SIGTERM -> SIGKILL
 
@@ -56,7 +59,8 @@ class Children:
         log_path = self.run_dir / f"{name}.log"
         with log_path.open("wb") as log:
             proc = subprocess.Popen([sys.executable, "-m", module, *args], stdin=subprocess.DEVNULL, stdout=log,
-                                    stderr=subprocess.STDOUT, process_group=0)
+                                    stderr=subprocess.STDOUT, process_group=0,
+                                    env={**os.environ, PARENT_ENV: str(os.getpid())})
         child = Child(name, proc, log_path)
         self.children.append(child)
         return child

@@ -1,7 +1,10 @@
 """A SITL flight from the ground station: start (or attach to) sim-bridge and onboard, upload, start, watch.
 
-The ground station listens on the run's zenoh endpoint; the children connect to it. It records
-every stream into `<run>/flight.mcap`, keeps the setpoint stream `setpoint_lead_s` ahead of the
+The ground station opens two zenoh sessions, both listened on and connected to by the children: the
+link session (the run's endpoint) carries setpoint uploads, commands and its liveliness token; the
+log session (the next port) records every stream into `<run>/flight.mcap` and watches the flight. A
+[[faults.ground_link]] window closes the link session and opens it again, while the log records on.
+It keeps the setpoint stream `setpoint_lead_s` ahead of the
 onboard's mission clock, and ends the run with one clear message (RuntimeFailure, exit code 5) when
 a child dies, a liveliness token goes, a vehicle's link is lost or the flight stalls; when the onboard
 is the one lost, it first waits for the vehicles' failsafes and reports them. A flight that the
@@ -36,11 +39,13 @@ from cable_lift_common.trajectory_file import load_for_mission
 from cable_lift_common.wire import topics
 from cable_lift_common.wire.mavlink_signing import KEY_FILE, create_key_file
 from cable_lift_common.wire.messages import decode, encode
-from cable_lift_common.wire.ports import run_ports
-from cable_lift_common.wire.zenoh_session import open_session
+from cable_lift_common.wire.ports import log_endpoint, run_ports
+from cable_lift_common.wire.zenoh_security import TlsIdentity, create_pki
+from cable_lift_common.wire.zenoh_session import ZenohAccess, open_session
 
 from .children import Children, process_state
 from .chunk_faults import corrupt_chunk
+from .ground_link import GroundLink
 from .recorder import Recorder
 from .uploader import ChunkRefused, SetpointUploader
 
@@ -54,6 +59,7 @@ STOP_TIMEOUT_S = 10.0
 SWITCH_INTERVAL_S = 5e-4
 PROCESSES = ("sim_bridge", "onboard")
 FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
+TLS_DIR = "zenoh_tls"  # the run's zenoh certificates, in the run directory
 REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
 FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
@@ -70,6 +76,9 @@ class SitlOptions:
     record: bool = True  # False: no flight.mcap (and so no tracking metrics): how the recorder's cost is measured
     live_port: int | None = None  # serve the recorded channels live to Foxglove on this loopback port
     signing: bool = True  # MAVLink 2 signing between onboard and vehicles, with a key made for the run
+    zenoh_tls: bool = True  # zenoh over mutual TLS with access control (wire/zenoh_security.py)
+    zenoh_tls_dir: Path | None = None  # certificates made beforehand (several hosts); None: new ones for the run
+    zenoh_router: str | None = None  # every process a client of this router; None: the ground station listens
 
 
 @dataclass
@@ -112,7 +121,7 @@ class SitlFlight:
         self.mission, self.mission_path, self.trajectory_path = mission, mission_path, trajectory_path
         self.tree_segments = tree_segments  # the Stage I tree's edges (E, 2, 3) for the log, when fly planned
         self.out, self.opts, self.console = out, opts, console
-        self.ports, self.endpoint = run_ports(mission, opts.port_base, opts.zenoh_endpoint)
+        self.ports, self.endpoint = run_ports(mission, opts.port_base, opts.zenoh_endpoint, tls=opts.zenoh_tls)
         self.trajectory = load_for_mission(trajectory_path, mission, "--trajectory")
         self.rate = float(mission.spec.controller.rate_hz)
         self.flight_s = self.trajectory.duration + mission.spec.simulation.settle_time_s
@@ -121,6 +130,9 @@ class SitlFlight:
         self._continued: set[int] = set()  # indices of [[faults.process]] freezes already continued
         self.failsafe = ""
         self._failsafe_since: float | None = None  # simulated time the ground station first saw the failsafe
+        self.link: GroundLink | None = None
+        self.tls_dir: Path | None = None  # the certificates the run's processes use
+        self._tracked_s = 0.0  # simulated time from TRACK to the end (the flight plus any pause)
 
     # ------------------------------------------------------------------ zenoh
     def _subscribe(self, session: zenoh.Session) -> list:
@@ -145,6 +157,8 @@ class SitlFlight:
 
         def on_alive(sample: zenoh.Sample) -> None:
             name = str(sample.key_expr).rsplit("/", 1)[-1]
+            if name not in PROCESSES:
+                return  # the ground station's own link token
             with w.lock:
                 if sample.kind == zenoh.SampleKind.PUT:
                     w.alive.add(name)
@@ -158,18 +172,32 @@ class SitlFlight:
                 session.declare_subscriber(topics.ONBOARD_EVENTS.key, on_event),
                 session.liveliness().declare_subscriber(f"{topics.ALIVE}/*", on_alive, history=True)]
 
-    def _command(self, session: zenoh.Session, key: str, name: str, trajectory_id: str = "",
-                 reason: str = "") -> tuple[bool, str]:
+    def _command(self, key: str, name: str, trajectory_id: str = "", reason: str = "") -> tuple[bool, str]:
+        """A command over the link session: (accepted, reason)."""
         request = encode("CommandRequest", name=name, trajectory_id=trajectory_id, reason=reason)
-        for reply in session.get(key, payload=request, timeout=2.0):
+        for reply in self.link.session.get(key, payload=request, timeout=2.0):
             if reply.ok is not None:
                 r = decode("CommandReply", reply.ok.payload.to_bytes())
                 return bool(r.accepted), r.reason
         return False, "no reply within 2 s"
 
     # ------------------------------------------------------------------ children
+    def _zenoh_access(self) -> ZenohAccess:
+        """The ground station's way into zenoh: its certificate (from --zenoh-tls DIR, or a new set for the run in
+        `<run>/zenoh_tls`, mode 0700) and the router, if any."""
+        if not self.opts.zenoh_tls:
+            return ZenohAccess(None, self.opts.zenoh_router)
+        self.tls_dir = self.opts.zenoh_tls_dir or create_pki(self.out / TLS_DIR)
+        return ZenohAccess(TlsIdentity.load(self.tls_dir, "ground_station"), self.opts.zenoh_router)
+
+    def _zenoh_arguments(self) -> list[str]:
+        """The children's zenoh options: the same certificates (or none) and router."""
+        tls = ["--zenoh-tls", str(self.tls_dir)] if self.tls_dir is not None else ["--no-zenoh-tls"]
+        return tls + (["--zenoh-router", self.opts.zenoh_router] if self.opts.zenoh_router else [])
+
     def _start_children(self) -> None:
-        common = ["--port-base", str(self.ports.base), "--zenoh", self.endpoint, *self._signing_arguments()]
+        common = ["--port-base", str(self.ports.base), "--zenoh", self.endpoint, *self._signing_arguments(),
+                  *self._zenoh_arguments()]
         bridge = [str(self.mission_path), *common, "--initial", str(self.trajectory_path)]
         onboard = [str(self.mission_path), *common]
         if self.opts.realtime:
@@ -256,6 +284,8 @@ class SitlFlight:
             self._check_failures()
             with self.watch.lock:
                 missing = [p for p in PROCESSES if p not in self.watch.alive]
+            if not missing and not self.link.ready():
+                missing = ["sim-bridge or onboard on the link session"]
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -270,9 +300,11 @@ class SitlFlight:
         mcap = self.out / "flight.mcap"
         mcap.unlink(missing_ok=True)
         sys.setswitchinterval(SWITCH_INTERVAL_S)
-        session = open_session(listen=[self.endpoint])
+        access = self._zenoh_access()
+        session = open_session(listen=[log_endpoint(self.endpoint)], access=access)
         recorder = None
         try:
+            self.link = GroundLink(self.endpoint, session, PROCESSES, access)
             if self.opts.record:
                 recorder = self._open_recorder(session, mcap)
             subscriptions = self._subscribe(session)
@@ -280,9 +312,12 @@ class SitlFlight:
                 self._start_children()
             with self.console.status(f"starting sim-bridge and onboard (zenoh {self.endpoint})"):
                 self._wait_alive()
-            wall, uploader = self._run(session, recorder)
+            wall, uploader = self._run(recorder)
+            if self.link.restore() and not self.link.wait_ready(STOP_TIMEOUT_S):
+                raise RuntimeFailure(f"the children did not connect to the reopened zenoh link {self.endpoint} "
+                                     f"within {STOP_TIMEOUT_S:.0f} s")
             for key in (topics.SIM_COMMAND, topics.ONBOARD_COMMAND):
-                self._command(session, key, "stop")
+                self._command(key, "stop")
             if not self.opts.attach and not self.children.wait_all(STOP_TIMEOUT_S):
                 raise RuntimeFailure(f"the children did not exit within {STOP_TIMEOUT_S:.0f} s of the stop command")
             self._wait_final_stats()
@@ -295,7 +330,8 @@ class SitlFlight:
             if recorder is None:
                 return SitlResult(None, self._runtime(uploader, wall), None, self.flight_s, wall, self.failsafe)
             recorder.close()
-            log = flight_log_from_mcap(mcap, None if self.failsafe else self.flight_s, self.rate, wall)
+            whole = self.failsafe or self.link.cuts  # the mission clock stopped or paused: every tick logged
+            log = flight_log_from_mcap(mcap, None if whole else self.flight_s, self.rate, wall)
             return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall, self.failsafe)
         finally:
             self.children.stop_all()
@@ -304,6 +340,8 @@ class SitlFlight:
                     recorder.close()
                 except Exception as exc:  # the flight's own error (if any) matters more; say what the log lost
                     self.console.print(f"[yellow]warning:[/yellow] the recorder reported: {exc}")
+            if self.link is not None:
+                self.link.close()
             session.close()
 
     def _open_recorder(self, session: zenoh.Session, mcap: Path) -> Recorder:
@@ -324,19 +362,19 @@ class SitlFlight:
             raise
         return recorder
 
-    def _run(self, session: zenoh.Session, recorder: Recorder | None) -> tuple[float, Any]:
+    def _run(self, recorder: Recorder | None) -> tuple[float, Any]:
         """Upload the lead, start, keep the stream ahead and watch until the onboard reports done."""
         rt = self.mission.spec.runtime
         corrupt = {f.index: partial(corrupt_chunk, fault=f, mission=self.mission)
                    for f in self.mission.spec.faults.chunk}
-        uploader = SetpointUploader(session, self.trajectory, self.rate, rt.setpoint_chunk_s,
+        uploader = SetpointUploader(self.link.session, self.trajectory, self.rate, rt.setpoint_chunk_s,
                                     on_chunk=recorder.log_setpoint_chunk if recorder is not None else None,
                                     corrupt=corrupt, between_tries=self._check_failures)
         uploader.upload_until(min(rt.setpoint_lead_s, uploader.duration))  # a refusal here: nothing has flown
-        ok, reason = self._command(session, topics.ONBOARD_COMMAND, "start", uploader.trajectory_id)
+        ok, reason = self._command(topics.ONBOARD_COMMAND, "start", uploader.trajectory_id)
         if not ok:
             raise RuntimeFailure(f"the onboard refused to start: {reason}")
-        track_wall0 = done_wall = None
+        track_wall0 = done_wall = track_t0 = None
         link_lost_since: dict[int, float] = {}
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
                       console=self.console, transient=True) as bar:
@@ -350,9 +388,10 @@ class SitlFlight:
                     if st.state == "failed":
                         raise RuntimeFailure(f"the onboard mission sequence failed: {self._last_error()}")
                     if st.state in ("track", "done") and track_wall0 is None:
-                        track_wall0 = now
-                    if not self.failsafe:
-                        self._keep_ahead(session, uploader, st.mission_time + rt.setpoint_lead_s)
+                        track_wall0, track_t0 = now, st.t
+                    self.link.follow_faults(self.mission.spec.faults.ground_link, st.t, uploader)
+                    if not self.failsafe and self.link.ready():
+                        self._keep_ahead(uploader, st.mission_time + rt.setpoint_lead_s)
                     if st.failsafe and not self.failsafe:
                         self.failsafe = st.failsafe
                     if self.failsafe and self._failsafe_since is None:
@@ -370,16 +409,17 @@ class SitlFlight:
                         done_wall = now
                         break
                 time.sleep(0.02)
+        self._tracked_s = st.t - track_t0 if track_t0 is not None else 0.0
         return (done_wall - track_wall0) if track_wall0 is not None else 0.0, uploader
 
-    def _keep_ahead(self, session: zenoh.Session, uploader: SetpointUploader, tau: float) -> None:
+    def _keep_ahead(self, uploader: SetpointUploader, tau: float) -> None:
         """Upload up to mission time tau; a refused chunk ends the upload and puts the onboard into its failsafe
         (it brakes along what it holds, holds, then descends)."""
         try:
             uploader.upload_until(tau)
         except ChunkRefused as exc:
             self.failsafe = str(exc)
-            ok, reason = self._command(session, topics.ONBOARD_COMMAND, "failsafe", reason=str(exc))
+            ok, reason = self._command(topics.ONBOARD_COMMAND, "failsafe", reason=str(exc))
             if not ok:
                 raise RuntimeFailure(f"{exc}; the onboard refused the failsafe: {reason}") from None
 
@@ -428,7 +468,8 @@ class SitlFlight:
                 "to_vehicle": {"sent": int(st.frames_to_vehicle[k]), "received": int(v_recv), "lost": int(v_lost),
                                "refused": int(v_refused)},
                 "from_vehicle": {"sent": int(v_sent), "received": int(st.frames_from_vehicle[k]),
-                                 "lost": int(st.frames_lost_from_vehicle[k])},
+                                 "lost": int(st.frames_lost_from_vehicle[k]),
+                                 "refused": int(st.frames_refused_from_vehicle[k])},
             }
         rtt = None
         if self.opts.realtime and stats is not None and stats.round_trip_samples:
@@ -438,7 +479,7 @@ class SitlFlight:
                "ground_station": time.process_time()}
         walls = {"sim_bridge": stats.wall_s if stats else None, "onboard": st.wall_s}
         return {
-            "real_time_factor": self.flight_s / wall if wall > 0 else None,
+            "real_time_factor": self._tracked_s / wall if wall > 0 else None,
             "mode": "realtime" if self.opts.realtime else "lockstep",
             "mavlink": mavlink,
             "setpoint_chunks": uploader.counters.as_dict(),
@@ -446,11 +487,11 @@ class SitlFlight:
             "cpu_s": cpu,
             "cpu_share": {k: (cpu[k] / walls[k] if walls.get(k) else None) for k in walls},
             "lockstep_resends": int(stats.resends) if stats else None,
-            "faults": self._fault_figures(stats, st),
+            "faults": self._fault_figures(stats, st, self.link.cuts),
         }
 
     @staticmethod
-    def _fault_figures(stats: Any, st: Any) -> dict[str, Any]:
+    def _fault_figures(stats: Any, st: Any, link_cuts: list[tuple[float, float | None]]) -> dict[str, Any]:
         """What the [faults] did: each faulty radio's frames, ticks flown on held telemetry, refused chunks."""
         radios = {}
         if stats is not None:
@@ -458,5 +499,7 @@ class SitlFlight:
                 radios[name] = {"passed": int(stats.radio_passed[i]), "dropped": int(stats.radio_dropped[i]),
                                 "delayed": int(stats.radio_delayed[i]), "duplicated": int(stats.radio_duplicated[i])}
         return {"radio": radios, "telemetry_held_ticks": [int(x) for x in st.telemetry_held],
-                "chunks_refused": int(st.chunks_refused), "failsafe": st.failsafe or None,
+                "ground_link_cuts": [list(cut) for cut in link_cuts],
+                "chunks_refused": int(st.chunks_refused), "odometry_refused": int(st.odometry_refused),
+                "acks_ignored": int(st.acks_ignored), "failsafe": st.failsafe or None,
                 "bridge_free_running": bool(stats.free_running) if stats is not None else None}
