@@ -34,6 +34,7 @@ def pymavlink_parser(key: bytes | None):
 
 
 def test_frames_we_sign_pass_pymavlink_s_check_and_frames_it_signs_pass_ours():
+    before = now_units()
     link = mav.UdpLink(200, 191, ("127.0.0.1", 0), key=KEY, link_id=4)
     try:
         ours = [link.pack(mav.attitude_target(1, 1000, [1.0, 0.0, 0.0, 0.0], 0.5)),  # our packer
@@ -45,7 +46,7 @@ def test_frames_we_sign_pass_pymavlink_s_check_and_frames_it_signs_pass_ours():
         (msg,) = parser.parse_buffer(frame)
         assert msg.get_type() != "BAD_DATA" and msg._signed and frame[-SIGNATURE_BYTES] == 4
     stamps = [int.from_bytes(f[-12:-6], "little") for f in ours]
-    assert stamps[1] > stamps[0] >= now_units() - 100  # the link's one clock, growing
+    assert stamps[1] > stamps[0] >= before  # the link's one clock, growing, from the wall clock on
 
     sender = mav.mavlink2.MAVLink(None, srcSystem=7, srcComponent=1)
     sender.signing.secret_key, sender.signing.sign_outgoing, sender.signing.timestamp = KEY, True, now_units()

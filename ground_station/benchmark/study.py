@@ -70,5 +70,9 @@ def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) ->
             runs.extend(seed_runs)
             if progress is not None:
                 progress(1)
+        # let the workers exit on their own: the exit's terminate() can race the pool's refilling of a worker
+        # after its one task, and the new worker then waits forever on a queue lock its killed peer held
+        pool.close()
+        pool.join()
     order = {name: i for i, name in enumerate(spec.variants + spec.peers)}
     return sorted(runs, key=lambda r: (order[r["planner"]], r["seed"]))
