@@ -222,3 +222,35 @@ def test_integer_parameters_and_no_uniform_component_run(quick_mission: Mission)
     from ground_station.planning import search
 
     assert len(search.search.signatures) == 1, "an int parameter must not compile a second kernel"
+
+
+def test_the_obstacle_densities_are_the_worlds_drawn_once_and_each_seed_stays_reproducible(quick_mission: Mission):
+    """The densities cost setup, not search: estimated once per world and process from their own stream, so a seed's
+    search is the same bit for bit whichever seeds ran before it in the process."""
+    from ground_station.planning.sampling import DENSITY_SEED, Regions, world_densities
+
+    world, params = quick_mission.world, quick_mission.spec.planner
+    regions = Regions(world.lower, world.upper, params.regions)
+    fresh = Regions(world.lower, world.upper, params.regions).estimate_density(
+        lambda x: world.clearance(x) <= 0.0, params.density_samples, np.random.default_rng(DENSITY_SEED))
+    first = world_densities(world, regions, params.density_samples)
+    assert np.array_equal(first, fresh) and world_densities(world, regions, params.density_samples) is first
+    alone = make_planner(quick_mission, params, seed=3).run(3000)
+    make_planner(quick_mission, params, seed=7).run(3000)
+    again = make_planner(quick_mission, params, seed=3).run(3000)
+    assert np.array_equal(alone.waypoints, again.waypoints) and alone.metrics["nodes"] == again.metrics["nodes"]
+    assert np.array_equal(make_planner(quick_mission, params, seed=7).regions.density, first)  # every seed's
+
+
+def test_a_study_seed_gives_each_planner_the_same_result_in_any_run_order():
+    from ground_station.benchmark.study import StudySpec, run_seed
+
+    spec = StudySpec(MISSIONS / "quick_small.toml", seeds=1, budget=3000, time_limit_s=10.0)
+    ahead = {r["planner"]: r for r in run_seed(spec, 4)}
+    behind = {r["planner"]: r for r in run_seed(dataclasses.replace(spec, variants=spec.variants[::-1]), 4)}
+    for name, run in ahead.items():
+        other = behind[name]
+        assert np.array_equal(run["waypoints"], other["waypoints"]), name
+        untimed = [k for k, v in run.items() if not k.endswith("_s") and k != "iterations_per_s"
+                   and not isinstance(v, np.ndarray) and k != "tree"]
+        assert {k: run[k] for k in untimed} == {k: other[k] for k in untimed}, name

@@ -48,6 +48,7 @@ def summarize(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
             "success_rate": len(ok) / len(rs),
             "t_first_median_s": _median([r["t_first_s"] for r in ok]),
             "t_first_mean_s": _mean([r["t_first_s"] for r in ok]),
+            "setup_median_s": _median([r["setup_s"] for r in rs if r.get("setup_s") is not None]),
             "t_first_penalized_median_s": penalized_median([r["t_first_s"] if r["success"] else None for r in rs]),
             "effective_sampling_ratio": _mean(esr),
             "path_length_m_mean": _mean([r["path_length_m"] for r in ok]),
@@ -75,14 +76,16 @@ def _fmt(v: Any, digits: int = 2) -> str:
 
 def markdown_table(summary: dict[str, dict[str, Any]], straight: float) -> str:
     """The study's table in markdown (one row per planner)."""
-    head = ("| planner | success | eff. sampling ratio | T_first median (s) | T_first mean (s) | path length mean (m) "
+    head = ("| planner | success | eff. sampling ratio | T_first median (s) | T_first mean (s) | setup median (ms) "
+            "| path length mean (m) "
             "| path length pen. median (m) | path / straight line | turning mean (rad) | turning pen. median (rad) "
             "| collision checks median | it/s median |")
-    rows = [head, "|" + "---|" * 12]
+    rows = [head, "|" + "---|" * 13]
     for name, s in summary.items():
         ratio = s["path_length_m_mean"] / straight if s["path_length_m_mean"] is not None else None
         rows.append(f"| {name} | {100 * s['success_rate']:.0f} % | {_fmt(s['effective_sampling_ratio'], 3)} "
                     f"| {_fmt(s['t_first_median_s'], 3)} | {_fmt(s['t_first_mean_s'], 3)} "
+                    f"| {_fmt(None if s['setup_median_s'] is None else 1e3 * s['setup_median_s'], 2)} "
                     f"| {_fmt(s['path_length_m_mean'])} | {_fmt(s['path_length_m_penalized_median'])} "
                     f"| {_fmt(ratio, 3)} | {_fmt(s['turning_angle_sum_mean'])} "
                     f"| {_fmt(s['turning_angle_sum_penalized_median'])} | {_fmt(s['collision_checks_median'], 0)} "

@@ -2,7 +2,9 @@
 
 Each task is one seed in a fresh worker process (`maxtasksperchild=1`), because OMPL
 seeds once per process. Our planners stop at the first solution (like the OMPL peers)
-unless `anytime` is set, under the same time cap.
+unless `anytime` is set, under the same time cap. Before timing, each worker runs every
+variant briefly once, so no planner pays the process's first-call costs for the others
+(measured: 1 to 1.4 ms for whichever ran first) and the run order does not rank them.
 """
 
 from __future__ import annotations
@@ -17,6 +19,9 @@ from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS
 
 from ..planning import make_planner, warm_up
+
+WARM_UP_SEED = 2**31 - 1  # a seed no study uses: the warm-up's search does not touch the timed ones
+WARM_UP_ITERATIONS = 50
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,8 @@ def run_seed(spec: StudySpec, seed: int) -> list[dict[str, Any]]:
     mission.world.prepare_queries()  # before any timing: every planner and peer meets the same world
     params = dataclasses.replace(mission.spec.planner, stop_at_first=not spec.anytime,
                                  time_limit_s=spec.time_limit_s, max_iterations=spec.budget)
+    for variant in spec.variants:  # each planner's first call in a process pays a one-time cost: not timed
+        make_planner(mission, params, seed=WARM_UP_SEED, variant=variant).run(WARM_UP_ITERATIONS)
     runs: list[dict[str, Any]] = []
     for variant in spec.variants:
         result = make_planner(mission, params, seed=seed, variant=variant).run(spec.budget)

@@ -13,8 +13,9 @@ search kernel draws every sample through them, from the inlined PCG64 stream of 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
-from typing import Callable, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -73,6 +74,21 @@ class Regions:
     def mean_density(self) -> float:
         """rho_obs(X) of eq:eps_proj_Slambda: the mean of the subregion densities."""
         return float(self.density.mean())
+
+
+DENSITY_SEED = 20251  # the densities' Monte Carlo stream: a property of the world, the same for every search seed
+_densities: "weakref.WeakKeyDictionary[Any, dict[tuple, Array]]" = weakref.WeakKeyDictionary()
+
+
+def world_densities(world: Any, regions: Regions, samples: int) -> Array:
+    """rho_k^obs of `world` on this partition, estimated once per world and process from DENSITY_SEED's stream, so
+    every seed's search sees the same densities and pays for them once (their cost is setup, not search)."""
+    key = (tuple(regions.counts), tuple(regions.lower), tuple(regions.upper), samples)
+    cache = _densities.setdefault(world, {})
+    if key not in cache:
+        cache[key] = regions.estimate_density(lambda x: world.clearance(x) <= 0.0, samples,
+                                              np.random.default_rng(DENSITY_SEED)).copy()
+    return cache[key]
 
 
 @dataclass

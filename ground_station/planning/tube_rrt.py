@@ -32,7 +32,7 @@ from .extension import ExtensionParams, Superquadric
 from .node_grid import node_cell_size
 from .pcg64 import new_stream
 from .result import PlanResult, TreeSnapshot
-from .sampling import ActiveSampler, Regions, UniformSampler
+from .sampling import ActiveSampler, Regions, UniformSampler, world_densities
 from .tree import NO_PARENT, Tree
 
 
@@ -78,18 +78,17 @@ class TubeRRTStar:
         world.prepare_queries()
         warm_up()
         setup_start = time.perf_counter()
-        ss = np.random.SeedSequence(self.seed)
-        search_seq, density_seq = ss.spawn(2)
+        search_seq, _ = np.random.SeedSequence(self.seed).spawn(2)  # the second child drew the densities once
         self.stream = new_stream(search_seq)  # the search's PCG64, drawn inline by the kernel
         clear = [world.clearance_at(self.start), world.clearance_at(self.goal)]
         for name, p, c in (("start", self.start, clear[0]), ("goal", self.goal, clear[1])):
             if not c > self.r_min:
                 raise StartGoalError(f"{name} {p.tolist()} has clearance {c:.3f} m, not above the system radius "
                                      f"r_min = {self.r_min:.3f} m: move it away from obstacles and walls")
-        # Setup: the partition and its Monte Carlo densities (queries counted apart, time counted in T_first).
+        # Setup: the partition and its Monte Carlo densities, the world's own (drawn once per world and process
+        # from a fixed stream, sampling.world_densities; queries counted apart, time counted in T_first).
         self.regions = Regions(world.lower, world.upper, params.regions)
-        self.regions.estimate_density(lambda x: world.clearance(x) <= 0.0, params.density_samples,
-                                      np.random.default_rng(density_seq))
+        self.regions.density = world_densities(world, self.regions, params.density_samples)
         self.setup_queries = self.regions.k * params.density_samples
         self.cost_model = kernel.typed(CostModel, w_l=params.w_l, w_a=params.w_a if self.parts.composite_cost else 0.0,
                                        d_ref=params.d_ref, v_ref=params.v_ref, dt=params.dt)
