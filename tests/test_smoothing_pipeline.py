@@ -177,3 +177,10 @@ def test_tight_zigzag_tube_verified(paper_mission) -> None:
     res = smooth_path(paper_mission, *_path("paper_dense_cubes_raw"))
     assert res.verified and res.summary()["waypoint_continuity_residual"] < 1e-7
     _recheck_reference(paper_mission, res)
+
+
+def test_an_initial_shape_leaving_the_tube_gets_the_reference_corridor_at_the_first_attempt(paper_mission):
+    """A Stage I path (paper mission, seed 0 before the planner's densities became the world's) on which the
+    closed-form initial shape leaves the tube by up to 3.5 m: its own balls made the first SOCP infeasible."""
+    res = smooth_path(paper_mission, *_path("paper_shape_leaves_tube"))
+    assert res.verified and len(res.attempts) == 1 and res.attempts[0].socp.status == "optimal"

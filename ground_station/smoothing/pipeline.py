@@ -259,8 +259,10 @@ def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations
     reference = chord_progress(knots, seg, tau, n, r)
     p0 = init.evaluate(times)
     room = (mission.world.clearance(reference) - mission.r_min, mission.world.clearance(p0) - mission.r_min)
+    # an initial shape that leaves the tube somewhere gets the balls of the stop-at-knots reference from the start:
+    # the default rule's balls then pin it out of reach (paper mission: infeasible at the first attempt before)
     centres, radii = assign_balls(corridor, reference, p0, room, seg, tau, _MIN_BALL_ROOM,
-                                  params.corridor_margin, conservative)
+                                  params.corridor_margin, conservative or bool(np.any(room[1] < 0.0)))
     att = level_reference(times, np.deg2rad(params.reference_yaw_deg))
     inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
                      corridor_centres=centres, corridor_radii=radii,
