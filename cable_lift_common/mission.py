@@ -9,7 +9,9 @@ Frame: ENU world (z up).
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -40,6 +42,21 @@ Vec3 = tuple[float, float, float]
 
 PAPER_PAYLOAD_INERTIA: Vec3 = (0.6875, 0.59375, 0.78333)
 PAPER_UAV_INERTIAS: tuple[Vec3, ...] = ((0.065, 0.030, 0.100), (0.052, 0.035, 0.095), (0.045, 0.048, 0.075))
+
+# Ceilings checked at load (each sizes work or memory; the shipped missions are far below them):
+MAX_OBSTACLES = 10_000  # explicit boxes plus forest cubes: the clearance grid and fcl hold one object each
+MAX_UAVS = 16  # the allocation, the SOCP and the SITL carry one cable each; the paper flies three
+MIN_SPEED = 0.01  # m/s, v_max: a slower flight lasts hours and its sampled reference grows as 1 / v_max
+MIN_ACCEL = 0.01  # m/s^2, a_max, for the same reason (the speed ramps take v_max / a_max)
+MAX_SPEED, MAX_ACCEL = 100.0, 100.0  # m/s, m/s^2: far beyond any cable-suspended payload
+MIN_GOAL_DISTANCE = 1e-3  # m: start and goal closer than this leave nothing to plan (Stage I divides by it)
+# A lower bound on the flight time (the straight line at v_max with its ramps, time_scale, settle time) sizes
+# the reference (duration x output rate samples), the simulation (duration / physics_dt steps) and Stage II
+# (duration / sample_interval samples); each gets a ceiling:
+MAX_FLIGHT_S = 3600.0  # an hour of flight
+MAX_REFERENCE_SAMPLES = 1_000_000  # ~40 floats each (state to snap, cable forces): ~320 MB
+MAX_PHYSICS_STEPS = 50_000_000  # ~10 us each: minutes of wall time
+MAX_SMOOTHER_SAMPLES = 10_000  # each adds a tension cone per cable and limit rows to the SOCP
 
 
 # ------------------------------------------------------------------ sections
@@ -83,7 +100,9 @@ class ObstaclesSpec:
     """Explicit boxes plus an optional seeded forest."""
 
     box: tuple[BoxSpec, ...] = param((), doc="explicit box obstacles ([[obstacles.box]] tables)",
-                                     hint="write each box as an [[obstacles.box]] table")
+                                     max_length=MAX_OBSTACLES,
+                                     hint=f"write each box as an [[obstacles.box]] table (at most {MAX_OBSTACLES}, "
+                                          "like a forest's count)")
     forest: ForestSpec | None = param(None, doc="seeded cube forest ([obstacles.forest])",
                                       hint="see README, 'Mission files'")
 
@@ -101,6 +120,7 @@ class PayloadSpec:
                               check=positive, hint="three positive edge lengths, e.g. [0.91, 1.03, 0.77]")
     attach_points: tuple[Vec3, ...] | None = param(
         None, doc="cable attach points rho_i in the payload frame, m; default: triangle on the top face",
+        max_length=MAX_UAVS,
         hint="three non-collinear points, e.g. [[0, 0.38, 0.39], [-0.33, -0.19, 0.39], [0.33, -0.19, 0.39]]")
 
 
@@ -128,7 +148,8 @@ class CablesSpec:
     """Cable lengths (one per UAV) and the radius used for collision checks."""
 
     lengths: tuple[float, ...] = param((0.75, 0.75, 0.75), doc="cable lengths l_i, m (Table III)",
-                                       check=positive, hint="one positive length per UAV, e.g. [0.75, 0.75, 0.75]")
+                                       check=positive, max_length=MAX_UAVS,
+                                       hint="one positive length per UAV, e.g. [0.75, 0.75, 0.75]")
     radius: float = param(0.005, doc="cable radius for collision checks, m", check=positive, hint="e.g. 0.005")
 
 
@@ -138,7 +159,7 @@ class SystemSpec:
 
     payload: PayloadSpec = param(factory=PayloadSpec, doc="[system.payload]", hint="see README")
     uav: tuple[UavSpec, ...] = param(factory=_paper_uavs, doc="[[system.uav]] tables, one per cable",
-                                     hint="write one [[system.uav]] table per UAV")
+                                     max_length=MAX_UAVS, hint="write one [[system.uav]] table per UAV")
     cables: CablesSpec = param(factory=CablesSpec, doc="[system.cables]", hint="see README")
 
 
@@ -146,8 +167,10 @@ class SystemSpec:
 class LimitsSpec:
     """Trajectory and tension limits (Section V of the paper)."""
 
-    v_max: float = param(2.0, doc="payload speed bound, m/s", check=positive, hint="e.g. 2.0")
-    a_max: float = param(1.0, doc="payload acceleration bound, m/s^2", check=positive, hint="e.g. 1.0")
+    v_max: float = param(2.0, doc="payload speed bound, m/s", check=in_range(MIN_SPEED, MAX_SPEED),
+                         hint="e.g. 2.0")
+    a_max: float = param(1.0, doc="payload acceleration bound, m/s^2", check=in_range(MIN_ACCEL, MAX_ACCEL),
+                         hint="e.g. 1.0")
     tension_min: float = param(1.0, doc="T_l, lower cable tension bound, N", check=non_negative, hint="e.g. 1.0")
     tension_max: float = param(35.0, doc="T_u, upper cable tension bound, N", check=positive, hint="e.g. 35")
     tilt_max_deg: float = param(22.0, doc="alpha_u, largest cable angle from vertical, deg",
@@ -230,22 +253,75 @@ class Mission:
             + lim.clearance_margin
 
 
+# The largest mission file read. The shipped missions are a few kB; the longest list allowed (10 000
+# explicit boxes, schema.MAX_LIST_LENGTH) is about 0.8 MB of TOML. Bigger files are refused before reading,
+# so a 50 MB file or a device is never read into memory.
+MAX_MISSION_BYTES = 1 << 20  # 1 MiB
+
+
+def read_mission_text(path: str | Path) -> str:
+    """The text of a mission file: a regular file of at most MAX_MISSION_BYTES, UTF-8 (a BOM is allowed).
+
+    The file is opened non-blocking and checked with fstat on the open descriptor, so a FIFO (which
+    would block open() and read() forever), a device (/dev/zero never ends) or a directory is refused
+    with a MissionError, and nothing swapped in between a check and the open can slip through."""
+    path = Path(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except FileNotFoundError:
+        raise MissionError(path, "", "file not found", "check the path; missions live in missions/*.toml") from None
+    except OSError as exc:
+        raise MissionError(path, "", f"cannot be read ({exc.strerror or exc})",
+                           "give a readable UTF-8 TOML file") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise MissionError(path, "", f"is not a regular file (it is {_file_kind(st.st_mode)})",
+                               "give the path of a mission .toml file, not a directory, pipe or device")
+        if st.st_size > MAX_MISSION_BYTES:
+            raise MissionError(path, "", f"is {st.st_size} bytes, more than the {MAX_MISSION_BYTES} bytes a "
+                               "mission may have", "no mission needs more than 1 MiB (10 000 boxes fit in "
+                               "less); use [obstacles.forest] for many cubes")
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            data = fh.read(MAX_MISSION_BYTES + 1)  # the file may grow after fstat
+    except OSError as exc:
+        raise MissionError(path, "", f"cannot be read ({exc.strerror or exc})",
+                           "give a readable UTF-8 TOML file") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > MAX_MISSION_BYTES:
+        raise MissionError(path, "", f"is more than the {MAX_MISSION_BYTES} bytes a mission may have",
+                           "no mission needs more than 1 MiB; use [obstacles.forest] for many cubes")
+    try:
+        return data.decode("utf-8-sig")  # utf-8-sig: a leading byte-order mark is dropped
+    except UnicodeDecodeError as exc:
+        raise MissionError(path, "", f"is not UTF-8 text ({exc.reason} at byte {exc.start})",
+                           "save the mission as UTF-8 TOML") from None
+
+
+def _file_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
 def load_mission(path: str | Path) -> Mission:
     """Read, validate and build a mission; raises MissionError on any broken rule."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(path, "", "file not found", "check the path; missions live in missions/*.toml") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MissionError(path, "", f"cannot be read ({exc})", "give a readable UTF-8 TOML file") from None
-    return mission_from_text(text, path)
+    return mission_from_text(read_mission_text(path), path)
 
 
 def mission_from_text(text: str, path: str | Path) -> Mission:
     """Validate and build a mission from its TOML text (a file's, or one stored in a run's log); `path` names
     it in errors."""
     path = Path(path)
+    if text.startswith("\ufeff"):  # a UTF-8 byte-order mark (text stored or read without utf-8-sig)
+        text = text[1:]
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -258,6 +334,7 @@ def mission_from_text(text: str, path: str | Path) -> Mission:
                            "arrays or tables deep") from None
     src = Source(str(path), text)
     spec = load_table(MissionSpec, raw, "", src)
+    _check_spec(spec, src)
     warnings: list[str] = []
     try:
         with np.errstate(all="raise"):
@@ -288,7 +365,10 @@ def _fmt(p: Array) -> str:
 
 
 # ------------------------------------------------------------------ builders
-def _box_rotation(b: BoxSpec, key: str, src: Source) -> Array:
+QUAT_UNIT_TOLERANCE = 1e-6  # |q| further from 1 than this is normalized with a warning
+
+
+def _box_rotation(b: BoxSpec, key: str, src: Source, warnings: list[str]) -> Array:
     if b.yaw_deg is not None and b.quat_wxyz is not None:
         raise src.error(key + ".quat_wxyz", "a box takes either yaw_deg or quat_wxyz, not both",
                         "remove one of the two keys")
@@ -296,6 +376,9 @@ def _box_rotation(b: BoxSpec, key: str, src: Source) -> Array:
         q = np.array(b.quat_wxyz)
         if not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
             raise src.error(key + ".quat_wxyz", "quaternion must be non-zero", "e.g. [1, 0, 0, 0] for no rotation")
+        if abs(np.linalg.norm(q) - 1.0) > QUAT_UNIT_TOLERANCE:
+            warnings.append(f"{src.path}: {key}.quat_wxyz: |q| = {np.linalg.norm(q):.6g}, not 1; it is normalized "
+                            "(the box is rotated by q / |q|)")
         return quat_wxyz_to_rot(q)
     if b.yaw_deg is not None:
         return rot_z(np.deg2rad(b.yaw_deg))
@@ -333,7 +416,8 @@ def _build_world(spec: MissionSpec, src: Source, warnings: list[str]) -> World:
     boxes = []
     for i, b in enumerate(spec.obstacles.box):
         key = f"obstacles.box[{i}]"
-        boxes.append(Box(center=np.array(b.center), size=np.array(b.size), rotation=_box_rotation(b, key, src)))
+        boxes.append(Box(center=np.array(b.center), size=np.array(b.size),
+                         rotation=_box_rotation(b, key, src, warnings)))
     f = spec.obstacles.forest
     if f is not None:
         if f.size_min > f.size_max:
@@ -351,6 +435,15 @@ def _build_world(spec: MissionSpec, src: Source, warnings: list[str]) -> World:
                             "not fit outside the keep-out spheres (lower keep_out or count).")
         boxes.extend(forest)
     return World(lower, upper, boxes)
+
+
+def _check_obstacle_count(spec: MissionSpec, src: Source) -> None:
+    f = spec.obstacles.forest
+    total = len(spec.obstacles.box) + (f.count if f is not None else 0)
+    if total > MAX_OBSTACLES:
+        raise src.error("obstacles.forest.count", f"{len(spec.obstacles.box)} boxes plus {f.count if f else 0} "
+                        f"forest cubes make {total} obstacles, more than {MAX_OBSTACLES}",
+                        f"keep boxes plus forest cubes at most {MAX_OBSTACLES} (the clearance grid holds each)")
 
 
 def _inertia_matrix(diag: Vec3, products: Vec3) -> Array:
@@ -445,6 +538,7 @@ def _check_mission(m: Mission, src: Source) -> None:
                             f"{i + 1} ({f:.2f} N = m_i g + its cable tension)",
                             f"raise max_thrust above {f:.2f} N (about twice is sensible)")
     _check_faults(m, src)
+    _check_cables(m, src)
     r_min = m.r_min
     points = [("start", m.start), ("goal", m.goal)]
     if m.spec.tracking.start is not None:
@@ -464,6 +558,94 @@ def _check_mission(m: Mission, src: Source) -> None:
                             f"{r_min:.3f} m", "move the point away from obstacles and walls by at least "
                             f"{r_min - c:.3f} m, or raise obstacles.forest.keep_out")
 
+
+
+def _check_spec(spec: MissionSpec, src: Source) -> None:
+    """Rules across keys that need no world or system: checked before either is built (forests take time)."""
+    _check_obstacle_count(spec, src)
+    if float(np.linalg.norm(np.subtract(spec.goal, spec.start))) < MIN_GOAL_DISTANCE:
+        raise src.error("goal", f"{_fmt(np.array(spec.goal))} is the start (closer than {MIN_GOAL_DISTANCE} m): "
+                        "there is nothing to plan", "move the goal away from the start")
+    sm = spec.smoother
+    if sm.poly_degree < 2 * sm.derivative_order - 1:
+        raise src.error("smoother.poly_degree", f"n = {sm.poly_degree} is below 2 r - 1 = "
+                        f"{2 * sm.derivative_order - 1} (r = smoother.derivative_order = {sm.derivative_order})",
+                        f"raise poly_degree to at least {2 * sm.derivative_order - 1} or lower derivative_order")
+    _check_rates(spec, src)
+    _check_flight_size(spec, src)
+
+
+def _whole_ratio(long: float, short: float) -> int | None:
+    """long / short as a positive integer, None when the periods do not nest (the SITL's rule, same tolerance)."""
+    k = int(round(long / short))
+    return k if k >= 1 and abs(k * short - long) <= 1e-9 * long else None
+
+
+def _check_rates(spec: MissionSpec, src: Source) -> None:
+    """Physics step | attitude period | controller period | telemetry periods, each a whole multiple."""
+    sim, ctl, rt = spec.simulation, spec.controller, spec.runtime
+    k_att = _whole_ratio(1.0 / sim.attitude_rate_hz, sim.physics_dt)
+    if k_att is None:
+        raise src.error("simulation.attitude_rate_hz", f"the attitude period 1/{sim.attitude_rate_hz:g} s is not "
+                        f"a whole number of physics steps (physics_dt = {sim.physics_dt:g} s)",
+                        "make 1 / attitude_rate_hz a multiple of simulation.physics_dt, e.g. 500 Hz with 0.001 s")
+    if _whole_ratio(1.0 / ctl.rate_hz, k_att * sim.physics_dt) is None:
+        raise src.error("controller.rate_hz", f"the controller period 1/{ctl.rate_hz:g} s is not a whole number "
+                        f"of attitude periods (simulation.attitude_rate_hz = {sim.attitude_rate_hz:g})",
+                        "make attitude_rate_hz a multiple of controller.rate_hz, e.g. 100 Hz with 500 Hz")
+    for key, rate in (("runtime.gcs_rate_hz", rt.gcs_rate_hz), ("runtime.telemetry_rate_hz", rt.telemetry_rate_hz)):
+        if rate is not None and _whole_ratio(1.0 / rate, 1.0 / ctl.rate_hz) is None:
+            raise src.error(key, f"{rate:g} Hz does not divide the controller rate {ctl.rate_hz:g} Hz",
+                            "give a rate that divides controller.rate_hz, e.g. 10 Hz with 100 Hz")
+
+
+def _check_flight_size(spec: MissionSpec, src: Source) -> None:
+    """A lower bound on the flight time, and the reference, simulation and Stage II sizes it implies."""
+    lim, sm, sim = spec.limits, spec.smoother, spec.simulation
+    d = float(np.linalg.norm(np.subtract(spec.goal, spec.start)))
+    ramp = lim.v_max**2 / lim.a_max  # distance of the speed-up and slow-down ramps together
+    t_line = d / lim.v_max + lim.v_max / lim.a_max if d >= ramp else 2.0 * np.sqrt(d / lim.a_max)
+    t_ref = t_line * sm.time_scale  # the straight line flown at the limits: every path takes at least this
+    t_flight = t_ref + sim.settle_time_s
+    what = (f"the straight line from start to goal ({d:.4g} m) at v_max = {lim.v_max:g} m/s, a_max = "
+            f"{lim.a_max:g} m/s^2 takes at least {t_ref:.4g} s")
+    if t_flight > MAX_FLIGHT_S:
+        raise src.error("limits.v_max", f"{what}, {t_flight:.4g} s with the settle time: more than the "
+                        f"{MAX_FLIGHT_S:g} s a mission may fly", "raise v_max or a_max, lower smoother.time_scale "
+                        "or simulation.settle_time_s, or bring the goal closer")
+    samples = t_ref * sm.output_rate_hz
+    if samples > MAX_REFERENCE_SAMPLES:
+        raise src.error("smoother.output_rate_hz", f"{what}: at {sm.output_rate_hz:g} Hz the reference has at "
+                        f"least {samples:.3g} samples, more than {MAX_REFERENCE_SAMPLES:g}",
+                        "lower output_rate_hz (the controller rate is enough) or shorten the flight")
+    steps = t_flight / sim.physics_dt
+    if steps > MAX_PHYSICS_STEPS:
+        raise src.error("simulation.physics_dt", f"{what}: with the settle time that is at least {steps:.3g} "
+                        f"physics steps of {sim.physics_dt:g} s, more than {MAX_PHYSICS_STEPS:g}",
+                        "raise physics_dt (0.001 s is the measured choice) or shorten the flight")
+    n_samples = max(t_ref / sm.sample_interval_s, d / sm.sample_spacing)
+    if n_samples > MAX_SMOOTHER_SAMPLES:
+        key = "smoother.sample_spacing" if d / sm.sample_spacing >= t_ref / sm.sample_interval_s \
+            else "smoother.sample_interval_s"
+        raise src.error(key, f"Stage II would need at least {n_samples:.3g} samples along the {d:.4g} m from "
+                        f"start to goal ({t_ref:.4g} s), more than {MAX_SMOOTHER_SAMPLES}",
+                        "raise smoother.sample_spacing or sample_interval_s, or bring the goal closer")
+
+
+def _check_cables(m: Mission, src: Source) -> None:
+    """Each UAV, hovering on its vertical cable above its attach point, lies outside the payload box."""
+    half = m.system.payload_size / 2.0
+    for i, (rho, l_i, uav) in enumerate(zip(m.system.attach_points, m.system.cable_lengths, m.system.uavs)):
+        b = uav.bounding_radius
+        e2 = float(np.sum(np.maximum(np.abs(rho[:2]) - half[:2], 0.0) ** 2))  # attach point beside the box
+        if e2 >= b * b:
+            continue
+        need = float(half[2] - rho[2] + np.sqrt(b * b - e2))  # the UAV's bounding sphere clears the top face
+        if l_i < need:
+            raise src.error("system.cables.lengths", f"cable {i + 1} is {l_i:g} m, shorter than the {need:.3f} m "
+                            f"that puts UAV {i + 1} (bounding radius {b:.3f} m) outside the payload box "
+                            f"{_fmt(m.system.payload_size)} when it hovers above its attach point",
+                            f"make every cable at least {need:.3f} m long, or attach it higher")
 
 
 def _check_faults(m: Mission, src: Source) -> None:

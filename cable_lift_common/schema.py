@@ -18,6 +18,20 @@ from typing import Any, Callable
 
 Check = Callable[[Any], str | None]  # returns the broken rule, or None when fine
 MAX_MAGNITUDE = 1e9  # no quantity in a mission (m, s, kg, N, deg) is larger; bigger ones overflow the models
+# Longest list a mission may hold unless its field says less (`max_length`): the obstacle cap (10 000 boxes,
+# ~1 MB of TOML). Checked before the elements are converted, so a million-element list costs no time.
+MAX_LIST_LENGTH = 10_000
+MAX_ECHO = 80  # a value echoed into a message is cut to about this many characters
+
+
+def short(value: Any, limit: int = MAX_ECHO) -> str:
+    """repr(value), cut to about `limit` characters (a million-element list is not echoed whole)."""
+    if isinstance(value, (list, tuple, dict)) and len(value) > limit:  # do not build a huge repr to cut it
+        head = list(value)[:limit] if not isinstance(value, dict) else list(value.items())[:limit]
+        text = repr(head)
+        return text[: limit - 3] + f"... ({len(value)} elements)"
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 class MissionError(Exception):
@@ -40,9 +54,12 @@ class MissionError(Exception):
 # ------------------------------------------------------------------ fields
 def param(default: Any = dataclasses.MISSING, *, doc: str, check: Check | None = None,
           hint: str = "", length: int | None = None, choices: tuple[str, ...] | None = None,
-          factory: Callable[[], Any] | None = None) -> Any:
-    """A mission field: its default, what it means, the rule it must satisfy and a hint."""
-    meta = {"doc": doc, "check": check, "hint": hint, "length": length, "choices": choices}
+          factory: Callable[[], Any] | None = None, max_length: int | None = None) -> Any:
+    """A mission field: its default, what it means, the rule it must satisfy and a hint.
+
+    `max_length` caps a variable-length list (default MAX_LIST_LENGTH)."""
+    meta = {"doc": doc, "check": check, "hint": hint, "length": length, "choices": choices,
+            "max_length": max_length}
     if factory is not None:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)
@@ -95,37 +112,85 @@ class Source:
     text: str = ""
 
     def line_of(self, keypath: str) -> int | None:
-        """Best-effort line of `a.b[2].c` in the TOML text (None when not found)."""
-        parts = re.findall(r"([^.\[\]]+)(?:\[(\d+)\])?", keypath)
-        if not parts or not self.text:
+        """Best-effort line of `a.b[2].c` in the TOML text (None when not found).
+
+        Scans the lines as TOML does: table headers ([a.b], [[a.b]] counted per parent element), dotted and
+        quoted keys (a.b = 1, "b" = 1, 'b' = 1), skipping multi-line strings. The key's own line wins; else the
+        line of the key whose value holds the target (an inline table or an array element); else the header
+        of the table that holds it (a missing key)."""
+        if not self.text or not keypath:
             return None
-        *tables, (leaf, _) = parts
-        header = ".".join(name for name, _ in tables)
-        index = int(tables[-1][1]) if tables and tables[-1][1] else None
-        current, seen = "", -1
-        lines = self.text.splitlines()
-        for number, raw in enumerate(lines, start=1):
-            line = raw.strip()
-            m = re.match(r"^\[\[\s*([^\]]+?)\s*\]\]", line) or re.match(r"^\[\s*([^\]]+?)\s*\]", line)
-            if m:
-                current = m.group(1).replace(" ", "")
-                if line.startswith("[[") and current == header:
-                    seen += 1
+        current: list[str] = []  # the current table, as path parts with element indices ("box[2]")
+        counts: dict[str, int] = {}  # array-of-tables path -> elements seen
+        best: tuple[int, int] | None = None  # (prefix length, line) of the closest container found
+        in_string: str | None = None
+        for number, raw in enumerate(self.text.splitlines(), start=1):
+            if in_string is not None:
+                if raw.count(in_string) % 2 == 1:
+                    in_string = None
                 continue
-            if re.match(rf"^{re.escape(leaf)}\s*=", line) or re.match(rf"^\"{re.escape(leaf)}\"\s*=", line):
-                if current == header and (index is None or seen == index):
+            line = raw.strip()
+            header = _HEADER.match(line)
+            if header:
+                names = _key_parts(header.group(2))
+                if names is None:
+                    continue
+                current = []
+                for name in names[:-1]:
+                    path = _dotted(current + [name])
+                    current.append(f"{name}[{counts[path] - 1}]" if path in counts else name)
+                path = _dotted(current + [names[-1]])
+                if header.group(1) == "[[":
+                    counts[path] = counts.get(path, 0) + 1
+                    current.append(f"{names[-1]}[{counts[path] - 1}]")
+                else:
+                    current.append(f"{names[-1]}[{counts[path] - 1}]" if path in counts else names[-1])
+                full = _dotted(current)
+                if path == keypath:  # the table (or the first element of the array of tables) itself
                     return number
-            if not header and re.match(rf"^{re.escape(leaf)}\s*=", line) and current == "":
-                return number
-        # fall back to the table header itself
-        for number, raw in enumerate(lines, start=1):
-            if re.match(rf"^\[+\s*{re.escape(keypath)}\s*\]+", raw.strip()):
-                return number
-        return None
+            else:
+                m = _KEY.match(line)
+                if not m:
+                    continue
+                names = _key_parts(m.group(1))
+                if names is None:
+                    continue
+                full = _dotted(current + names)
+                value = line[m.end():]
+                for quote in ('"""', "'''"):
+                    if value.count(quote) % 2 == 1:
+                        in_string = quote
+                        break
+                if full == keypath:
+                    return number
+            if keypath.startswith(full) and keypath[len(full):len(full) + 1] in (".", "["):
+                if best is None or len(full) > best[0] or (len(full) == best[0] and not header):
+                    best = (len(full), number)
+            elif header and full == keypath:
+                best = (len(full), number)
+        return best[1] if best else None
 
     def error(self, key: str, rule: str, hint: str) -> MissionError:
         """A MissionError for `key`, with its line when the text shows it."""
         return MissionError(self.path, key, rule, hint, self.line_of(key) if key else None)
+
+
+_HEADER = re.compile(r"^(\[\[|\[)\s*(.+?)\s*\]\]?\s*(#.*)?$")
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"(?:[^"\\]|\\.)*"|'[^']*')"""
+_KEY = re.compile(rf"^({_KEY_PART}(?:\s*\.\s*{_KEY_PART})*)\s*=")
+_ONE_PART = re.compile(_KEY_PART)
+
+
+def _key_parts(text: str) -> list[str] | None:
+    """The parts of a (dotted, maybe quoted) TOML key, unquoted; None when it is not one."""
+    parts = []
+    for piece in re.findall(rf"{_KEY_PART}", text):
+        parts.append(piece[1:-1] if piece[:1] in "\"'" else piece)
+    return parts or None
+
+
+def _dotted(parts: list[str]) -> str:
+    return ".".join(parts)
 
 
 # ---------------------------------------------------------------- loading
@@ -156,7 +221,8 @@ def load_table(cls: type, table: Any, keypath: str, src: Source) -> Any:
         if check is not None and values[name] is not None:
             broken = check(values[name])
             if broken:
-                raise src.error(kp, f"{broken} (got {table[name]!r})", f.metadata.get("hint") or f.metadata.get("doc", ""))
+                raise src.error(kp, f"{broken} (got {short(table[name])})",
+                                f.metadata.get("hint") or f.metadata.get("doc", ""))
     return cls(**values)
 
 
@@ -173,38 +239,43 @@ def _convert(tp: Any, value: Any, kp: str, meta: dict, src: Source) -> Any:
         return load_table(tp, value, kp, src)
     if origin is tuple:
         if not isinstance(value, list):
-            raise src.error(kp, f"must be a list (got {type(value).__name__} {value!r})", hint)
+            raise src.error(kp, f"must be a list (got {type(value).__name__} {short(value)})", hint)
         if len(args) == 2 and args[1] is Ellipsis:
             length = meta.get("length")
             if length is not None and len(value) != length:
                 raise src.error(kp, f"must have {length} elements (got {len(value)})", hint)
-            return tuple(_convert(args[0], v, f"{kp}[{i}]", {**meta, "length": None, "check": None}, src)
+            most = meta.get("max_length") or MAX_LIST_LENGTH
+            if len(value) > most:
+                raise src.error(kp, f"must have at most {most} elements (got {len(value)})", hint)
+            inner_meta = {**meta, "length": None, "check": None, "max_length": None}
+            return tuple(_convert(args[0], v, f"{kp}[{i}]", inner_meta, src)
                          for i, v in enumerate(value))
         if len(value) != len(args):
             raise src.error(kp, f"must have {len(args)} elements (got {len(value)})", hint)
         return tuple(_convert(a, v, f"{kp}[{i}]", meta, src) for i, (a, v) in enumerate(zip(args, value)))
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise src.error(kp, f"must be a number (got {type(value).__name__} {value!r})", hint)
+            raise src.error(kp, f"must be a number (got {type(value).__name__} {short(value)})", hint)
         if value != value or abs(value) > MAX_MAGNITUDE:
-            raise src.error(kp, f"must be a finite number of at most {MAX_MAGNITUDE:g} in size (got {value!r})", hint)
+            raise src.error(kp, f"must be a finite number of at most {MAX_MAGNITUDE:g} in size "
+                            f"(got {short(value)})", hint)
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise src.error(kp, f"must be an integer (got {type(value).__name__} {value!r})", hint)
+            raise src.error(kp, f"must be an integer (got {type(value).__name__} {short(value)})", hint)
         if abs(value) > MAX_MAGNITUDE:
-            raise src.error(kp, f"must be at most {MAX_MAGNITUDE:g} in size (got {value!r})", hint)
+            raise src.error(kp, f"must be at most {MAX_MAGNITUDE:g} in size (got {short(value)})", hint)
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise src.error(kp, f"must be true or false (got {value!r})", hint)
+            raise src.error(kp, f"must be true or false (got {short(value)})", hint)
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise src.error(kp, f"must be a string (got {type(value).__name__} {value!r})", hint)
+            raise src.error(kp, f"must be a string (got {type(value).__name__} {short(value)})", hint)
         choices = meta.get("choices")
         if choices and value not in choices:
-            raise src.error(kp, f"must be one of {', '.join(choices)} (got {value!r})", hint)
+            raise src.error(kp, f"must be one of {', '.join(choices)} (got {short(value)})", hint)
         return value
     raise TypeError(f"schema type {tp!r} at {kp} is not supported")  # programming error
 

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..schema import non_negative, param, positive
+from ..schema import in_range, non_negative, param, positive
+
+# The controller period must be a whole number of attitude periods (checked when the mission loads); above
+# 1 kHz the centralized loop cannot keep up with its allocation and setpoint traffic, below 1 Hz it cannot fly.
+MIN_RATE_HZ, MAX_RATE_HZ = 1.0, 1000.0
 
 
 @dataclass(frozen=True)
 class ControllerParams:
     """Gains of the payload and cable loops (accelerations per unit error) and the onboard loop rate."""
 
-    rate_hz: float = param(100.0, doc="centralized controller rate, Hz", check=positive, hint="e.g. 100")
+    rate_hz: float = param(100.0, doc="centralized controller rate, Hz", check=in_range(MIN_RATE_HZ, MAX_RATE_HZ),
+                         hint="e.g. 100; its period must be a whole number of attitude periods")
     k_x: float = param(4.0, doc="payload position gain, 1/s^2 (times m0)", check=positive, hint="e.g. 4")
     k_v: float = param(4.0, doc="payload velocity gain, 1/s (times m0)", check=positive, hint="e.g. 4")
     k_i: float = param(1.0, doc="payload position integral gain, 1/s^3 (times m0); 0 turns it off",

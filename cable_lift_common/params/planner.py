@@ -12,6 +12,15 @@ from ..schema import at_least, in_range, param, positive, probability
 
 VARIANTS = ("enhanced", "stube", "aetube", "tube")
 
+# Ceilings on the sizes that set the planner's work and memory, checked when the mission loads:
+MAX_REGIONS_PER_AXIS = 100  # lattice generators per axis (the study uses 10 x 10 x 3)
+MAX_REGIONS = 100_000  # K = n_x n_y n_z: the sampler keeps Beta state per region (K x a few floats)
+MAX_DENSITY_SAMPLES = 1000  # Monte Carlo clearance queries per region, K x samples in all
+MAX_DENSITY_QUERIES = 2_000_000  # K x density_samples clearance queries at load of the planner: about 1-2 s
+MAX_PULLBACK_TRIES = 30  # each try halves the step: after 30 it is 1e-9 of epsilon_0, below any clearance
+MAX_CERTIFY_DEPTH = 16  # 2^depth balls per edge: 65 536 centres and clearances (about 2 MB of scratch)
+MAX_ITERATIONS = 10_000_000  # a tree node per iteration (~100 B): at most about 1 GB
+
 
 @dataclass(frozen=True)
 class PlannerParams:
@@ -22,7 +31,7 @@ class PlannerParams:
     seed: int = param(0, doc="random seed; same mission + seed gives the same path bit for bit",
                       check=at_least(0), hint="use a non-negative integer")
     max_iterations: int = param(20000, doc="iteration budget (the 50-seed study's, docs/benchmarks.md)",
-                                check=at_least(1), hint="e.g. 20000")
+                                check=in_range(1, MAX_ITERATIONS), hint="e.g. 20000")
     time_limit_s: float = param(30.0, doc="wall-time cap, s", check=positive, hint="e.g. 30")
     stop_at_first: bool = param(True, doc="stop at the first solution; false: anytime, refine to the budget",
                                 hint="true or false")
@@ -46,9 +55,12 @@ class PlannerParams:
     d_ref: float = param(2.3, doc="length normalization, m (Table I)", check=positive, hint="e.g. 2.3")
     regions: tuple[int, int, int] = param(
         (10, 10, 3), doc="Voronoi generators: a regular n_x x n_y x n_z lattice, K = product (not in the paper)",
-        check=positive, hint="three positive integers, e.g. [10, 10, 3]")
+        check=lambda v: positive(v) or in_range(1, MAX_REGIONS_PER_AXIS)(max(v)) or (
+            None if v[0] * v[1] * v[2] <= MAX_REGIONS else f"must have at most {MAX_REGIONS} regions in all"),
+        hint=f"three positive integers of at most {MAX_REGIONS_PER_AXIS} each and product at most {MAX_REGIONS}, "
+             "e.g. [10, 10, 3]")
     density_samples: int = param(16, doc="Monte Carlo samples per subregion for rho_k^obs (not in the paper)",
-                                 check=at_least(1), hint="e.g. 16")
+                                 check=in_range(1, MAX_DENSITY_SAMPLES), hint="e.g. 16")
     r_max: float = param(5.0, doc="cap on a node's tube radius, m (not in the paper)", check=positive,
                          hint="e.g. 5")
     gamma: float = param(1.0, doc="gamma of the near radius r_n (Appendix A; not given)", check=positive,
@@ -58,9 +70,10 @@ class PlannerParams:
     min_step_fraction: float = param(0.1, doc="shortest pulled-back step, as a fraction of epsilon_0 (not in "
                                      "the paper)", check=in_range(0.0, 1.0, open_lo=True), hint="e.g. 0.1")
     pullback_tries: int = param(3, doc="how often the tube core halves a step whose new centre is blocked "
-                                "(not in the paper)", check=at_least(0), hint="e.g. 3")
+                                "(not in the paper)", check=in_range(0, MAX_PULLBACK_TRIES), hint="e.g. 3")
     certify_depth: int = param(3, doc="bisection levels of the ball chain that certifies an edge: up to "
-                               "2^depth - 1 intermediate balls (not in the paper)", check=at_least(0), hint="e.g. 3")
+                               "2^depth - 1 intermediate balls (not in the paper)",
+                               check=in_range(0, MAX_CERTIFY_DEPTH), hint="e.g. 3")
     shortcut: bool = param(True, doc="before Stage II, shortcut the path to the farthest waypoints whose ball chain "
                            "certifies with certify_depth levels (not in the paper; the study keeps raw paths)",
                            hint="true or false")

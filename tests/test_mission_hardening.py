@@ -1,0 +1,249 @@
+"""Issue 11, hostile mission files: non-regular files, sizes without a ceiling, rules checked late, messages.
+
+Every case is refused at load with one MissionError (key, rule) and `ground-station check` exits 2 with
+one paragraph and no traceback. The in-process cases run `main(["check", ...])`; one case per class also
+runs the real module in a subprocess (all of them at once, so the file stays fast).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import MISSIONS, REPO
+
+from cable_lift_common.mission import MAX_MISSION_BYTES, load_mission
+from cable_lift_common.schema import MissionError
+from ground_station.cli import main
+
+BASE = """\
+name = "hardening"
+start = [3.0, 3.0, 5.0]
+goal = [17.0, 17.0, 5.0]
+
+[workspace]
+lower = [0.0, 0.0, 0.0]
+upper = [20.0, 20.0, 10.0]
+"""
+
+
+def mission(tmp_path: Path, name: str, extra: str = "", base: str = BASE) -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(base + extra)
+    return path
+
+
+def refused(path: Path) -> MissionError:
+    with pytest.raises(MissionError) as info:
+        load_mission(path)
+    return info.value
+
+
+def check_in_process(path: Path, capsys) -> str:
+    code = main(["check", str(path)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, "one paragraph"
+    assert "Hint:" in err
+    return err
+
+
+def run_cli(paths: list[str], timeout: float = 20.0, parallel: int = 3) -> list[subprocess.CompletedProcess]:
+    """`python -m ground_station.cli check PATH` for every path, a few at a time; a hang fails by the timeout."""
+    out: list[subprocess.CompletedProcess] = []
+    for i in range(0, len(paths), parallel):
+        batch = paths[i:i + parallel]
+        procs = [subprocess.Popen([sys.executable, "-m", "ground_station.cli", "check", p], cwd=REPO,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for p in batch]
+        try:
+            for p, proc in zip(batch, procs):
+                try:
+                    stdout, stderr = proc.communicate(timeout=timeout)
+                except subprocess.TimeoutExpired:
+                    pytest.fail(f"`ground-station check {p}` did not finish within {timeout} s")
+                out.append(subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr))
+        finally:
+            for proc in procs:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
+    return out
+
+
+# ------------------------------------------------------------ files that are not regular files
+def test_fifo_directory_and_device_are_refused_without_reading(tmp_path, capsys):
+    fifo = tmp_path / "mission.toml"
+    os.mkfifo(fifo)
+    for path, kind in ((fifo, "FIFO"), (tmp_path, "directory"), (Path("/dev/zero"), "character device")):
+        err = refused(path)
+        assert "not a regular file" in err.rule and kind in err.rule and err.key == ""
+    assert "not a regular file" in check_in_process(tmp_path, capsys)
+
+
+def test_oversized_file_is_refused_before_it_is_read(tmp_path):
+    path = mission(tmp_path, "big", "# padding\n" * (MAX_MISSION_BYTES // 10 + 1))
+    assert path.stat().st_size > MAX_MISSION_BYTES
+    err = refused(path)
+    assert str(MAX_MISSION_BYTES) in err.rule and "bytes" in err.rule
+
+
+def test_utf8_byte_order_mark_loads(tmp_path, capsys):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + BASE.encode())
+    assert load_mission(path).name == "hardening"
+    assert main(["check", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_non_utf8_bytes_are_a_clear_error(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(BASE.encode() + b'description = "caf\xe9"\n')
+    assert "not UTF-8" in refused(path).rule
+
+
+# ------------------------------------------------------------------------ sizes without a ceiling
+CEILINGS = [
+    ("planner_regions_axis", "[planner]\nregions = [1000, 10, 3]\n", "planner.regions", "[1, 100]"),
+    ("planner_regions_total", "[planner]\nregions = [100, 100, 100]\n", "planner.regions", "100000 regions"),
+    ("density_samples", "[planner]\ndensity_samples = 1000000\n", "planner.density_samples", "must lie in"),
+    ("certify_depth", "[planner]\ncertify_depth = 60\n", "planner.certify_depth", "must lie in"),
+    ("pullback_tries", "[planner]\npullback_tries = 100000\n", "planner.pullback_tries", "must lie in"),
+    ("max_iterations", "[planner]\nmax_iterations = 1000000000\n", "planner.max_iterations", "must lie in"),
+    ("poly_degree", "[smoother]\npoly_degree = 1000\n", "smoother.poly_degree", "must lie in"),
+    ("derivative_order", "[smoother]\nderivative_order = 50\n", "smoother.derivative_order", "must lie in"),
+    ("samples_per_segment", "[smoother]\nsamples_per_segment = 1000000\n", "smoother.samples_per_segment",
+     "must lie in"),
+    ("dense_factor", "[smoother]\ndense_factor = 1000000\n", "smoother.dense_factor", "must lie in"),
+    ("output_rate", "[smoother]\noutput_rate_hz = 1e8\n", "smoother.output_rate_hz", "must lie in"),
+    ("time_iterations", "[smoother]\ntime_iterations = 1000000\n", "smoother.time_iterations", "must lie in"),
+    ("sample_interval", "[smoother]\nsample_interval_s = 1e-9\n", "smoother.sample_interval_s", "must lie in"),
+    ("time_stretch", "[smoother]\ntime_stretch = 1e6\n", "smoother.time_stretch", "must lie in"),
+    ("tiny_v_max", "[limits]\nv_max = 1e-9\n", "limits.v_max", "must lie in"),
+    ("settle_time", "[simulation]\nsettle_time_s = 1e8\n", "simulation.settle_time_s", "must lie in"),
+    ("attitude_rate", "[simulation]\nattitude_rate_hz = 1e9\n", "simulation.attitude_rate_hz", "must lie in"),
+    ("controller_rate", "[controller]\nrate_hz = 1e-9\n", "controller.rate_hz", "must lie in"),
+    ("too_many_uavs", "".join("[[system.uav]]\nmass = 1.0\n" for _ in range(100)), "system.uav",
+     "at most 16 elements"),
+    ("too_many_boxes", "".join("[[obstacles.box]]\ncenter = [1, 1, 1]\nsize = [0.1, 0.1, 0.1]\n"
+                               for _ in range(10_001)), "obstacles.box", "at most 10000 elements"),
+    ("boxes_plus_forest", "[[obstacles.box]]\ncenter = [1, 1, 1]\nsize = [0.1, 0.1, 0.1]\n"
+                          "[obstacles.forest]\ncount = 10000\n", "obstacles.forest.count", "more than 10000"),
+]
+# The same limits, through the flight they imply (a long straight line): each check names the key to change.
+LONG = BASE.replace("upper = [20.0, 20.0, 10.0]", "upper = [1000000.0, 20.0, 10.0]").replace(
+    "goal = [17.0, 17.0, 5.0]", "goal = [{goal}, 3.0, 5.0]")
+FLIGHTS = [
+    ("flight_too_long", LONG.format(goal=900000.0), "", "limits.v_max", "3600 s a mission may fly"),
+    ("reference_too_big", LONG.format(goal=1000.0), "[smoother]\noutput_rate_hz = 10000\n",
+     "smoother.output_rate_hz", "samples, more than"),
+    ("physics_too_long", LONG.format(goal=6000.0), "[simulation]\nphysics_dt = 1e-5\nattitude_rate_hz = 1000\n",
+     "simulation.physics_dt", "physics steps"),
+    ("smoother_too_many_samples", LONG.format(goal=1000.0), "[smoother]\nsample_spacing = 0.01\n",
+     "smoother.sample_spacing", "Stage II would need"),
+]
+
+
+@pytest.mark.parametrize("name,extra,key,words", CEILINGS, ids=[c[0] for c in CEILINGS])
+def test_sizes_have_a_ceiling(tmp_path, capsys, name, extra, key, words):
+    path = mission(tmp_path, name, extra)
+    err = refused(path)
+    assert err.key == key and words in err.rule, str(err)
+    assert key in check_in_process(path, capsys)
+
+
+@pytest.mark.parametrize("name,base,extra,key,words", FLIGHTS, ids=[c[0] for c in FLIGHTS])
+def test_flight_sizes_have_a_ceiling(tmp_path, name, base, extra, key, words):
+    err = refused(mission(tmp_path, name, extra, base))
+    assert err.key == key and words in err.rule, str(err)
+
+
+# ---------------------------------------------------------------- rules checked late or not at all
+RULES = [
+    ("attitude_not_nested", "[simulation]\nphysics_dt = 0.0003\n", "simulation.attitude_rate_hz",
+     "whole number of physics steps"),
+    ("controller_not_nested", "[controller]\nrate_hz = 300\n", "controller.rate_hz",
+     "whole number of attitude periods"),
+    ("gcs_rate_not_dividing", "[runtime]\ngcs_rate_hz = 7\n", "runtime.gcs_rate_hz", "does not divide"),
+    ("poly_degree_below_2r", "[smoother]\nderivative_order = 6\npoly_degree = 10\n", "smoother.poly_degree",
+     "below 2 r - 1 = 11"),
+    ("cable_too_short", "[system.cables]\nlengths = [0.75, 0.1, 0.75]\n", "system.cables.lengths",
+     "cable 2 is 0.1 m, shorter than"),
+]
+
+
+@pytest.mark.parametrize("name,extra,key,words", RULES, ids=[r[0] for r in RULES])
+def test_rules_are_checked_at_load(tmp_path, capsys, name, extra, key, words):
+    path = mission(tmp_path, name, extra)
+    err = refused(path)
+    assert err.key == key and words in err.rule, str(err)
+    assert err.line is not None
+    assert f"line {err.line}" in check_in_process(path, capsys)
+
+
+def test_start_equal_to_goal_is_refused(tmp_path):
+    err = refused(mission(tmp_path, "same", base=BASE.replace("[17.0, 17.0, 5.0]", "[3.0, 3.0, 5.0]")))
+    assert err.key == "goal" and "is the start" in err.rule and err.line == 3
+
+
+def test_shipped_rates_and_cables_still_load():
+    for path in sorted(MISSIONS.glob("*.toml")):
+        load_mission(path)
+
+
+# --------------------------------------------------------------------------------------- messages
+def test_long_values_are_cut_in_the_message(tmp_path, capsys):
+    big = ", ".join(["1.0"] * 100_000)  # 0.5 MB: under the file size limit
+    path = mission(tmp_path, "long_list", f"[limits]\nv_max = [{big}]\n")
+    err = refused(path)
+    assert err.key == "limits.v_max" and "must be a number" in err.rule
+    assert len(str(err)) < 400 and "100000 elements" in err.rule
+    path = mission(tmp_path, "long_string", f'[limits]\nv_max = "{"x" * 500_000}"\n')
+    assert len(str(refused(path))) < 400
+
+
+N = BASE.count("\n")
+LINES = [  # (TOML before BASE, TOML after BASE, key, line of the offending key)
+    ("limits.v_max = 0.0\n", "", "limits.v_max", 1),
+    ("", "[system]\npayload.mass = -1.0\n", "system.payload.mass", N + 2),
+    ("", "[system]\ncables = { lengths = [-1.0, 1.0, 1.0] }\n", "system.cables.lengths", N + 2),
+    ("", '[limits]\n"v_max" = 0.0\n', "limits.v_max", N + 2),
+    ("", "[limits]\n'a_max' = 0.0\n", "limits.a_max", N + 2),
+    ("", "[[obstacles.box]]\ncenter = [1, 1, 1]\nsize = [1, 1, 1]\n[[obstacles.box]]\ncenter = [9, 9, 9]\n"
+     "size = [1, -1, 1]\n", "obstacles.box[1].size", N + 6),
+    ('description = """\n[limits]\nv_max = 1\n"""\n', "[limits]\nv_max = 0.0\n", "limits.v_max", N + 6),
+    ("", "[[system.uav]]\n[[system.uav]]\nmass = 1.0\n[[system.uav]]\nmass = -1.0\n", "system.uav[2].mass", N + 5),
+]
+
+
+@pytest.mark.parametrize("top,extra,key,line", LINES, ids=[f"{i}-{c[2]}" for i, c in enumerate(LINES)])
+def test_line_numbers_for_dotted_inline_quoted_and_array_keys(tmp_path, top, extra, key, line):
+    err = refused(mission(tmp_path, "lines", extra, base=top + BASE))
+    assert err.key == key and err.line == line, str(err)
+
+
+# --------------------------------------------------------- through the real console entry point
+def test_cli_refuses_each_class_with_exit_2_and_no_traceback(tmp_path):
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)
+    cases = {  # the file classes, and one rule; the rest run in-process above (a subprocess costs seconds)
+        str(fifo): "not a regular file",
+        "/dev/zero": "not a regular file",
+        str(mission(tmp_path, "big", "#" * (MAX_MISSION_BYTES + 1) + "\n")): "bytes",
+        str(mission(tmp_path, "rates", "[controller]\nrate_hz = 300\n")): "controller.rate_hz",
+    }
+    results = run_cli(list(cases), timeout=30.0, parallel=4)
+    for (path, words), proc in zip(cases.items(), results):
+        assert proc.returncode == 2, (path, proc.stderr)
+        assert "Traceback" not in proc.stderr and words in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_a_box_quaternion_that_is_not_unit_is_normalized_with_a_warning(tmp_path):
+    box = "\n[[obstacles.box]]\ncenter = [10.0, 10.0, 5.0]\nsize = [1.0, 1.0, 1.0]\nquat_wxyz = [2.0, 0.0, 0.0, 0.0]\n"
+    m = load_mission(mission(tmp_path, "quat", box))
+    assert any("obstacles.box[0].quat_wxyz" in w and "normalized" in w for w in m.warnings)
+    unit = load_mission(mission(tmp_path, "unit", box.replace("[2.0, 0.0, 0.0, 0.0]", "[1.0, 0.0, 0.0, 0.0]")))
+    assert not any("quat_wxyz" in w for w in unit.warnings)
