@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import pkgutil
 import signal
 import sys
 from collections.abc import Sequence
 
-from cable_lift_common.errors import exit_code_of
+from cable_lift_common.errors import UserError, exit_code_of
 
 from . import commands
 
@@ -34,11 +35,27 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+# a file system that refuses a write the checks up front could not foresee (full disk, quota, read-only mount)
+WRITE_ERRORS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EFBIG, errno.ENAMETOOLONG, errno.EACCES,
+                          errno.EPERM})
+
+
+def _run(args: argparse.Namespace) -> int | None:
+    """The subcommand; a refused write becomes one message (exit 2) instead of a traceback."""
+    try:
+        return args.run(args)
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRORS:
+            raise
+        where = f" {exc.filename}" if exc.filename else ""
+        raise UserError(f"cannot write{where}: {exc.strerror}; free space or choose another --out / --json") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run one subcommand; bad input exits 2 with one paragraph and no traceback."""
     args = build_parser().parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
-    return exit_code_of(lambda: args.run(args))
+    return exit_code_of(lambda: _run(args))
 
 
 if __name__ == "__main__":

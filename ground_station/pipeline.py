@@ -22,6 +22,7 @@ from cable_lift_common.errors import UserError
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.run_output import check_writable, default_run_dir, run_dir, write_json
 
+from .commands._arguments import check_outputs, plain, run_dir_label
 from .planning import PlanResult, plan_path, warm_up
 from .planning.plot import save_top_view
 from .planning.shortcut import shortcut_result
@@ -30,12 +31,16 @@ if TYPE_CHECKING:
     from .smoothing import Stage2Result
 
 
-def start_run(mission_path: str, out: str | None, json_path: str | None = None) -> tuple[Mission, Path]:
-    """Refuse an unwritable --json before any work, load and validate the mission, create the run directory."""
+def start_run(mission_path: str, out: str | None, json_path: str | None = None, *,
+              inputs: tuple[str | Path | None, ...] = (), prefix: str = "") -> tuple[Mission, Path]:
+    """Refuse unwritable outputs (--out, --json) and ones that would overwrite an input (the mission, `inputs`)
+    before any work, load and validate the mission, create the run directory (default
+    logs/<time>-<prefix><mission>/, its name cut and hashed when long)."""
+    check_outputs((mission_path, *inputs), out_dir=out, files={"--json": json_path})
     if json_path:
         check_writable(json_path)
     mission = load_mission(mission_path)
-    return mission, run_dir(out) if out else default_run_dir(mission.name)
+    return mission, run_dir(out) if out else default_run_dir(run_dir_label(mission.name, prefix))
 
 
 def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | None = None,
@@ -61,7 +66,7 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     write_json(out / "metrics.json", m)
     save_top_view(out / "top_view.png", mission.world, result.tree, result.waypoints, result.radii,
                   mission.start, mission.goal, f"{mission.name}: {result.variant}, seed {result.seed}")
-    t = Table(title=f"Stage I: {result.variant} on {mission.name} (seed {result.seed})", show_header=False)
+    t = Table(title=f"Stage I: {result.variant} on {plain(mission.name)} (seed {result.seed})", show_header=False)
     t.add_column("what", style="bold")
     t.add_column("value")
     t.add_row("iterations / nodes", f"{m['iterations']} / {m['nodes']} ({m['iterations_per_s']:.0f} it/s)")
@@ -75,7 +80,7 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     t.add_row("clearance queries", f"{m['collision_checks']} (+{m['setup_collision_checks']} for the densities)")
     t.add_row("effective sampling ratio", f"{m['effective_sampling_ratio']:.3f}")
     t.add_row("final cost", f"{m['final_cost']:.3f}")
-    t.add_row("written", str(out))
+    t.add_row("written", plain(out))
     console.print(t)
     return result
 
@@ -99,8 +104,8 @@ def run_stage2(mission: Mission, waypoints: Any, radii: Any, out: Path, console:
 
 def print_stage2(console: Console, mission: Mission, s: dict[str, Any]) -> None:
     """The Stage II summary table."""
-    t = Table(title=f"Stage II on {mission.name}: {s['status']}, {'verified' if s['verified'] else 'NOT verified'}",
-              show_header=False)
+    verified = "verified" if s["verified"] else "NOT verified"
+    t = Table(title=f"Stage II on {plain(mission.name)}: {s['status']}, {verified}", show_header=False)
     t.add_column("what", style="bold")
     t.add_column("value")
     t.add_row("duration", f"{s['duration_s']:.2f} s over {s['segments']} segments "
@@ -113,7 +118,7 @@ def print_stage2(console: Console, mission: Mission, s: dict[str, Any]) -> None:
     t.add_row("clearance", f"system >= {s['min_clearance_m']:.3f} m (fcl, {s['fcl_checks']} checks of "
               f"{s['dense_samples']} dense samples)")
     for k, v in s["files"].items():
-        t.add_row(k, v)
+        t.add_row(plain(k), plain(v))
     console.print(t)
 
 

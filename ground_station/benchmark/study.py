@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import signal
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -64,6 +65,14 @@ def _task(args: tuple[StudySpec, int]) -> list[dict[str, Any]]:
     return run_seed(*args)
 
 
+def _worker_signals() -> None:
+    """Pool worker initializer: Ctrl-C (sent to the whole process group) is the parent's to handle, and the
+    parent's pool then ends its workers with SIGTERM, which must kill them outright (not raise
+    KeyboardInterrupt through the inherited handler of cli.py): no worker prints a traceback of its own."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """All seeds on `spec.workers` processes (fork, one fresh process per seed); runs sorted by seed.
 
@@ -72,7 +81,7 @@ def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) ->
     warm_up()  # compile or load the search kernel once; the forked workers inherit it
     ctx = mp.get_context("fork")
     runs: list[dict[str, Any]] = []
-    with ctx.Pool(spec.workers, maxtasksperchild=1) as pool:
+    with ctx.Pool(spec.workers, initializer=_worker_signals, maxtasksperchild=1) as pool:
         for seed_runs in pool.imap_unordered(_task, [(spec, s) for s in range(spec.seeds)]):
             runs.extend(seed_runs)
             if progress is not None:

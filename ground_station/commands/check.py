@@ -10,8 +10,10 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.mission import Mission, load_mission
-from cable_lift_common.run_output import check_writable, write_json
+from cable_lift_common.run_output import write_json
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
+
+from ._arguments import check_outputs, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,13 +57,12 @@ def summarize(m: Mission) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     """Validate, print the summary table, optionally write JSON."""
     console = Console()
-    if args.json:
-        check_writable(args.json)
+    check_outputs([args.mission], files={"--json": args.json})
     m = load_mission(args.mission)
     s = summarize(m)
     for w in s["warnings"]:
-        console.print(f"[yellow]warning:[/yellow] {w}")
-    t = Table(title=f"mission {s['mission']} ({s['file']}): valid", show_header=False)
+        console.print(f"[yellow]warning:[/yellow] {plain(w)}")
+    t = Table(title=f"mission {plain(s['mission'])} ({plain(s['file'])}): valid", show_header=False)
     t.add_column("what", style="bold")
     t.add_column("value")
     ws = s["workspace"]

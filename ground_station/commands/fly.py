@@ -17,20 +17,21 @@ from typing import Any
 from rich.console import Console
 from rich.table import Table
 
-from cable_lift_common.errors import UserError
+from cable_lift_common.errors import EXIT_FLIGHT_FAILED, UserError
 from cable_lift_common.flight.live_view import LIVE_HOST
-from cable_lift_common.flight.metrics import tracking_metrics
+from cable_lift_common.flight.metrics import finite_part, tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
-from cable_lift_common.wire.ports import add_port_arguments
+from cable_lift_common.wire.ports import DEFAULT_BASE, HIGHEST_OFFSET, add_port_arguments
 from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments
 
 from ..pipeline import plan_and_smooth, start_run
 from ..runtime.sitl import SitlFlight, SitlOptions
-from ._arguments import add_run_arguments
+from ._arguments import add_run_arguments, float_range, int_range, plain, set_type
 from .check import summarize
 
 LIVE_PORT = 8765  # Foxglove's default WebSocket port
+MAX_SPEED = 1000.0  # real-time factor cap of --realtime (beyond it the lockstep is faster anyway)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,17 +46,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trajectory", metavar="FILE", help="fly this Stage II trajectory file instead of planning")
     p.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock (for watching "
                    "in a ground control station) instead of lockstep")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime")
+    p.add_argument("--speed", type=float_range(0.0, MAX_SPEED, hint="e.g. 1 (real time) or 10"), default=1.0,
+                   metavar="X", help="real-time factor with --realtime")
     p.add_argument("--attach", action="store_true", help="use a sim-bridge and an onboard already running "
                    "(started with the same mission and --port-base)")
     p.add_argument("--no-record", action="store_true", help="fly without writing flight.mcap, so without tracking "
                    "metrics or plots (they come from the log): to measure what recording costs")
     p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink between onboard and vehicles (for "
                    "stock tools that cannot sign); by default each run makes a key (mavlink_signing.key, mode 0600)")
-    p.add_argument("--live", type=int, nargs="?", const=LIVE_PORT, metavar="PORT",
+    p.add_argument("--live", type=int_range(0, 65535, hint="give 1 to 65535, or 0 for any free one"),
+                   nargs="?", const=LIVE_PORT, metavar="PORT",
                    help=f"also stream the recorded channels live to Foxglove (WebSocket on 127.0.0.1:PORT, default "
                         f"{LIVE_PORT}; 0 picks a free port, printed)")
     add_port_arguments(p, "the zenoh endpoint this ground station listens on (its log session takes the next port)")
+    set_type(p, "--port-base", int_range(1024, 65535 - HIGHEST_OFFSET, hint=f"e.g. {DEFAULT_BASE}"))
     add_zenoh_security_arguments(p, required=False)
     p.set_defaults(run=run)
 
@@ -79,17 +83,15 @@ def check_live_port(port: int | None, no_record: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     """Every stage in order; fly.json collects each stage's summary and the flight's figures."""
     console = Console()
-    if args.speed <= 0 or args.speed > 1000:
-        raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
     check_live_port(args.live, args.no_record)
     if args.attach and not (args.zenoh_tls or args.no_zenoh_tls):
         raise UserError("--attach: the running sim-bridge and onboard hold their zenoh certificates already; give "
                         "the same --zenoh-tls DIR (made with `ground-station pki DIR`), or --no-zenoh-tls for all")
-    mission, out = start_run(args.mission, args.out, args.json)
-    console.rule(f"[bold]fly {mission.name}[/bold] -> {out}")
+    mission, out = start_run(args.mission, args.out, args.json, inputs=(args.trajectory,))
+    console.rule(f"[bold]fly {plain(mission.name)}[/bold] -> {plain(out)}")
     report: dict[str, Any] = {"mission": mission.name, "check": summarize(mission)}
     for warning in mission.warnings:
-        console.print(f"[yellow]warning:[/yellow] {warning}")
+        console.print(f"[yellow]warning:[/yellow] {plain(warning)}")
     write_json(out / "check.json", report["check"])
     console.print(f"check: valid; {report['check']['obstacles']['count']} obstacles, "
                   f"r_min {report['check']['r_min_m']:.3f} m")
@@ -116,20 +118,23 @@ def run(args: argparse.Namespace) -> int:
     report["runtime"] = result.runtime
     report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
     report["failsafe"] = result.failsafe or None
-    plots = write_plots(mission, result.log, out) if result.log is not None else []
+    plots = write_plots(mission, finite_part(result.log), out) if result.log is not None else []
     report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
     if args.json:
         write_json(args.json, report)
     console.print(_summary(report, out))
     result.raise_for_failsafe(out / "fly.json")
+    failed = (report["tracking"] or {}).get("failed")
+    if failed:  # fly.json and the plots are written: the exit code says the flight failed, and why
+        raise UserError(f"flight failed: {'; '.join(failed)} (report: {out / 'fly.json'})", EXIT_FLIGHT_FAILED)
     return 0
 
 
 def _summary(report: dict, out: Path) -> Table:
     """One table of the headline figures of every stage."""
     ending = "ended by the onboard failsafe" if report.get("failsafe") else "done"
-    t = Table(title=f"fly {report['mission']}: {ending}", show_header=False)
+    t = Table(title=f"fly {plain(report['mission'])}: {ending}", show_header=False)
     t.add_column("stage", style="bold")
     t.add_column("result")
     if "stage1" in report:
@@ -152,5 +157,5 @@ def _summary(report: dict, out: Path) -> Table:
     t.add_row("runtime", f"{rt['mode']}, {rtf} real time ({report['sim_time_s']:.1f} s in "
               f"{report['wall_time_s']:.1f} s); setpoint chunks {chunks['acknowledged']}/{chunks['sent']} "
               f"(resent {chunks['resent']})")
-    t.add_row("outputs", str(out))
+    t.add_row("outputs", plain(out))
     return t

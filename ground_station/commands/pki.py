@@ -14,6 +14,8 @@ from pathlib import Path
 from cable_lift_common.errors import UserError
 from cable_lift_common.wire.zenoh_security import CA_FILE, create_pki
 
+from ._arguments import check_outputs
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the `pki` subcommand."""
@@ -27,6 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Make the directory's certificates."""
+    check_outputs(out_dir=args.directory, out_flag="pki DIR")
     if (args.directory / CA_FILE).exists():
         raise UserError(f"{args.directory / CA_FILE} exists: certificates from another CA would not let the "
                         "processes that hold the old ones in; remove the directory first, or choose another")

@@ -6,11 +6,11 @@ import argparse
 
 from rich.console import Console
 
-from cable_lift_common.params.planner import VARIANTS
+from cable_lift_common.params.planner import VARIANTS, PlannerParams
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import plan_and_smooth, run_stage1, start_run
-from ._arguments import add_run_arguments
+from ._arguments import add_run_arguments, key_flag
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,8 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "no trajectory exists within the budget or the limits.")
     add_run_arguments(p, 'also write the Stage I metrics (and a "stage2" object)')
     p.add_argument("--planner", choices=VARIANTS, help="variant (default: the mission's [planner] variant)")
-    p.add_argument("--seed", type=int, help="random seed (default: the mission's [planner] seed)")
-    p.add_argument("--budget", type=int, help="iteration budget (default: [planner] max_iterations)")
+    p.add_argument("--seed", type=key_flag(PlannerParams, "seed"),
+                   help="random seed (default: the mission's [planner] seed)")
+    p.add_argument("--budget", type=key_flag(PlannerParams, "max_iterations"),
+                   help="iteration budget (default: [planner] max_iterations)")
     p.add_argument("--anytime", action="store_true", help="refine to the whole budget instead of stopping at the "
                                                            "first solution ([planner] stop_at_first)")
     p.add_argument("--stage1-only", action="store_true", help="stop after Stage I")

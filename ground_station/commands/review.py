@@ -27,6 +27,7 @@ from cable_lift_common.flight.plots import write_plots
 from ..review.load import ReviewedRun, open_run
 from ..review.scene import record_run
 from ..review.summary import LogSummary, summarize
+from ._arguments import check_outputs
 
 APPLICATION_ID = "cable_lift_review"
 
@@ -136,6 +137,7 @@ def _recording(console: Console, args: argparse.Namespace, reviewed: ReviewedRun
 def run(args: argparse.Namespace) -> int:
     """Summary, then the figures and the recording asked for."""
     console = Console()
+    check_outputs([args.target], out_dir=args.out, files={"--rrd": args.rrd})
     reviewed = open_run(args.target)
     out = _output_dir(args, reviewed)
     _print_summary(console, reviewed, summarize(reviewed.record))

@@ -14,7 +14,7 @@ from cable_lift_common.errors import UserError
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import run_stage2, start_run
-from ._arguments import add_run_arguments
+from ._arguments import add_run_arguments, plain
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,10 +55,10 @@ def run(args: argparse.Namespace) -> int:
     """Load mission and path, run Stage II, print the summary, write outputs."""
     console = Console()
     data = read_path(args.path)
-    mission, out = start_run(args.mission, args.out, args.json)
+    mission, out = start_run(args.mission, args.out, args.json, inputs=(args.path,))
     if data.get("mission") not in (None, mission.name):
-        console.print(f"[yellow]warning:[/yellow] the path was planned for mission {data['mission']!r}, "
-                      f"not {mission.name!r}")
+        console.print(f"[yellow]warning:[/yellow] the path was planned for mission {plain(repr(data['mission']))}, "
+                      f"not {plain(repr(mission.name))}")
     s = run_stage2(mission, data["waypoints"], data["radii"], out, console).summary()
     if args.json:
         write_json(args.json, {"stage2": s})

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import zenoh
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn
 
 from cable_lift_common.errors import EXIT_FAILSAFE, RuntimeFailure, UserError
@@ -310,7 +311,7 @@ class SitlFlight:
             subscriptions = self._subscribe(session)
             if not self.opts.attach:
                 self._start_children()
-            with self.console.status(f"starting sim-bridge and onboard (zenoh {self.endpoint})"):
+            with self.console.status(f"starting sim-bridge and onboard (zenoh {escape(self.endpoint)})"):
                 self._wait_alive()
             wall, uploader = self._run(recorder)
             if self.link.restore() and not self.link.wait_ready(STOP_TIMEOUT_S):
@@ -339,7 +340,7 @@ class SitlFlight:
                 try:
                     recorder.close()
                 except Exception as exc:  # the flight's own error (if any) matters more; say what the log lost
-                    self.console.print(f"[yellow]warning:[/yellow] the recorder reported: {exc}")
+                    self.console.print(f"[yellow]warning:[/yellow] the recorder reported: {escape(str(exc))}")
             if self.link is not None:
                 self.link.close()
             session.close()
@@ -352,7 +353,8 @@ class SitlFlight:
                             cables=CableScene.for_mission(self.mission),
                             live_port=self.opts.live_port)
         if recorder.live_url:
-            self.console.print(f"live view: in Foxglove, Open connection -> Foxglove WebSocket -> {recorder.live_url}")
+            self.console.print("live view: in Foxglove, Open connection -> Foxglove WebSocket -> "
+                               f"{escape(recorder.live_url)}")
         try:
             recorder.write_mission(self.mission_path.read_text(encoding="utf-8"), path=str(self.mission_path))
             recorder.log_plan(plan_scene(self.mission, self.trajectory, self.trajectory_path.parent / "path.json",
