@@ -7,6 +7,9 @@ from collections.abc import Callable
 
 EXIT_BAD_INPUT = 2
 EXIT_NO_SOLUTION = 3
+#: the flight was flown but failed: it left the workspace, diverged (non-finite state), a cable went slack or the
+#: system collided; the report (JSON, plots, flight.mcap) is written first and names why (tracking.failed)
+EXIT_FLIGHT_FAILED = 4
 EXIT_RUNTIME = 5  # a SITL process, link or lockstep failed (a child died, a link was lost, a tick stalled)
 EXIT_FAILSAFE = 6  # the flight was ended by the onboard's failsafe (hold, then descent): log and report written
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import tempfile
@@ -10,17 +11,39 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import UserError
 
 
+def json_safe(data: Any) -> Any:
+    """`data` with every non-finite float (NaN, +-inf) as None (JSON null), recursively through dicts, lists,
+    tuples, numpy arrays and numpy scalars (JSON has no NaN; a diverged flight must still give valid JSON)."""
+    if isinstance(data, dict):
+        return {k: json_safe(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [json_safe(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return json_safe(data.tolist())
+    if isinstance(data, np.generic):
+        return json_safe(data.item())
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
 def write_json(path: str | Path, data: Any) -> Path:
-    """Write JSON atomically (temp file + rename), so a crash never leaves half a file."""
+    """Write JSON atomically (temp file + rename), so a crash never leaves half a file.
+
+    Non-finite floats become null (json_safe); anything left that JSON cannot hold raises (allow_nan=False).
+    """
     path = check_writable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    safe = json_safe(data)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2, sort_keys=False)
+            json.dump(safe, f, indent=2, sort_keys=False, allow_nan=False)
             f.write("\n")
         os.replace(tmp, path)
     except BaseException:

@@ -8,10 +8,11 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
-from cable_lift_common.errors import exit_code_of
-from cable_lift_common.flight.metrics import fidelity_violations, tracking_metrics
+from cable_lift_common.errors import EXIT_FLIGHT_FAILED, UserError, exit_code_of
+from cable_lift_common.flight.metrics import fidelity_violations, finite_part, finite_samples, tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.flight.run_writer import RunWriter
 from cable_lift_common.flight.scene_messages import CableScene, plan_scene
@@ -54,6 +55,7 @@ def print_metrics(console: Console, mission: Mission, metrics: dict[str, Any]) -
               f"{tr['slack_events']}")
     t.add_row("max swing", f"{tr['max_swing_deg']:.2f} deg (alpha_u {mission.limits.tilt_max_deg})")
     t.add_row("collision free", str(tr["collision_free"]))
+    t.add_row("flight", "[red]FAILED: " + escape("; ".join(tr["failed"])) + "[/red]" if tr["failed"] else "ok")
     t.add_row("time", f"sim {metrics['sim_time_s']:.2f} s, wall {metrics['wall_time_s']:.2f} s, "
               f"{metrics['real_time_factor']:.1f}x real time")
     bad = fidelity_violations(mission, metrics)
@@ -87,7 +89,11 @@ def run(args: argparse.Namespace) -> int:
     try:
         log = run_closed_loop(mission, reference, duration=args.duration, writer=writer)
         if writer is not None:
-            writer.write_event(SOURCE, float(log.t[-1]), "info", "done", f"flew {log.t[-1]:.2f} s")
+            if finite_samples(log) < len(log.t):
+                writer.write_event(SOURCE, float(log.t[-1]), "error", "diverged",
+                                   f"the state turned non-finite at t = {log.t[-1]:.2f} s: flight stopped")
+            else:
+                writer.write_event(SOURCE, float(log.t[-1]), "info", "done", f"flew {log.t[-1]:.2f} s")
     finally:
         if writer is not None:
             writer.finish()
@@ -96,12 +102,17 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, metrics)
     if args.out:
-        for path in write_plots(mission, log, args.out):
+        for path in write_plots(mission, finite_part(log), args.out):
             console.print(f"wrote {path}")
+    failed = metrics["tracking"]["failed"]
+    if failed:  # report, plots and log are written: now the exit code says the flight failed
+        where = f" (report: {args.json})" if args.json else ""
+        raise UserError("flight failed: " + "; ".join(failed) + where, EXIT_FLIGHT_FAILED)
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: bad input exits 2 with one paragraph, no traceback."""
+    """Entry point: bad input exits 2 with one paragraph, no traceback; a failed flight (left the workspace,
+    diverged, slack cable, collision) exits EXIT_FLIGHT_FAILED (4) after writing its report."""
     args = build_parser().parse_args(argv)
     return exit_code_of(lambda: run(args))

@@ -65,11 +65,32 @@ class TickLog:
             self.control_handler(encode_batch("ControlOutputBatch", t, self.control))
             self.truth, self.control = [], []
 
+    def flush(self, t: float) -> None:
+        """Write the messages of a batch cut short (the loop stopped early)."""
+        if self.truth:
+            self.truth_handler(encode_batch("GroundTruthBatch", t, self.truth))
+            self.control_handler(encode_batch("ControlOutputBatch", t, self.control))
+            self.truth, self.control = [], []
+
+
+def _log_diverged(log: dict[str, list], t: float, s: SystemState, sp: PayloadSetpoint, n: int) -> None:
+    """The sample of a non-finite state: the state as it is, NaN where a command or a derived value would be."""
+    nan3, nan33 = np.full((n, 3), np.nan), np.full((n, 3, 3), np.nan)
+    for key, value in (("t", t), ("p", s.payload_position.copy()), ("r", s.payload_rotation.copy()),
+                       ("rp", sp.position), ("rr", sp.rotation), ("q", s.cable_directions.copy()), ("qd", nan3),
+                       ("ur", s.uav_rotations.copy()), ("urd", nan33), ("ux", nan3), ("ten", np.full(n, np.nan))):
+        log[key].append(value)
+
 
 def run_closed_loop(mission: Mission, reference: PayloadReference, duration: float | None = None,
                     state: SystemState | None = None, writer: RunWriter | None = None) -> FlightLog:
     """Fly the reference (plus settle_time_s) from `state` (default: initial_state) and log it (also into
-    `writer`'s MCAP when given)."""
+    `writer`'s MCAP when given).
+
+    A state that turns non-finite (the simulation diverged) ends the flight at that tick: its sample is logged
+    with the state as it is and NaN commands, UAV positions and tensions, and the metrics report it
+    (flight_failures); the controller never sees it.
+    """
     sysp, sim, ctl = mission.system, mission.spec.simulation, mission.spec.controller
     s = state or initial_state(mission, reference.sample(0.0))
     plant = Plant(mission, s)
@@ -88,6 +109,11 @@ def run_closed_loop(mission: Mission, reference: PayloadReference, duration: flo
     for k in range(ticks + 1):
         t = plant.dynamics.t
         sp = reference.sample(t)
+        if not np.isfinite(s.y).all():
+            _log_diverged(log, t, s, sp, n)
+            if tick_log is not None:
+                tick_log.flush(t)
+            break
         bodies = s.bodies(sysp.attach_points, sysp.cable_lengths)  # once a tick: estimate and logs
         est = estimate(s, mission, bodies)
         out = ctrl.step(est, sp)

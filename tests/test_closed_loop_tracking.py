@@ -83,8 +83,8 @@ def test_cli_writes_the_issue_json_keys(tmp_path, source):
     assert set(data) == {"tracking", "sim_time_s", "wall_time_s", "real_time_factor"}
     assert set(data["tracking"]) == {"pos_rms_m", "pos_max_m", "att_rms_deg", "att_max_deg", "min_tension_n",
                                      "max_tension_n", "max_swing_deg", "slack_events", "collision_free",
-                                     "final_pos_err_m"}
-    assert data["tracking"]["collision_free"] is True
+                                     "final_pos_err_m", "failed"}
+    assert data["tracking"]["collision_free"] is True and data["tracking"]["failed"] == []
     pngs = {p.name for p in out.glob("*.png")}
     if source:  # the analytic reference: only the closed loop's plots
         assert pngs == CLOSED_LOOP_PLOTS

@@ -40,7 +40,7 @@ mission = load_mission(sys.argv[1])
 mission.world.prepare_queries()
 warm_up()
 before = overloads()
-result = make_planner(mission, mission.spec.planner, seed=0).run()
+result = make_planner(mission, mission.spec.planner, seed=1).run()  # seed 1: a tree of 2445 nodes
 assert result.tree.positions.shape[0] > 1024, "the tree must outgrow its first capacity"
 after = overloads()
 print(sorted(k for k in after if after[k] != before.get(k, 0)))

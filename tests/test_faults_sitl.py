@@ -144,11 +144,11 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
 
 def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
         trajectory, tmp_path):  # noqa: F811
-    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.ground_link]]\nstart_s = 6\nend_s = 14\n")
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n")
     assert proc.returncode == 0, proc.stderr
     cuts = report["runtime"]["faults"]["ground_link_cuts"]
-    assert len(cuts) == 1 and 6.0 <= cuts[0][0] < 12.0 and cuts[0][1] >= 14.0  # timed from the status: late when
-    # the machine is loaded (4.4 s seen under the full suite)
+    assert len(cuts) == 1 and 6.0 <= cuts[0][0] < 12.0 and cuts[0][1] >= 20.0  # timed from the status: late when
+    # the machine is loaded (4.4 s seen under the full suite); the cut outlasts the 5 s lead even then
     lost = next(e for e in evs if e.kind == "ground_station_lost")
     back = next(e for e in evs if e.kind == "ground_station_back")
     texts = [(e.t, e.text) for e in evs if e.kind == "transition"]

@@ -4,7 +4,8 @@ the closed loop.
 Without a reference file it plans one first (Stage I, then Stage II) into the run directory.
 The flight itself runs in a child process, `python -m closed_loop ...` (a process starts
 another by command, never by import); its console output passes through. It writes flight.mcap
-with the SITL's channels, so `review` works on it.
+with the SITL's channels, so `review` works on it. A flight that left the workspace, diverged, went slack
+or collided exits EXIT_FLIGHT_FAILED (4) after its JSON and plots are written (`tracking.failed` says why).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "loops and the centralized controller in one process; print tracking metrics "
                                    "and write plots and flight.mcap (default logs/<time>-<mission>/; `review` "
                                    "reads it). Without --reference, Stage I and Stage II run first and their "
-                                   "trajectory is flown.")
+                                   "trajectory is flown. Exit 4 when the flight failed (left the workspace, "
+                                   "diverged, a cable went slack, a collision): the report says why.")
     add_run_arguments(p, "also write the metrics as a JSON object")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--reference", metavar="FILE", help="Stage II trajectory file (trajectory.npz)")
