@@ -329,7 +329,8 @@ class Onboard:
         seq = self.sequence
         ground = self._ground_up.is_set()
         if self.opts.lockstep and seq.state == State.TRACK and ground:
-            tau = seq.mission_time(tick)
+            # wait for the setpoint and the room to brake after it: a ground station lost now still leaves a smooth stop
+            tau = seq.mission_time(tick) + seq.braking_room(tick)
             if not self.buffer.covers(tau) and not self.buffer.wait_for(tau, SETPOINT_WAIT_S, self._stop_waiting) \
                     and not self._stop_waiting():
                 self.event("setpoint_wait", f"no setpoint for mission time {tau:.2f} s after {SETPOINT_WAIT_S:.0f} s "

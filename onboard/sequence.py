@@ -318,6 +318,11 @@ class MissionSequence:
                 plan.setpoint = self.hover_at(last.position, last.rotation) if last else plan.setpoint
                 plan.underrun = True
                 self._keep_clock_at(tick + 1, tau)  # resume where the stream stopped, not further on
+                if not ground and last is not None:  # lost with nothing left to brake on: rest here, resume later
+                    end = self.coverage() if self.coverage is not None else tau  # where the last setpoint was
+                    self.hold, self._stopped_at = plan.setpoint, min(end, tau)
+                    self._go(State.PAUSED, tick, plan, f"the ground station is lost at the end of the buffered "
+                             f"stream ({self._stopped_at:.2f} s): holding there, then waiting for it")
         elif st == State.DONE:
             plan.setpoint = sample(self.duration + self.settle_s)
         elif st in (State.HOLD, State.PAUSED) and self.warp is not None:
@@ -336,13 +341,17 @@ class MissionSequence:
                 self.hold = self.hover_at(plan.setpoint.position, plan.setpoint.rotation)
                 self._go(State.LANDED, tick, plan, "landing height reached")
 
+    def braking_room(self, tick: int) -> float:
+        """Mission time a stop from this tick's speed at BRAKE_SHARE a_max runs on for (plus 1.5 ticks): what the
+        buffer should hold past now, so that a lost ground station never leaves the flight without room to brake."""
+        speed = float(np.linalg.norm(self.last_setpoint.velocity)) if self.last_setpoint is not None else 0.0
+        return self._rate_at(tick) * speed / (BRAKE_SHARE * self.a_max) / 2.0 + 1.5 / self.rate
+
     def _pause_if_due(self, tick: int, plan: TickPlan, tau: float) -> None:
         """Ground station lost: fly on while what is buffered leaves room to brake at BRAKE_SHARE a_max, then brake
         to rest where it ends (PAUSED)."""
         room = self.coverage() - tau if self.coverage is not None else np.inf
-        s = self._rate_at(tick)
-        speed = float(np.linalg.norm(plan.setpoint.velocity))
-        if room > s * speed / (BRAKE_SHARE * self.a_max) / 2.0 + 1.5 / self.rate:
+        if room > self.braking_room(tick):
             return
         self.warp = self._brake_from(tick, plan.setpoint)
         if self.warp is None:  # at rest already

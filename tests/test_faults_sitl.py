@@ -5,6 +5,7 @@ process does, the exit code, the log, no orphan process.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -144,7 +145,8 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
 
 def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
         trajectory, tmp_path):  # noqa: F811
-    proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n")
+    proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 60\n"  # the pause, not the
+                                   "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n")  # failsafe, is tested here
     assert proc.returncode == 0, proc.stderr
     cuts = report["runtime"]["faults"]["ground_link_cuts"]
     assert len(cuts) == 1 and 6.0 <= cuts[0][0] < 12.0 and cuts[0][1] >= 20.0  # timed from the status: late when
@@ -156,8 +158,8 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     resumed = next(t for t, text in texts if "paused -> track" in text)
     assert cuts[0][0] <= lost.t < cuts[0][0] + 0.2  # the token goes with the session
     assert lost.t < paused < cuts[0][1] <= back.t <= resumed  # flown on, paused, resumed only once it was back
-    lead = 5.0  # [runtime] setpoint_lead_s: what was buffered when the link went
-    assert paused > lost.t + 0.5 * lead  # it did not stop at once: it flew what it held
+    held = re.search(r"buffered stream \(([\d.]+) s\)", lost.text).group(1)  # what it held when the link went
+    assert f"the buffered stream ends at {held} s" in next(text for _, text in texts if "track -> paused" in text)
     ground = [decode("Event", m.data) for m in read_messages(tmp_path / "run" / "flight.mcap")
               if m.topic == "/ground_station/events"]
     assert [e.kind for e in ground] == ["fault", "fault"]  # the log session recorded through the cut
@@ -175,7 +177,7 @@ def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_fail
     assert "the ground station has been lost for 3.0 s (ground_loss_s 3)" in proc.stderr.replace("\n", " ")
     lost = next(e for e in evs if e.kind == "ground_station_lost")
     failsafe = next(e for e in evs if e.kind == "failsafe")
-    assert 3.0 <= failsafe.t - lost.t <= 3.0 + 0.02
+    assert 3.0 <= failsafe.t - lost.t <= 3.0 + 0.05  # counted from the first tick flown without it
     assert any("-> hold: failsafe: the ground station has been lost" in e.text for e in evs
                if e.kind == "transition")  # then a descent, where the clearance allows it
     assert report["tracking"]["slack_events"] == 0 and report["runtime"]["faults"]["ground_link_cuts"][0][1] is None

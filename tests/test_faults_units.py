@@ -383,3 +383,32 @@ def test_a_lost_ground_station_flies_the_buffer_rests_at_its_end_and_resumes_whe
     late = plans[resumed + rate_one[0] + 5]
     np.testing.assert_allclose(late.setpoint.position, buf.sample(late.mission_time).position, atol=1e-12)
     np.testing.assert_allclose(late.setpoint.velocity, buf.sample(late.mission_time).velocity, atol=1e-12)
+
+
+def test_a_ground_station_lost_with_no_stream_left_rests_where_it_ends_and_resumes_smoothly(mission_and_chunks):
+    mission, (_, data) = mission_and_chunks
+    buf = SetpointBuffer(3)
+    buf.add(data[0])  # 1 s buffered: the flight runs out of stream while the ground station is still there
+    seq = MissionSequence(mission.system, RATE, 1.0, 0.5, 2.0, 1.0, lambda p: (p - [0, 0, 1], "down 1 m"),
+                          coverage=lambda: np.inf if buf.complete else buf.covered_until)
+    seq.start(buf.duration)
+    ok, tick = [True] * 3, 0
+    while seq.state != State.TRACK:
+        seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok))
+        tick += 1
+    for _ in range(150):  # an underrun: the clock stands at the stream's end
+        plan = seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok), True)
+        tick += 1
+    assert plan.underrun and seq.state == State.TRACK
+    plan = seq.step(tick, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok), False)
+    tick += 1
+    assert seq.state == State.PAUSED and "lost at the end of the buffered stream" in plan.transitions[0]
+    assert abs(seq.mission_time(tick) - buf.covered_until) < 1e-9
+    for c in data[1:]:
+        buf.add(c)
+    plans = [seq.step(tick + k, buf.first(), buf.sample, buf.covers, VehicleView(ok, ok, ok, "", ok), True)
+             for k in range(300)]
+    assert seq.state in (State.TRACK, State.DONE) and "ground station is back" in plans[0].transitions[0]
+    v = np.array([p.setpoint.velocity for p in plans])
+    # from rest, no velocity step: the ramp adds its 0.5 a_max to the path's own acceleration, which is a_max here
+    assert np.linalg.norm(v[0]) == 0.0 and np.linalg.norm(np.diff(v, axis=0), axis=1).max() * RATE < 1.55

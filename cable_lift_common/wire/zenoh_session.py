@@ -19,7 +19,7 @@ from ..errors import UserError
 from .topics import Topic
 from .zenoh_security import TlsIdentity, access_control
 
-RETRY_MS = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2}
+RETRY_MS = {"period_init_ms": 100, "period_max_ms": 200, "period_increase_factor": 2}  # a lost link is back within 0.2 s
 
 
 @dataclass(frozen=True)
