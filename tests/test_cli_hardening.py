@@ -77,6 +77,14 @@ def test_check_never_writes_json_over_its_mission(tmp_path: Path) -> None:
     assert mission.read_bytes() == QUICK.read_bytes()
 
 
+def test_simulate_never_writes_json_over_its_reference(tmp_path: Path) -> None:
+    reference = tmp_path / "trajectory.npz"
+    reference.write_bytes(b"a reference file")  # refused before it is read
+    refused(gs("simulate", QUICK, "--reference", "trajectory.npz", "--json", "trajectory.npz", cwd=tmp_path),
+            "--json", "input")
+    assert reference.read_bytes() == b"a reference file" and not (tmp_path / "logs").exists()
+
+
 @pytest.mark.parametrize(("args", "words"), [
     (("check", QUICK, "--json", "/proc/self/summary.json"), ("--json", "/proc", "virtual")),
     (("plan", QUICK, "--out", "/proc/run", "--stage1-only"), ("--out", "/proc", "virtual")),

@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Validate the mission here (clear errors early), get a reference, fly it in a child process."""
     console = Console()
-    mission, out = start_run(args.mission, args.out, args.json)
+    mission, out = start_run(args.mission, args.out, args.json, inputs=(args.reference,))
     reference = Path(args.reference) if args.reference else None
     if reference is None and not args.analytic:
         _, stage2 = plan_and_smooth(mission, out, console)
