@@ -512,6 +512,14 @@ def _build_system(spec: MissionSpec, src: Source, warnings: list[str]) -> System
 
 
 # ------------------------------------------------------------------ checks
+def _blamed(m: Mission, limit: str) -> str:
+    """The key a tension-against-hover rule names: the payload's mass when the mission changed it and left this
+    limit at its default (the user moved the mass, not the bound), else the limit."""
+    mass_changed = m.spec.system.payload.mass != PayloadSpec().mass
+    limit_default = getattr(m.spec.limits, limit) == getattr(LimitsSpec(), limit)
+    return "system.payload.mass" if mass_changed and limit_default else f"limits.{limit}"
+
+
 def _check_mission(m: Mission, src: Source) -> None:
     lim = m.spec.limits
     if lim.tension_min >= lim.tension_max:
@@ -524,12 +532,12 @@ def _check_mission(m: Mission, src: Source) -> None:
                         "the attach-point triangle", "move the attach points so their triangle contains the "
                         "centre of mass seen from above")
     if lim.tension_min > hover.tensions.min():
-        raise src.error("limits.tension_min", f"T_l = {lim.tension_min} N is above the hover tension of a cable "
+        raise src.error(_blamed(m, "tension_min"), f"T_l = {lim.tension_min} N is above the hover tension of a cable "
                         f"({hover.tensions.min():.2f} N), so the payload could not even hang still",
                         f"lower tension_min below {hover.tensions.min():.2f} N (the paper uses 1 N)")
     worst = float(hover.tensions.max())
     if lim.tension_max < worst:
-        raise src.error("limits.tension_max", f"T_u = {lim.tension_max} N is below the hover tension per cable "
+        raise src.error(_blamed(m, "tension_max"), f"T_u = {lim.tension_max} N is below the hover tension per cable "
                         f"({worst:.2f} N for m0 = {m.system.payload_mass} kg)",
                         f"raise tension_max above {worst:.2f} N or lighten the payload")
     for i, (u, f) in enumerate(zip(m.system.uavs, hover.thrusts)):

@@ -247,3 +247,13 @@ def test_a_box_quaternion_that_is_not_unit_is_normalized_with_a_warning(tmp_path
     assert any("obstacles.box[0].quat_wxyz" in w and "normalized" in w for w in m.warnings)
     unit = load_mission(mission(tmp_path, "unit", box.replace("[2.0, 0.0, 0.0, 0.0]", "[1.0, 0.0, 0.0, 0.0]")))
     assert not any("quat_wxyz" in w for w in unit.warnings)
+
+
+@pytest.mark.parametrize("extra, key", [
+    ("[system.payload]\nmass = 500.0\n", "system.payload.mass"),  # the mass moved, T_u left at its default
+    ("[limits]\ntension_max = 5.0\n", "limits.tension_max"),  # the bound moved
+    ("[system.payload]\nmass = 0.01\n", "system.payload.mass"),  # hover below T_l's default
+])
+def test_a_tension_rule_names_the_key_the_mission_moved(tmp_path, extra, key):
+    err = refused(mission(tmp_path, "tension", extra))
+    assert err.key == key and "hover tension" in err.rule
