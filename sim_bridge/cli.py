@@ -63,7 +63,7 @@ def first_setpoint(mission: Mission, path: str | None) -> PayloadSetpoint:
 
 def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
     """Validated options: speed, ports, endpoint."""
-    if args.speed <= 0 or args.speed > 1000:
+    if not 0 < args.speed <= 1000:  # NaN too
         raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
     key = signing_key_from(args, "sim-bridge")
     identity = identity_from(args, "sim_bridge", "sim-bridge")

@@ -174,3 +174,13 @@ def test_ctrl_c_in_bench_prints_one_line(tmp_path: Path) -> None:
     time.sleep(0.5)
     with pytest.raises(ProcessLookupError):  # no worker is left behind
         os.killpg(proc.pid, 0)
+
+
+@pytest.mark.parametrize("program", ["sim_bridge", "onboard"])
+def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path, program: str) -> None:
+    """The children follow the same rules for their flags (issue 11): checked before any socket is opened."""
+    args = ["--realtime", "--speed", "nan"] if program == "sim_bridge" else ["--port-base", "5"]
+    proc = subprocess.run([sys.executable, "-m", program, str(QUICK), "--no-signing", "--no-zenoh-tls", *args],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert ("--speed" if program == "sim_bridge" else "--port-base") in proc.stderr
