@@ -377,7 +377,7 @@ class UdpLink:
         when the link has no key or the frame is signed by it and new."""
         reason = None if self.verifier is None else self.verifier.refusal(frame)
         if reason is not None:
-            self.counters.refused[reason] = self.counters.refused.get(reason, 0) + 1
+            self.count_refused(reason)
         return reason
 
     def decode(self, frame: bytes) -> tuple[str, dict[str, Any]] | None:
