@@ -156,8 +156,8 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     texts = [(e.t, e.text) for e in evs if e.kind == "transition"]
     paused = next(t for t, text in texts if "track -> paused" in text)
     resumed = next(t for t, text in texts if "paused -> track" in text)
-    assert cuts[0][0] <= lost.t < cuts[0][0] + 2.0  # the token goes with the session (the cut is stamped with the
-    # status the ground station acted on, which lags the flight by up to a second of simulated time under load)
+    assert cuts[0][0] <= lost.t < cuts[0][1]  # the token goes with the session, seen long before it is back (how
+    # long the close takes is wall time, and so 0.2 to 3.6 s of simulated time at x12 depending on the load)
     assert lost.t < paused < cuts[0][1] <= back.t <= resumed  # flown on, paused, resumed only once it was back
     held = re.search(r"buffered stream \(([\d.]+) s\)", lost.text).group(1)  # what it held when the link went
     assert f"the buffered stream ends at {held} s" in next(text for _, text in texts if "track -> paused" in text)
