@@ -5,6 +5,7 @@ process does, the exit code, the log, no orphan process.
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from test_sitl import QUICK, fly, trajectory  # noqa: F401  (the module's trajec
 
 from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
 from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire.messages import decode
 
 EVENT_TOPICS = ("/onboard/events", "/sim/events")
@@ -113,7 +115,9 @@ def test_a_refused_chunk_is_never_flown_and_the_flight_holds_then_descends(traje
     proc, report, evs = fly_faulty(trajectory, tmp_path, f"[[faults.chunk]]\nindex = 8\ncorruption = "
                                    f"\"{corruption}\"\n")
     assert proc.returncode == EXIT_FAILSAFE, proc.stderr
-    assert "refused setpoint chunk 8 of 26" in proc.stderr and words in proc.stderr.replace("\n", " ")
+    total = re.search(r"refused setpoint chunk 8 of (\d+)", proc.stderr)
+    assert total and words in proc.stderr.replace("\n", " ")  # 1 s chunks, the last one shorter
+    assert int(total.group(1)) == math.ceil(Trajectory.load(trajectory).duration)
     refused = next(e for e in evs if e.kind == "chunk_refused")
     assert words in refused.text and report["runtime"]["faults"]["chunks_refused"] == 1
     assert report["runtime"]["setpoint_chunks"]["acknowledged"] == 8  # chunks 0..7: the stream stops before 8
@@ -188,7 +192,6 @@ def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_
                                                                                          tmp_path):
     """Random bytes, damaged frames, unsigned frames, and frames signed with the run's own key but absurd inside
     (NaN odometry, a stamp a minute ahead, NaN attitude targets), sent at every onboard and vehicle port mid-flight."""
-    import math
     import random
     import time
 

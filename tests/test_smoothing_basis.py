@@ -109,3 +109,56 @@ def test_closed_form_long_segment_is_optimal() -> None:
     for _ in range(20):  # 20 different bumps in the free directions
         bump = par.G @ (1e-3 * draws.normal(size=(par.free_rows, 3)))
         assert cost(poly.coefficients.reshape(-1, 3) + bump) >= best * (1 - 1e-12)
+
+
+@pytest.mark.parametrize("degree,r", [(9, 5), (11, 5)])
+def test_closed_form_at_a_stop_knot_stops_there_and_splits_into_independent_blocks(degree: int, r: int) -> None:
+    """A knot pinned with fraction 0 has zero derivatives 1..r-1, the shape is optimal among those that stop there,
+    and the blocks on either side do not see each other's durations; with every knot a stop each segment is its
+    chord."""
+    durations = np.array([2.0, 3.0, 1.5, 2.5])
+    poly = min_derivative_trajectory(WAYPOINTS, durations, degree, r, {2: 0.0})
+    t2 = durations[:2].sum()
+    np.testing.assert_allclose(poly.evaluate(poly.knots), WAYPOINTS, atol=1e-8)
+    for q in range(1, r):
+        np.testing.assert_allclose(poly.evaluate(np.array([t2 - 1e-12, t2 + 1e-12]), q), 0.0, atol=1e-6)
+    moving = min_derivative_trajectory(WAYPOINTS, durations, degree, r)
+    assert np.abs(moving.evaluate(np.array([t2]), 1)).max() > 0.1  # without the rest knot it moves through
+    # optimal under the rest condition: no bump keeping the rest knot's derivatives zero lowers the cost
+    par = knot_parameterization(WAYPOINTS, durations, degree, r)
+    q_mat = cost_matrix(durations, degree, r)
+    cost = lambda p: 0.5 * float(np.trace(p.reshape(-1, 3).T @ (q_mat @ p.reshape(-1, 3))))  # noqa: E731
+    best, draws = cost(poly.coefficients), rng()
+    locked = np.zeros(par.free_rows, dtype=bool)
+    locked[(2 - 1) * (r - 1):2 * (r - 1)] = True
+    for _ in range(20):
+        bump = draws.normal(size=(par.free_rows, 3)) * 1e-3
+        bump[locked] = 0.0
+        assert cost(poly.coefficients.reshape(-1, 3) + par.G @ bump) >= best - 1e-9
+    # blocks: changing a duration after the rest knot leaves the first block's shape as it was
+    other = min_derivative_trajectory(WAYPOINTS, np.array([2.0, 3.0, 4.0, 1.0]), degree, r, {2: 0.0})
+    t = np.linspace(0.0, t2, 50)
+    np.testing.assert_allclose(other.evaluate(t), poly.evaluate(t), atol=1e-9)
+    chords = min_derivative_trajectory(WAYPOINTS, durations, degree, r, dict.fromkeys(range(len(WAYPOINTS)), 0.0))
+    seg, tau, times = segment_samples(durations, 7)
+    off_chord = np.cross(chords.evaluate(times) - WAYPOINTS[seg], WAYPOINTS[seg + 1] - WAYPOINTS[seg])
+    np.testing.assert_allclose(off_chord, 0.0, atol=1e-8)
+
+
+def test_a_pinned_knot_holds_its_tangent_along_the_bisector_and_keeps_it_when_time_stretches() -> None:
+    """Fraction f at knot k: velocity f d_k b_k / h_k (b_k the chords' unit bisector, d_k the shorter chord, h_k
+    the mean neighbouring duration), higher derivatives zero; stretching every duration keeps the shape."""
+    degree, r, k, f = 9, 5, 2, 0.5
+    durations = np.array([2.0, 3.0, 1.5, 2.5])
+    poly = min_derivative_trajectory(WAYPOINTS, durations, degree, r, {k: f})
+    before, after = WAYPOINTS[k] - WAYPOINTS[k - 1], WAYPOINTS[k + 1] - WAYPOINTS[k]
+    bisector = before / np.linalg.norm(before) + after / np.linalg.norm(after)
+    expected = f * min(np.linalg.norm(before), np.linalg.norm(after)) * bisector / np.linalg.norm(bisector)
+    t_k, h_k = durations[:k].sum(), 0.5 * (durations[k - 1] + durations[k])
+    np.testing.assert_allclose(poly.evaluate(np.array([t_k - 1e-12, t_k + 1e-12]), 1), [expected / h_k] * 2,
+                               atol=1e-6)
+    for q in range(2, r):
+        np.testing.assert_allclose(poly.evaluate(np.array([t_k]), q), 0.0, atol=1e-6)
+    slower = min_derivative_trajectory(WAYPOINTS, 1.7 * durations, degree, r, {k: f})
+    t = np.linspace(0.0, durations.sum(), 60)
+    np.testing.assert_allclose(slower.evaluate(1.7 * t), poly.evaluate(t), atol=1e-9)

@@ -10,10 +10,12 @@ import pytest
 from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
-from ground_station.smoothing.corridor import assign_balls, build_corridor, chord_progress
+from ground_station.smoothing.corridor import assign_balls, build_corridor
 from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone,
                                              segment_time_scales, trapezoid_durations)
+from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
+from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
 
 from conftest import MISSIONS, REPO
 
@@ -73,6 +75,80 @@ def test_time_allocation_never_worse_than_uniform() -> None:
     assert allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=6, ratio=10.0).sum() <= uniform.sum()
 
 
+def test_each_block_between_stops_gets_its_own_scale(paper_mission) -> None:
+    """With a stop the allocation stretches each side only as far as that side needs: feasible and tight on each
+    block (a global stretch would leave the easier block below its limits)."""
+    w = np.array(json.loads((DATA / "paper_dense_cubes_path.json").read_text())["waypoints"])
+    knots = build_corridor(paper_mission.world, w, paper_mission.r_min, 0.3, max_length=4.0).knots
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(10.0))
+    mid = len(knots) // 2
+    stops = {0: 0.0, mid: 0.0, len(knots) - 1: 0.0}
+    durations = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=4, ratio=10.0, pinned=stops)
+    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5, stops), lim, 5.0, 3, 60)
+    assert scales[:mid].max() == pytest.approx(1.0, abs=1e-3)
+    assert scales[mid:].max() == pytest.approx(1.0, abs=1e-3)
+    # a pinned tangent couples the blocks a little: the common last stretch still makes the shape feasible
+    moving = {0: 0.0, mid: 0.5, len(knots) - 1: 0.0}
+    durations = allocate_durations(knots, lim, 5.0, 3, 60, 9, 5, iterations=4, ratio=10.0, pinned=moving)
+    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5, moving), lim, 5.0, 3, 60)
+    assert scales.max() <= 1.0 + 1e-6
+
+
+def test_knots_are_pinned_only_where_the_moving_shape_leaves_the_tube(paper_mission, tmp_path) -> None:
+    """On a tight Stage I tube (paper mission, seed 10) the allocated shape keeps PIN_ROOM at every sample of a
+    segment that moves through one of its knots, pinning some knots to do so (slowing before stopping); on a free
+    line it pins nothing between the ends."""
+    m = paper_mission
+    params = m.spec.smoother
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(15.0))
+    line = tmp_path / "line.toml"
+    line.write_text('name = "line"\nstart = [4.0, 10.0, 5.0]\ngoal = [56.0, 10.0, 5.0]\n[workspace]\n'
+                    'lower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n')
+    free = load_mission(line)
+    cases = ((m, np.array(json.loads((DATA / "paper_tight_turns_path.json").read_text())["waypoints"])),
+             (free, np.array([free.start, free.goal])))
+    for mission, w in cases:
+        knots = build_corridor(mission.world, w, mission.r_min, 0.3, max_length=4.0).knots
+        last = len(knots) - 1
+
+        def room(points, mission=mission):
+            return mission.world.clearance(points) - mission.r_min
+
+        plan = pinned_allocation(
+            knots, lambda pinned, knots=knots: allocate_durations(knots, lim, 5.0, 3, 40, 9, 5, 4, 10.0, pinned),
+            lambda d: np.full(len(d), 8), room, 9, 5)
+        seg, tau, times = segment_samples(plan.durations, 8)
+        clear = room(min_derivative_trajectory(knots, plan.durations, 9, 5, plan.pinned).evaluate(times))
+        stops = [k for k, f in plan.pinned.items() if f == 0.0]
+        moving = ~(np.isin(seg, stops) & np.isin(seg + 1, stops))
+        assert clear[moving].min() >= PIN_ROOM and clear.min() >= 0.0
+        assert set(plan.pinned.values()) <= set(TANGENT_FRACTIONS)
+        if mission is free:
+            assert plan.pinned == {0: 0.0, last: 0.0} and plan.rounds == 1
+        else:
+            assert 2 < len(plan.pinned) < last + 1 and plan.rounds > 1
+    assert params.max_segment_length == 4.0
+
+
+def test_the_knot_nearer_to_the_trouble_is_pinned_first_and_slowed_step_by_step() -> None:
+    """A stub world whose only tight spot lies late in segment 1 (near knot 2): knot 2 is pinned at f = 1, then
+    0.5, 0.25, 0; once it stops and the spot is still tight, knot 1 follows, and the walk ends with both stopped."""
+    knots = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+    seen = []
+
+    def allocate(pinned):
+        seen.append(dict(pinned))
+        return np.ones(3)
+
+    def room(points):
+        return np.where((points[:, 0] > 1.7) & (points[:, 0] < 1.95), 0.0, 1.0)
+
+    plan = pinned_allocation(knots, allocate, lambda d: np.full(len(d), 8), room, 9, 5)
+    assert [p.get(2) for p in seen[1:6]] == [1.0, 0.5, 0.25, 0.0, 0.0] and 1 not in seen[4]
+    assert [p.get(1) for p in seen[5:9]] == [1.0, 0.5, 0.25, 0.0]
+    assert plan.pinned == {0: 0.0, 1: 0.0, 2: 0.0, 3: 0.0} and plan.rounds == len(seen) == 9
+
+
 def test_corridor_balls_are_safe(paper_mission) -> None:
     d = json.loads((DATA / "paper_dense_cubes_path.json").read_text())
     w = np.array(d["waypoints"])
@@ -80,25 +156,70 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
     cor = build_corridor(m.world, w, m.r_min, 0.3)
     assert cor.knot_indices[0] == 0 and cor.knot_indices[-1] == len(w) - 1
     assert np.all(np.diff(cor.knot_indices) > 0) and len(cor.knot_indices) < len(w)
+    np.testing.assert_array_equal(cor.knots, w[cor.knot_indices])  # no chord longer than max_length (inf)
     for c, r in zip(cor.centres, cor.radii):
         np.testing.assert_allclose(m.world.clearance(c) - m.r_min, r)
-    # any point inside an assigned ball keeps clearance >= r_min, under both assignment rules
+    # the reference lies in its (margin-reduced) ball, and any point inside an assigned ball keeps clearance
+    # >= r_min, for the stop-at-every-knot reference and for one that moves through the knots
     rng = np.random.default_rng(2)
-    knots = w[cor.knot_indices]
+    knots = cor.knots
     seg = np.repeat(np.arange(len(knots) - 1), 5)
     tau = np.tile(np.arange(5) / 5.0, len(knots) - 1)
-    reference = chord_progress(knots, seg, tau, 9, 5)
-    pts = reference + rng.normal(scale=0.3, size=reference.shape)
-    for conservative in (False, True):
-        room = (m.world.clearance(reference) - m.r_min, m.world.clearance(pts) - m.r_min)
-        centre, radius = assign_balls(cor, reference, pts, room, seg, tau, 0.1, 0.05, conservative)
+    durations = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    t = np.concatenate([[0.0], np.cumsum(durations)])[seg] + tau * durations[seg]
+    for pinned in (dict.fromkeys(range(len(knots)), 0.0), {0: 0.0, len(knots) - 1: 0.0}):
+        reference = min_derivative_trajectory(knots, durations, 9, 5, pinned).evaluate(t)
+        room = m.world.clearance(reference) - m.r_min
+        centre, radius = assign_balls(cor, reference, room, seg, tau, 0.1, 0.05)
+        held = room >= 0.0
         assert np.all(radius > 0.0)
-        if conservative:  # the stop-at-knots reference lies in its (margin-reduced) ball
-            assert np.all(np.linalg.norm(reference - centre, axis=1) <= radius + 1e-12)
+        assert np.all((np.linalg.norm(reference - centre, axis=1) <= radius + 1e-12)[held])
         np.testing.assert_array_equal(centre[tau == 0], knots[seg[tau == 0]])  # pinned knots
-        dirs = rng.normal(size=pts.shape)
+        dirs = rng.normal(size=reference.shape)
         inside = (centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999)[tau > 0]
         assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
+
+
+def test_merged_chords_keep_their_room_and_long_ones_are_cut(paper_mission) -> None:
+    """Every merged chord keeps clearance >= r_min + room on a 1 mm grid (the sparse check is sound); long chords
+    come back as equal collinear pieces no longer than max_length, each with its chord's candidate balls."""
+    m = paper_mission
+    w = np.array(json.loads((DATA / "paper_dense_cubes_path.json").read_text())["waypoints"])
+    cor = build_corridor(m.world, w, m.r_min, 0.3, max_length=2.0)
+    way_clear = m.world.clearance(w)
+    for a, b in zip(cor.knot_indices[:-1], cor.knot_indices[1:]):
+        if b == a + 1:
+            continue  # a tube edge, certified by Stage I
+        room = min(0.3, 0.5 * (min(way_clear[a], way_clear[b]) - m.r_min))
+        pts = w[a] + np.linspace(0.0, 1.0, int(np.linalg.norm(w[b] - w[a]) / 1e-3) + 2)[:, None] * (w[b] - w[a])
+        assert m.world.clearance(pts).min() >= m.r_min + room - 1e-9
+    lengths = np.linalg.norm(np.diff(cor.knots, axis=0), axis=1)
+    assert lengths.max() <= 2.0 + 1e-9 and len(cor.knots) > len(cor.knot_indices)
+    assert len(cor.centres) == len(cor.knots) - 1 == len(cor.radii)
+    start = 0
+    for a, b in zip(cor.knot_indices[:-1], cor.knot_indices[1:]):
+        pieces = int(np.ceil(np.linalg.norm(w[b] - w[a]) / 2.0))
+        run = cor.knots[start:start + pieces + 1]
+        np.testing.assert_allclose(run[[0, -1]], w[[a, b]])
+        np.testing.assert_allclose(np.diff(run, axis=0), np.broadcast_to((w[b] - w[a]) / pieces, (pieces, 3)),
+                                   atol=1e-12)
+        assert all(cor.centres[start + j] is cor.centres[start] for j in range(pieces))
+        start += pieces
+    assert start == len(cor.knots) - 1
+
+
+def test_a_tight_tube_merges_when_checked_densely(tmp_path) -> None:
+    """Waypoints 0.12 m above r_min beside a long wall: the 0.25 m check step's allowance (0.125 m) alone would
+    forbid merging them; the step shrinks to the room (0.06 m), so the straight run is one chord."""
+    mission = tmp_path / "wall.toml"
+    mission.write_text('name = "wall"\nstart = [20.0, 10.0, 5.0]\ngoal = [40.0, 10.0, 5.0]\n[workspace]\n'
+                       'lower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n[[obstacles.box]]\n'
+                       'center = [30.0, 3.0, 5.0]\nsize = [50.0, 2.0, 10.0]\n')
+    m = load_mission(mission)
+    y = 4.0 + m.r_min + 0.12
+    w = np.array([[x, y, 5.0] for x in np.linspace(20.0, 40.0, 9)])
+    np.testing.assert_allclose(m.world.clearance(w) - m.r_min, 0.12, atol=1e-9)
+    assert build_corridor(m.world, w, m.r_min, 0.3).knot_indices.tolist() == [0, 8]
 
 
 def test_smooth_command(tmp_path, capsys) -> None:

@@ -64,8 +64,44 @@ def test_paper_mission_verified(paper_mission, paper_result) -> None:
     np.testing.assert_allclose(res.knots[[0, -1]], [paper_mission.start, paper_mission.goal], atol=1e-9)
     assert s["waypoint_continuity_residual"] < 1e-7  # the paper's A_eq c = b_eq holds
     assert [a["status"] for a in s["attempt_log"]] == [cp.OPTIMAL]
+    lim = paper_mission.limits
+    bound = np.linalg.norm(np.diff(res.waypoints, axis=0), axis=1).sum() / lim.v_max + lim.v_max / lim.a_max
+    assert res.poly.duration <= 1.6 * bound  # issue 14's goal on the paper mission (1.19 x measured)
     _recheck_reference(paper_mission, res)
     json.dumps(s)  # JSON-ready
+
+
+def _line_mission(tmp_path, smoother: str = "") -> Mission:
+    """A 52 m obstacle-free straight line (issue 14's case)."""
+    f = tmp_path / "line.toml"
+    f.write_text('name = "line"\nstart = [4.0, 10.0, 5.0]\ngoal = [56.0, 10.0, 5.0]\n[workspace]\n'
+                 'lower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n' + smoother)
+    return load_mission(f)
+
+
+def test_a_free_straight_line_cruises_near_v_max(tmp_path) -> None:
+    """Within 1.3 x the rest-to-rest bound L / v_max + v_max / a_max (one polynomial took 2.3 x), in one attempt."""
+    m = _line_mission(tmp_path)
+    ends = np.array([m.start, m.goal])
+    res = smooth_path(m, ends, m.world.clearance(ends))
+    lim = m.limits
+    assert res.verified and len(res.attempts) == 1 and res.pinned_knots == {0: 0.0, len(res.knots) - 1: 0.0}
+    assert res.poly.duration <= 1.3 * (52.0 / lim.v_max + lim.v_max / lim.a_max)
+    assert res.check.max_speed >= 0.9 * lim.v_max
+    _recheck_reference(m, res)
+
+
+def test_the_papers_allocation_flies_every_chord_at_v_ref(tmp_path) -> None:
+    """time_allocation = "paper": T_s = chord / v_ref (Table I), so the 52 m line's first attempt takes 52 s at
+    1 m/s; the allocation knows no limits, so where the dense check finds one crossed between samples the retries
+    stretch it uniformly, and every segment keeps its chord's share of the time."""
+    m = _line_mission(tmp_path, '[smoother]\ntime_allocation = "paper"\n')
+    ends = np.array([m.start, m.goal])
+    res = smooth_path(m, ends, m.world.clearance(ends))
+    assert res.verified and res.attempts[0].duration_s == pytest.approx(52.0)
+    chords = np.linalg.norm(np.diff(res.knots, axis=0), axis=1)
+    np.testing.assert_allclose(res.poly.durations / chords, res.poly.duration / 52.0)
+    assert res.poly.duration == pytest.approx(52.0 * 1.25 ** (len(res.attempts) - 1))
 
 
 def test_force_balance_at_samples(paper_mission, paper_result) -> None:
@@ -127,10 +163,11 @@ def test_infeasible_reports_bound_to_relax(quick_mission) -> None:
 
 
 def test_long_segment_solves(tmp_path) -> None:
-    """A 20 s segment beside short ones (conditioning of normalized time)."""
+    """A 20 s segment beside short ones (conditioning of normalized time): long chords left uncut."""
     mission_file = tmp_path / "long.toml"
     mission_file.write_text('name = "long"\nstart = [5.0, 10.0, 5.0]\ngoal = [55.0, 10.0, 5.0]\n'
-                            "[workspace]\nlower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n")
+                            "[workspace]\nlower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n"
+                            "[smoother]\nmax_segment_length = 1000.0\n")
     m = load_mission(mission_file)
     waypoints = np.array([[5.0, 10.0, 5.0], [7.0, 10.5, 5.0], [52.0, 10.0, 5.0], [55.0, 10.0, 5.0]])
     radii = m.world.clearance(waypoints)
@@ -145,12 +182,13 @@ def test_clarabel_matches_scs(quick_mission) -> None:
     params = m.spec.smoother
     waypoints, radii = _path("quick_small")
     corridor = build_corridor(m.world, waypoints[:12], m.r_min, params.knot_slack)
-    knots = waypoints[:12][corridor.knot_indices]
+    knots = corridor.knots
     durations = 1.6 * trapezoid_durations(knots, m.limits.v_max, m.limits.a_max)
     lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
     per_seg = np.maximum(params.samples_per_segment, np.ceil(lengths / params.sample_spacing)).astype(int)
-    inp, _, _ = pipeline.prepare_inputs(m, corridor, knots, durations, per_seg,
-                                        pipeline._sample_limits(m, params.limit_margin, params.tilt_margin_deg))
+    inp, _, _ = pipeline.prepare_inputs(m, corridor, durations, per_seg,
+                                        pipeline._sample_limits(m, params.limit_margin, params.tilt_margin_deg),
+                                        pinned={0: 0.0, len(knots) - 1: 0.0})
     values = {}
     for solver, kw in ((cp.CLARABEL, {}), (cp.SCS, {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iters": 200000})):
         problem, delta, _, _ = build_problem(inp, params)
@@ -184,3 +222,15 @@ def test_an_initial_shape_leaving_the_tube_gets_the_reference_corridor_at_the_fi
     closed-form initial shape leaves the tube by up to 3.5 m: its own balls made the first SOCP infeasible."""
     res = smooth_path(paper_mission, *_path("paper_shape_leaves_tube"))
     assert res.verified and len(res.attempts) == 1 and res.attempts[0].socp.status == "optimal"
+
+
+def test_a_tube_with_tight_turns_slows_at_pinned_knots_in_one_attempt(paper_mission):
+    """Stage I's path for paper seed 10: flying through every knot leaves the tube at tight turns (the first SOCP was
+    infeasible, then stop-and-go took 3 x the bound); pinned knots slow there instead, in one verified attempt."""
+    res = smooth_path(paper_mission, *_path("paper_tight_turns"))
+    lim = paper_mission.limits
+    bound = np.linalg.norm(np.diff(res.waypoints, axis=0), axis=1).sum() / lim.v_max + lim.v_max / lim.a_max
+    assert res.verified and len(res.attempts) == 1 and res.initial_feasible
+    assert any(0.0 < f for f in res.pinned_knots.values())  # slowed, not stopped, somewhere
+    assert res.poly.duration <= 1.6 * bound
+    _recheck_reference(paper_mission, res)

@@ -18,6 +18,7 @@ MAX_TIME_STRETCH = 4.0  # durations grow by up to stretch^(attempts - 1) over th
 MAX_TIME_SCALE = 100.0  # a flight this much slower than the allocation is no longer a test of it
 MIN_SAMPLE_INTERVAL_S = 0.01  # the controller's own tick: denser samples only grow the SOCP
 MIN_SAMPLE_SPACING = 0.01  # m: a sample per cm is far denser than any corridor ball
+ALLOCATIONS = ("limits", "paper")
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,19 @@ class SmootherParams:
                               hint="e.g. 0.3")
     sample_spacing: float = param(0.75, doc="at most this much chord length per sample (more samples on long "
                                   "segments), m", check=in_range(MIN_SAMPLE_SPACING, 1e6), hint="e.g. 0.75")
-    time_iterations: int = param(4, doc="damped per-segment time rescalings before the global scale (0: uniform "
+    time_allocation: str = param("limits", doc="how segment durations are chosen: \"limits\" flies each block "
+                                 "between stops near the speed, acceleration and force limits (stopping only where "
+                                 "the tube is too tight to turn at speed); \"paper\" flies every chord at v_ref, "
+                                 "the paper's constant reference speed", choices=ALLOCATIONS,
+                                 hint="\"limits\" (the default) or \"paper\"")
+    v_ref: float = param(1.0, doc="reference speed of the \"paper\" allocation, m/s (Table I)",
+                         check=in_range(0.0, 100.0, open_lo=True), hint="e.g. 1.0")
+    max_segment_length: float = param(4.0, doc="longest polynomial segment, m: longer merged chords are cut into "
+                                      "equal pieces so a free stretch can cruise (about v_max^2 / a_max, the "
+                                      "distance to reach v_max and stop again)",
+                                      check=in_range(0.5, 1e6),
+                                      hint="e.g. 4.0 (at least 0.5: each segment adds unknowns)")
+    time_iterations: int = param(4, doc="damped per-segment time rescalings before each block's scale (0: uniform "
                                  "stretch of the trapezoid only)", check=in_range(0, MAX_TIME_ITERATIONS),
                                  hint="e.g. 4")
     max_duration_ratio: float = param(10.0, doc="largest ratio between neighbouring segment durations (short "

@@ -7,10 +7,12 @@ with r_k <= clearance(w_k) is the special case c = w_k. A union of balls is not 
 sample gets one ball, fixed before solving, among candidate centres on its segment's chord, the
 tube waypoints the segment spans and one of its own (assign_balls says which). Knots: consecutive
 tube waypoints are merged into one polynomial segment while the chord between the kept ends has
-clearance >= r_min + room,
-room = min(slack, half the smaller end waypoint's clearance above r_min) (a tight tube asks for
-less), checked at points `spacing` apart with the Lipschitz allowance spacing / 2, so no query
-misses a gap between samples.
+clearance >= r_min + room + h / 2, room = min(slack, half the smaller end waypoint's clearance
+above r_min) (a tight tube asks for less), checked at points h = min(spacing, room) apart (the
+Lipschitz allowance h / 2 then covers the gaps between them, and a tight tube is checked densely
+enough to merge at all). A merged chord longer than `max_length` is then cut into equal pieces, so
+a long free stretch has the knots it needs to cruise near v_max (one rest-to-rest polynomial
+spends most of its time accelerating); every piece keeps its chord's candidate balls.
 """
 
 from __future__ import annotations
@@ -20,18 +22,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.so3 import Array
-from cable_lift_common.trajectory_file import derivative_rows
 from cable_lift_common.world import World
 
 from ..farthest_reach import greedy_walk
-from .hermite import hermite_columns
+
+_MIN_SPACING = 0.01  # m: the densest chord check (a room below it merges nothing anyway)
 
 
 @dataclass(frozen=True)
 class Corridor:
     """Kept knots and, per segment, candidate ball centres with their safe radii clearance - r_min."""
 
-    knot_indices: Array  # (S+1,) indices into the tube waypoints
+    knot_indices: Array  # (K,) the tube waypoints kept by merging
+    knots: Array  # (S+1, 3) the polynomial's knots: those waypoints, and the points that cut long chords
     centres: tuple[Array, ...]  # per segment (C_s, 3)
     radii: tuple[Array, ...]  # per segment (C_s,)
 
@@ -43,86 +46,64 @@ def _chord(a: Array, b: Array, spacing: float) -> Array:
 
 
 def build_corridor(world: World, waypoints: Array, r_min: float, slack: float, merge: bool = True,
-                   spacing: float = 0.25) -> Corridor:
-    """Greedy knot selection (doubling then bisection over the next knot) and the candidate balls."""
+                   max_length: float = np.inf, spacing: float = 0.25) -> Corridor:
+    """Greedy knot selection (doubling then bisection over the next knot), long chords cut, the candidate balls."""
     count = len(waypoints)
     way_clear = world.clearance(waypoints)
-    cache: dict[tuple[int, int], tuple[Array, Array]] = {}
+    cache: dict[tuple[int, int, float], tuple[Array, Array]] = {}
 
-    def chord(i: int, j: int) -> tuple[Array, Array]:
-        if (i, j) not in cache:
-            pts = _chord(waypoints[i], waypoints[j], spacing)
-            cache[(i, j)] = (pts, world.clearance(pts))
-        return cache[(i, j)]
+    def chord(i: int, j: int, step: float = spacing) -> tuple[Array, Array]:
+        if (i, j, step) not in cache:
+            pts = _chord(waypoints[i], waypoints[j], step)
+            cache[(i, j, step)] = (pts, world.clearance(pts))
+        return cache[(i, j, step)]
 
     def ok(i: int, j: int) -> bool:
         room = min(slack, 0.5 * (min(way_clear[i], way_clear[j]) - r_min))  # tight tubes ask for less
-        return bool(chord(i, j)[1].min() >= r_min + room + spacing / 2.0)
+        step = float(np.clip(room, _MIN_SPACING, spacing))
+        return bool(chord(i, j, step)[1].min() >= r_min + room + step / 2.0)
 
     # The Stage I edge i -> i+1 is certified by the tube overlap rule; without merging, keep every waypoint.
-    knots = greedy_walk(count, ok) if merge else list(range(count))
-    centres, radii = [], []
-    for a, b in zip(knots[:-1], knots[1:]):
+    kept = greedy_walk(count, ok) if merge else list(range(count))
+    knots, centres, radii = [waypoints[0]], [], []
+    for a, b in zip(kept[:-1], kept[1:]):
         pts, clear = chord(a, b)
-        centres.append(np.vstack([pts, waypoints[a:b + 1]]))
-        radii.append(np.concatenate([clear, way_clear[a:b + 1]]) - r_min)
-    return Corridor(np.array(knots), tuple(centres), tuple(radii))
+        c = np.vstack([pts, waypoints[a:b + 1]])
+        rad = np.concatenate([clear, way_clear[a:b + 1]]) - r_min
+        pieces = max(1, int(np.ceil(np.linalg.norm(waypoints[b] - waypoints[a]) / max_length)))
+        knots.extend(waypoints[a] + (j / pieces) * (waypoints[b] - waypoints[a]) for j in range(1, pieces))
+        knots.append(waypoints[b])
+        centres.extend([c] * pieces)
+        radii.extend([rad] * pieces)
+    return Corridor(np.array(kept), np.array(knots), tuple(centres), tuple(radii))
 
 
-def chord_progress(knots: Array, segments: Array, tau: Array, degree: int, r: int) -> Array:
-    """(N, 3) positions of the stop-at-every-knot reference: along each chord with the Hermite smoothstep.
-
-    g(tau) has value 0 and 1 and zero derivatives 1..r-1 at the ends, so this reference is inside
-    the knot parameterization (all interior knot derivatives zero) and, stretched in time, meets
-    any speed, acceleration and force bound: balls containing it keep the program feasible.
-    """
-    h1 = hermite_columns(degree, r)[1][:, 0]
-    g = derivative_rows(tau, degree, 0) @ h1
-    return knots[segments] + g[:, None] * (knots[segments + 1] - knots[segments])
-
-
-def assign_balls(corridor: Corridor, reference: Array, positions: Array, clearance_above_r_min: tuple[Array, Array],
-                 segments: Array, tau: Array, min_room: float, margin: float,
-                 conservative: bool) -> tuple[Array, Array]:
+def assign_balls(corridor: Corridor, reference: Array, room: Array, segments: Array, tau: Array, min_room: float,
+                 margin: float) -> tuple[Array, Array]:
     """(N, 3) centres and (N,) radii (margin already taken off): one ball per sample, of its segment.
 
-    `clearance_above_r_min` = (clearance - r_min at `reference`, at `positions`). Candidates are
-    the segment's chord and tube balls plus one "own" ball per sample. Default rule (first attempt):
-    the own ball is centred on the initial trajectory's sample and offered only on segments where
-    the initial trajectory is safe at every sample (mixing own balls with distant chord balls in
-    one segment pins neighbours far apart); the ball where the initial trajectory has the most
-    room wins, balls under `min_room` only if nothing else is left. Conservative rule (after an
-    infeasible attempt): the own ball is centred on the stop-at-knots `reference`; among the balls
-    holding the reference with room >= min(min_room, half its own ball), the one with the most room
-    for the initial trajectory wins, and the margin shrinks to half the reference's room where the
-    tube is tight, so the reference stays feasible and stretching time restores feasibility.
-    Samples at knots (tau = 0) are pinned to their waypoint (validated clearance >= r_min) by the
-    parameterization: their ball is centred there and the constraint is vacuous.
+    `reference` is a trajectory inside the program's feasible set for the other constraints (the
+    pinned shape of pinned_knots.py) and `room` its clearance - r_min at the samples (>= 0).
+    Candidates are the segment's chord and tube balls plus one "own" ball centred on the reference
+    sample with that room. Among the balls holding the reference with room >= min(min_room, half its
+    own ball), the one with the most room for the reference wins, and the margin shrinks to half the
+    reference's room in its ball where the tube is tight, so the reference stays feasible and the
+    program with it. Samples at knots (tau = 0) are pinned to their knot (clearance >= r_min) by
+    the parameterization: their ball is centred there and the constraint is vacuous.
     """
-    ref_room, own_init = clearance_above_r_min
-    centre = np.empty_like(positions)
-    radius = np.empty(len(positions))
+    centre = np.empty_like(reference)
+    radius = np.empty(len(reference))
     for s, (c, r) in enumerate(zip(corridor.centres, corridor.radii)):
         sel = np.flatnonzero(segments == s)
-        own_c = reference[sel] if conservative else positions[sel]
-        own_r = ref_room[sel] if conservative else own_init[sel]
-        cand_c = np.concatenate([np.broadcast_to(c, (len(sel),) + c.shape), own_c[:, None, :]], axis=1)
+        own_r = room[sel]
+        cand_c = np.concatenate([np.broadcast_to(c, (len(sel),) + c.shape), reference[sel, None, :]], axis=1)
         cand_r = np.concatenate([np.broadcast_to(r, (len(sel), len(r))), own_r[:, None]], axis=1)
-        room_init = cand_r - np.linalg.norm(positions[sel, None, :] - cand_c, axis=2)
-        if conservative:
-            room_ref = cand_r - np.linalg.norm(reference[sel, None, :] - cand_c, axis=2)
-            need = np.minimum(min_room, 0.5 * np.maximum(own_r, 0.0))[:, None]
-            score = np.where(room_ref >= need, room_init, -np.inf)
-        else:
-            allowed = cand_r >= min_room
-            allowed[:, -1] &= bool(np.all(own_r >= min_room))
-            score = np.where(allowed, room_init, -np.inf)
-            score = np.where(np.isinf(score).all(axis=1)[:, None], room_init, score)  # nothing big enough
-        best = np.argmax(score, axis=1)
+        inside = cand_r - np.linalg.norm(reference[sel, None, :] - cand_c, axis=2)
+        need = np.minimum(min_room, 0.5 * np.maximum(own_r, 0.0))[:, None]
+        best = np.argmax(np.where(inside >= need, inside, -np.inf), axis=1)
         rows = np.arange(len(sel))
-        centre[sel], chosen = cand_c[rows, best], cand_r[rows, best]
-        slack = room_ref[rows, best] if conservative else chosen
-        radius[sel] = chosen - np.minimum(margin, 0.5 * np.maximum(slack, 0.0))
+        centre[sel] = cand_c[rows, best]
+        radius[sel] = cand_r[rows, best] - np.minimum(margin, 0.5 * np.maximum(inside[rows, best], 0.0))
     at_knot = tau == 0.0
     centre[at_knot] = reference[at_knot]
     radius[at_knot] = np.maximum(radius[at_knot], min_room)

@@ -14,6 +14,7 @@ vanish from the SOCP (better conditioned) and the unconstrained problem is one S
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,34 @@ class KnotParameterization:
         return PiecewisePolynomial(p.reshape(len(self.durations), self.degree + 1, 3), self.durations.copy())
 
 
+def knot_rows(k: int, r: int) -> slice:
+    """The free rows U holding interior knot k's derivatives 1..r-1 (scaled by its time unit)."""
+    return slice((k - 1) * (r - 1), k * (r - 1))
+
+
+def pinned_rows(knots: Array, pinned: Mapping[int, float], r: int, free_rows: int) -> tuple[Array, Array]:
+    """(which free rows U the pinned knots fix, their values (V, 3)).
+
+    At a pinned interior knot k with fraction f the scaled tangent is Y_k[1] = f d_k b_k, b_k the unit
+    bisector of its two chords and d_k the shorter chord (the speed is then about f times the mean
+    speed of the shorter neighbouring segment), and derivatives 2..r-1 are zero; f = 0 is a stop.
+    Scaled rows are unchanged when all durations stretch together, so the pinned shape stretches too.
+    """
+    fixed = np.zeros(free_rows, dtype=bool)
+    values = np.zeros((free_rows, 3))
+    for k, fraction in pinned.items():
+        if not 0 < k < len(knots) - 1:
+            continue  # the ends are at rest by construction
+        rows = knot_rows(k, r)
+        fixed[rows] = True
+        before, after = knots[k] - knots[k - 1], knots[k + 1] - knots[k]
+        bisector = before / np.linalg.norm(before) + after / np.linalg.norm(after)
+        size = np.linalg.norm(bisector)
+        if fraction > 0.0 and size > 1e-9:  # a U-turn has no bisector: it stops
+            values[rows.start] = fraction * min(np.linalg.norm(before), np.linalg.norm(after)) * bisector / size
+    return fixed, values
+
+
 def knot_parameterization(knots: Array, durations: Array, degree: int, r: int) -> KnotParameterization:
     """The sparse map from free knot derivatives and bubble weights to all segment coefficients."""
     s_count, width = len(durations), degree + 1
@@ -68,7 +97,7 @@ def knot_parameterization(knots: Array, durations: Array, degree: int, r: int) -
     nb = width - 2 * r
 
     def knot_var(k: int, q: int) -> int | None:
-        return (k - 1) * (r - 1) + (q - 1) if 0 < k < s_count and q >= 1 else None
+        return knot_rows(k, r).start + (q - 1) if 0 < k < s_count and q >= 1 else None
 
     rows, cols, vals = [], [], []
     fixed = np.zeros((s_count * width, 3))

@@ -7,6 +7,7 @@ public entry (also used by `ground-station smooth` and `plan`).
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,13 +26,16 @@ from .attitude import level_reference, moment_map, moment_reference
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
 from .constraints import equality_constraints
-from .corridor import Corridor, assign_balls, build_corridor, chord_progress
+from .corridor import Corridor, assign_balls, build_corridor
+from .pinned_knots import pinned_allocation
 from .prechecks import check_physics
 from .socp import INFEASIBLE_STATUSES, SocpInputs, SocpResult, solve_socp
 from .timing import (
     SampleLimits,
     allocate_durations,
     cone_contains,
+    every_knot_stops,
+    paper_durations,
     project_to_tilt_cone,
     stop_and_go_allocation,
     trapezoid_durations,
@@ -70,7 +74,8 @@ class Stage2Result:
     waypoints: Array
     radii: Array
     knots: Array
-    knot_indices: Array
+    pinned_knots: dict[int, float]
+    allocation_rounds: int
     closed_form_time_s: float
     initial_feasible: bool
     derivative_order: int
@@ -98,7 +103,9 @@ class Stage2Result:
             "closed_form_time_s": self.closed_form_time_s, "samples": int(len(self.sample_times)),
             "dense_samples": c.samples, "fcl_checks": c.fcl_checks, "min_clearance_exact": c.min_clearance_exact,
             "min_vertical_force_n": c.min_vertical, "max_payload_tilt_deg": c.max_payload_tilt_deg,
-            "tube_waypoints": int(self.knot_indices[-1] + 1), "initial_feasible": self.initial_feasible,
+            "tube_waypoints": int(len(self.waypoints)), "initial_feasible": self.initial_feasible,
+            "pinned_knots": [[k, f] for k, f in sorted(self.pinned_knots.items())],
+            "allocation_rounds": self.allocation_rounds,
             "waypoint_continuity_residual": self.equality_residual(),
             "attempt_log": [{"duration_s": a.duration_s, "samples": a.samples, "status": a.socp.status,
                              "violations": list(a.check.violations) if a.check is not None else []}
@@ -174,9 +181,9 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     if n < 2 * r - 1:
         raise UserError(f"smoother.poly_degree = {n} is below 2 r - 1 = {2 * r - 1}; raise it")
     r_min = mission.r_min
-    corridor = build_corridor(mission.world, waypoints, r_min, params.knot_slack, params.merge_waypoints)
-    knot_idx = corridor.knot_indices
-    knots = waypoints[knot_idx]
+    corridor = build_corridor(mission.world, waypoints, r_min, params.knot_slack, params.merge_waypoints,
+                              params.max_segment_length)
+    knots = corridor.knots
     lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
     yaw = np.deg2rad(params.reference_yaw_deg)
     volume = SystemVolume(mission.world, system)
@@ -187,23 +194,35 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
     t0 = time.perf_counter()
     min_derivative_trajectory(knots, trapezoid_durations(knots, lim.v_max, lim.a_max), n, r)
     closed_form_time = time.perf_counter() - t0  # the floor: one unconstrained solve
+
+    def samples(durations: Array) -> Array:
+        return np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
+                       _MAX_SAMPLES_PER_SEGMENT).astype(int)
+
+    def allocate(pinned: Mapping[int, float]) -> Array:
+        if params.time_allocation == "paper":
+            return params.time_scale * paper_durations(knots, params.v_ref)
+        return params.time_scale * allocate_durations(knots, slim, m0, nc, per_seg * params.dense_factor, n, r,
+                                                      params.time_iterations, params.max_duration_ratio, pinned)
+
+    def room(points: Array) -> Array:
+        return mission.world.clearance(points) - r_min
+
     try:
-        durations = params.time_scale * allocate_durations(knots, slim, m0, nc, per_seg * params.dense_factor, n, r,
-                                                           params.time_iterations, params.max_duration_ratio)
+        plan = pinned_allocation(knots, allocate, samples, room, n, r)
     except ValueError:
         raise NoSolutionError("no time scaling makes the cable forces of the initial trajectory feasible; "
                               "raise limits.tension_max or limits.tilt_max_deg") from None
+    durations, pinned = plan.durations, plan.pinned
+    every_knot = every_knot_stops(len(knots))
     stop_and_go = stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor, n, r)
-    conservative = bool(stop_and_go.sum() < durations.sum())  # the guaranteed reference is even faster
-    if conservative:
-        durations = (1.0 + 1e-6) * stop_and_go
+    if params.time_allocation == "limits" and stop_and_go.sum() < durations.sum():
+        durations, pinned = (1.0 + 1e-6) * stop_and_go, every_knot  # stopping everywhere is even faster
     attempts: list[Attempt] = []
     initial_feasible = False
     for attempt in range(params.max_attempts):
-        per_seg = np.clip(np.maximum(per_seg, np.ceil(durations / params.sample_interval_s)), None,
-                          _MAX_SAMPLES_PER_SEGMENT).astype(int)
-        inp, times, initial_feasible = prepare_inputs(mission, corridor, knots, durations, per_seg, slim,
-                                                      conservative=conservative)
+        per_seg = samples(durations)
+        inp, times, initial_feasible = prepare_inputs(mission, corridor, durations, per_seg, slim, pinned)
         sol = solve_socp(inp, params)
         if sol.note:
             console.print(f"[yellow]{sol.note}[/yellow]")
@@ -211,12 +230,13 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
             attempts.append(Attempt(float(durations.sum()), len(times), margin, sol, None, 0.0))
             console.print(f"attempt {attempt + 1}: {sol.solver} status {sol.status}; stretching durations and "
                           "keeping the corridor around the stop-at-knots reference")
-            # from now on: balls that contain the stop-at-knots reference, and at least its durations,
+            # from now on: balls that contain the stop-at-every-knot reference, and at least its durations,
             # at which that reference is feasible, so the program is feasible again
             stop_and_go = (1.0 + 1e-6) * stop_and_go_allocation(knots, slim, m0, nc, per_seg * params.dense_factor,
                                                                  n, r)
-            durations = np.maximum(durations * params.time_stretch, stop_and_go) if conservative else stop_and_go
-            conservative = True
+            durations = np.maximum(durations * params.time_stretch, stop_and_go) if pinned == every_knot \
+                else stop_and_go
+            pinned = every_knot
             continue
         t1 = time.perf_counter()
         _, _, dense_times = segment_samples(durations, per_seg * params.dense_factor)
@@ -227,8 +247,9 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
             result = Stage2Result(status=sol.status, verified=True, poly=sol.poly, sample_times=times,
                                   forces=sol.forces, check=chk, reference=_reference(mission, sol, times, yaw),
                                   attempts=attempts, waypoints=waypoints, radii=radii, knots=knots,
-                                  knot_indices=knot_idx, closed_form_time_s=closed_form_time,
-                                  initial_feasible=initial_feasible, derivative_order=r)
+                                  pinned_knots=pinned, allocation_rounds=plan.rounds,
+                                  closed_form_time_s=closed_form_time, initial_feasible=initial_feasible,
+                                  derivative_order=r)
             return _write(mission, result, out_dir, console)
         console.print(f"attempt {attempt + 1}: dense check failed ({'; '.join(chk.violations)}); tightening")
         per_seg = np.minimum(2 * per_seg, _MAX_SAMPLES_PER_SEGMENT)
@@ -244,31 +265,30 @@ def smooth_path(mission: Mission, waypoints: Any, radii: Any, out_dir: str | Pat
                           + f"). To relax: {_relax_hint(kinds, last.socp.status)}")
 
 
-def prepare_inputs(mission: Mission, corridor: Corridor, knots: Array, durations: Array, per_seg: Array,
-                   slim: SampleLimits, conservative: bool = False) -> tuple[SocpInputs, Array, bool]:
-    """SOCP inputs for these durations: samples, F^(0) (eq:F0_guess_cn), corridor balls, fixed references.
+def prepare_inputs(mission: Mission, corridor: Corridor, durations: Array, per_seg: Array, slim: SampleLimits,
+                   pinned: Mapping[int, float]) -> tuple[SocpInputs, Array, bool]:
+    """SOCP inputs for these durations: samples, the reference r_k^(0) and its F^(0) (eq:F0_guess_cn), corridor
+    balls holding that reference, fixed attitude references.
 
-    Returns the inputs, the sample times and whether F^(0) already meets the force bounds.
+    r_k^(0) is the minimum-derivative shape pinned at the knots `pinned` (pinned_knots.py). Returns the
+    inputs, the sample times and whether F^(0) already meets the force bounds.
     """
     params, system = mission.spec.smoother, mission.system
     n, r, nc, m0 = params.poly_degree, params.derivative_order, system.n, system.payload_mass
+    knots = corridor.knots
     seg, tau, times = segment_samples(durations, per_seg)
-    init = min_derivative_trajectory(knots, durations, n, r)  # r_k^(0) of eq:F0_guess_cn
+    init = min_derivative_trajectory(knots, durations, n, r, pinned)
     share = m0 * (init.evaluate(times, 2) + GRAVITY * E3) / nc
     f0 = np.repeat(project_to_tilt_cone(share, slim.tilt_max_rad)[:, None, :], nc, axis=1)
-    reference = chord_progress(knots, seg, tau, n, r)
     p0 = init.evaluate(times)
-    room = (mission.world.clearance(reference) - mission.r_min, mission.world.clearance(p0) - mission.r_min)
-    # an initial shape that leaves the tube somewhere gets the balls of the stop-at-knots reference from the start:
-    # the default rule's balls then pin it out of reach (paper mission: infeasible at the first attempt before)
-    centres, radii = assign_balls(corridor, reference, p0, room, seg, tau, _MIN_BALL_ROOM,
-                                  params.corridor_margin, conservative or bool(np.any(room[1] < 0.0)))
+    centres, radii = assign_balls(corridor, p0, mission.world.clearance(p0) - mission.r_min, seg, tau, _MIN_BALL_ROOM,
+                                  params.corridor_margin)
     att = level_reference(times, np.deg2rad(params.reference_yaw_deg))
     inp = SocpInputs(knots=knots, durations=durations, segments=seg, tau=tau, limits=slim,
                      corridor_centres=centres, corridor_radii=radii,
                      moment_blocks=moment_map(att, system.attach_points),
                      moment_ref=moment_reference(att, system.payload_inertia), payload_mass=m0, cables=nc,
-                     initial_forces=f0)
+                     initial_forces=f0, pinned=dict(pinned))
     return inp, times, bool(np.all(cone_contains(f0, slim)))
 
 

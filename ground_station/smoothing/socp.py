@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
@@ -30,7 +30,7 @@ from cable_lift_common.trajectory_file import PiecewisePolynomial
 
 from .basis import cost_factor, sampling_matrix
 from .closed_form import min_derivative_free_rows
-from .hermite import KnotParameterization, knot_parameterization
+from .hermite import KnotParameterization, knot_parameterization, pinned_rows
 from .timing import SampleLimits
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
@@ -54,6 +54,7 @@ class SocpInputs:
     payload_mass: float
     cables: int
     initial_forces: Array  # (N, n_C, 3) F_k,i^(0) of eq:F0_guess_cn, the origin of the solve
+    pinned: dict[int, float] = field(default_factory=dict)  # r_k^(0)'s pinned knots (pinned_knots.py)
 
 
 @dataclass(frozen=True)
@@ -134,7 +135,8 @@ def _maps(inp: SocpInputs, params: SmootherParams) -> tuple[KnotParameterization
     ]
     p = sp.csr_matrix(sum(w * (wm.T @ wm) for w, wm, _ in terms) / unit**2)
     q = np.asarray(sum(2.0 * w * (wm.T @ c) for w, wm, c in terms) / unit**2).ravel()
-    origin = np.concatenate([min_derivative_free_rows(par, r).ravel(),
+    held = pinned_rows(inp.knots, inp.pinned, r, par.free_rows)
+    origin = np.concatenate([min_derivative_free_rows(par, r, held).ravel(),
                              inp.initial_forces.transpose(1, 0, 2).ravel() / unit])
     return par, _Maps(pos, vel, acc, p, q + 2.0 * (p @ origin), unit, n_u, origin)
 

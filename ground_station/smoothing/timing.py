@@ -1,18 +1,23 @@
-"""Time allocation: a trapezoidal velocity profile along the path, then one scale for all durations.
+"""Time allocation: a trapezoidal velocity profile along the path, then per-block scales to the limits.
 
 The profile accelerates at a_max to v_max (or to the triangular peak), cruises, and decelerates,
 rest to rest, along the polyline through the knots; segment s gets the time the profile needs for
-its arc length. Stretching every duration by alpha scales velocity by 1/alpha and acceleration by
-1/alpha^2 but keeps the unconstrained minimum-derivative shape (field notes, section 4: ETH's
-stretch by max(v_ratio, sqrt(a_ratio))). `allocate_durations` picks the smallest alpha at which
-that shape meets speed, acceleration and the cable-force cone with r_k / n_C per cable
-(eq:F0_guess_cn), so the initialization is feasible; a few damped per-segment rescalings before
-it shorten the segments that stay far below the limits. `stop_and_go_allocation` gives the
-durations at which the stop-at-every-knot reference is feasible (the fallback).
+its arc length. Stretching every duration of a block by alpha scales velocity by 1/alpha and
+acceleration by 1/alpha^2 but keeps the unconstrained minimum-derivative shape (field notes,
+section 4: ETH's stretch by max(v_ratio, sqrt(a_ratio))). A block is a run of segments between
+pinned knots (pinned_knots.py); blocks hardly interact, so each gets its own stretch.
+`allocate_durations` picks, per block, the smallest alpha at which that shape meets speed,
+acceleration and the cable-force cone with r_k / n_C per cable (eq:F0_guess_cn), a few damped
+per-segment rescalings before it shortening the segments that stay far below the limits, and a
+last common stretch makes the shape it returns meet them exactly, so the initialization is
+feasible. `stop_and_go_allocation` gives the durations at which the
+stop-at-every-knot shape is feasible (the fallback); `paper_durations` is the paper's constant
+reference speed (Table I, v_ref), for reproducing its case.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +28,7 @@ from cable_lift_common.trajectory_file import PiecewisePolynomial, derivative_ro
 
 from .basis import segment_samples
 from .closed_form import min_derivative_trajectory
-from .hermite import hermite_columns, knot_parameterization
+from .hermite import hermite_columns
 
 _MAX_SCALE = 1e3  # a segment needing more stretch than this means the rescaling diverged
 _FLOOR_FRACTION = 0.25  # of the rest-to-rest time at a_max: the shortest duration a tiny segment gets
@@ -114,16 +119,40 @@ def stop_and_go_durations(lengths: Array, v_max: float, a_max: float, degree: in
 
 def stop_and_go_allocation(knots: Array, lim: SampleLimits, payload_mass: float, cables: int,
                            per_segment: int | Array, degree: int, r: int) -> Array:
-    """(S,) shortest durations at which the stop-at-every-knot reference (chord_progress) meets every bound.
+    """(S,) shortest durations at which the stop-at-every-knot shape meets every bound.
 
-    With all interior knot derivatives zero each segment's shape is independent of the others,
+    With every knot at rest each segment is a block of its own (a straight run along its chord),
     so each segment's own feasible scale applies exactly.
     """
     lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
     durations = stop_and_go_durations(lengths, lim.v_max, lim.a_max, degree, r)
-    par = knot_parameterization(knots, durations, degree, r)
-    reference = par.polynomial(np.zeros((par.free_rows, 3)))
+    reference = min_derivative_trajectory(knots, durations, degree, r, every_knot_stops(len(knots)))
     return durations * segment_time_scales(reference, lim, payload_mass, cables, per_segment)
+
+
+def every_knot_stops(count: int) -> dict[int, float]:
+    """The pinned set of the stop-and-go reference: every knot a stop."""
+    return dict.fromkeys(range(count), 0.0)
+
+
+def paper_durations(knots: Array, v_ref: float) -> Array:
+    """(S,) the paper's allocation: each chord flown at the reference speed v_ref (Table I)."""
+    return np.linalg.norm(np.diff(knots, axis=0), axis=1) / v_ref
+
+
+def blocks(segments: int, pinned: Iterable[int]) -> Array:
+    """(S,) block index of each segment: a new block starts at every interior pinned knot."""
+    starts = np.zeros(segments, dtype=int)
+    interior = [k for k in pinned if 0 < k < segments]
+    starts[interior] = 1
+    return np.cumsum(starts)
+
+
+def block_max(values: Array, block: Array) -> Array:
+    """(S,) the largest value of each segment's block, per segment."""
+    peak = np.full(block.max() + 1, -np.inf)
+    np.maximum.at(peak, block, values)
+    return peak[block]
 
 
 def limit_ratio(durations: Array, ratio: float) -> Array:
@@ -142,31 +171,45 @@ def limit_ratio(durations: Array, ratio: float) -> Array:
 
 
 def allocate_durations(knots: Array, lim: SampleLimits, payload_mass: float, cables: int, per_segment: int | Array,
-                       degree: int, r: int, iterations: int, ratio: float) -> Array:
-    """Trapezoid, then `iterations` damped per-segment rescalings, then one global scale making all feasible.
+                       degree: int, r: int, iterations: int, ratio: float,
+                       pinned: Mapping[int, float] | None = None) -> Array:
+    """Trapezoid, then `iterations` damped per-segment rescalings, each followed by one scale per block; then
+    one common scale, so the shape meets every bound at these durations.
 
     Neighbouring durations are kept within `ratio` of each other (limit_ratio) throughout.
 
-    Each pass computes the closed-form shape and every segment's own feasible scale alpha_s and
-    multiplies T_s by sqrt(alpha_s / max alpha), so segments far below the limits get shorter.
-    Stretching all durations by max alpha_s keeps the shape and makes every segment feasible; the
-    shortest such feasible allocation seen is returned (the rescaling can diverge when a long
-    segment sits between short ones, so it is never trusted blindly).
+    Each pass computes the closed-form shape (pinned at the knots `pinned`) and every segment's own
+    feasible scale alpha_s and multiplies T_s by sqrt(alpha_s / the block's max alpha), so segments
+    far below the limits get shorter. Stretching a block's durations by its max alpha_s makes each
+    of its segments feasible: exactly when the block ends in stops, nearly when a pinned knot's
+    tangent couples it to its neighbour (its time unit mixes both blocks' durations). The shortest
+    allocation seen is kept (the rescaling can diverge when a long segment sits between short
+    ones, so it is never trusted blindly), and its shape's own largest scale, applied to all
+    durations alike (which keeps the shape), closes the gap.
     """
+    pinned = dict(pinned or {})
     lengths = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    block = blocks(len(lengths), pinned)
     floor = _FLOOR_FRACTION * stop_and_go_durations(lengths, np.inf, lim.a_max, degree, r)
     durations = limit_ratio(np.maximum(trapezoid_durations(knots, lim.v_max, lim.a_max), floor), ratio)
+
+    def scales_at(d: Array) -> Array:
+        return segment_time_scales(min_derivative_trajectory(knots, d, degree, r, pinned), lim, payload_mass,
+                                   cables, per_segment)
+
     best: Array | None = None
     for _ in range(iterations + 1):
-        scales = segment_time_scales(min_derivative_trajectory(knots, durations, degree, r), lim, payload_mass,
-                                     cables, per_segment)
+        scales = scales_at(durations)
         if not np.all(np.isfinite(scales)) or scales.max() > _MAX_SCALE:
             break  # the rescaling diverged: keep the best allocation so far
-        feasible = durations * scales.max()
+        peak = block_max(scales, block)
+        feasible = durations * peak
         if best is None or feasible.sum() < best.sum():
             best = feasible
-        durations = limit_ratio(feasible * np.sqrt(scales / scales.max()), ratio)
-    return best
+        durations = limit_ratio(feasible * np.sqrt(scales / peak), ratio)
+    if best is None:
+        raise ValueError("no time scale makes the initial trajectory feasible")
+    return best * max(1.0, float(scales_at(best).max()))
 
 
 def project_to_tilt_cone(forces: Array, tilt_max_rad: float) -> Array:
