@@ -163,7 +163,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(REPO / "logs" / "mutation"), help="directory of the JSON report")
     args = ap.parse_args()
     index, count = (int(x) for x in args.shard.split("/"))
-    console = Console()
+    console = Console(width=max(Console().width, 140))
     equivalent = equivalent_keys()
     targets = load_targets(args.modules)
     work: list[tuple[Target, Mutant]] = []
