@@ -83,7 +83,7 @@ def control_kernel(x0, v0, r0, w0, uav_x, uav_v, e_int, sp_p, sp_v, sp_a, sp_j, 
         wi = omega[i]
         a_att = a_cmd + r0 @ (cross3(dw_cmd, rho[i]) + cross3(w0, cross3(w0, rho[i])))
         e_w = wi - (wd - (qi @ wd) * qi)
-        alpha = -kq * cross3(qd, qi) - kw * e_w - (qi @ wd) * dqd - (dwd - (qi @ dwd) * qi)
+        alpha = -kq * cross3(qd, qi) - kw * e_w - (qi @ wd) * dqd + (dwd - (qi @ dwd) * qi)  # -hat(q)^2 domega_d
         alpha = alpha - (qi @ alpha) * qi  # keep it tangent at q_i
         alpha_norm = np.sqrt(alpha @ alpha)
         if alpha_norm > gains[9]:  # saturate the cable's commanded angular acceleration
