@@ -143,6 +143,17 @@ def test_markup_in_plan_output_is_printed_as_text(tmp_path: Path) -> None:
     assert (tmp_path / "[red]run" / "path.json").is_file()
 
 
+def test_mathtext_in_a_mission_name_is_drawn_as_text(tmp_path: Path) -> None:
+    """A name that matplotlib would read as malformed mathtext: the whole plan runs and every plot is written."""
+    mission = mission_named(tmp_path, "m.toml", "a$\\\\frac{$b")
+    proc = gs("plan", mission.name, "--out", "run", cwd=tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-2000:]
+    assert "a$\\frac{$b" in proc.stdout
+    assert {p.name for p in (tmp_path / "run").glob("*.png")} == {"top_view.png", "stage2_kinematics.png",
+                                                                   "stage2_tension.png", "stage2_tilt.png",
+                                                                   "stage2_tube.png"}
+
+
 # ------------------------------------------------------------------ Ctrl-C
 def _children(pid: int) -> list[int]:
     try:

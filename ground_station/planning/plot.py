@@ -13,6 +13,7 @@ from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection, PatchCollection  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
+from cable_lift_common.plot_text import literal  # noqa: E402
 from cable_lift_common.so3 import Array  # noqa: E402
 from cable_lift_common.world import World  # noqa: E402
 
@@ -41,7 +42,7 @@ def draw_top_view(ax: Axes, world: World, tree: TreeSnapshot, waypoints: Array, 
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(literal(title), fontsize=9)
 
 
 def save_top_view(path: str | Path, world: World, tree: TreeSnapshot, waypoints: Array, radii: Array,

@@ -13,6 +13,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Rectangle  # noqa: E402
 
 from cable_lift_common.mission import Mission  # noqa: E402
+from cable_lift_common.plot_text import literal  # noqa: E402
 
 if TYPE_CHECKING:
     from .pipeline import Stage2Result
@@ -39,7 +40,7 @@ def _kinematics(mission: Mission, res: "Stage2Result", path: Path) -> None:
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"{mission.name}: payload kinematics")
+    fig.suptitle(f"{literal(mission.name)}: payload kinematics")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -64,7 +65,7 @@ def _forces(mission: Mission, res: "Stage2Result", tension_path: Path, tilt_path
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8)
-        ax.set_title(f"{mission.name}: planned cable forces")
+        ax.set_title(f"{literal(mission.name)}: planned cable forces")
         fig.tight_layout()
         fig.savefig(path, dpi=110)
         plt.close(fig)
@@ -91,7 +92,7 @@ def _tube(mission: Mission, res: "Stage2Result", path: Path) -> None:
         ax.set_ylabel("xyz"[j] + ", m")
         ax.set_title(title + "; tube spheres (solid) and r - r_min (dotted)")
         ax.legend(loc="upper left", fontsize=8)
-    fig.suptitle(f"{mission.name}: trajectory in the tube (boxes projected, grey)")
+    fig.suptitle(f"{literal(mission.name)}: trajectory in the tube (boxes projected, grey)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
