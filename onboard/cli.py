@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from cable_lift_common.errors import exit_code_of
+from cable_lift_common.flag_types import non_negative_int
 from cable_lift_common.mission import load_mission
 from cable_lift_common.process_signals import stop_with_parent
 from cable_lift_common.wire.mavlink_signing import (
@@ -35,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="the bridge runs in real time: an underrun holds the "
                    "last setpoint instead of waiting for it")
     p.add_argument("--vehicle-host", default="127.0.0.1", metavar="HOST", help="host of the sim bridge")
-    p.add_argument("--drop-chunk", type=int, action="append", default=[], metavar="INDEX",
+    p.add_argument("--drop-chunk", type=non_negative_int, action="append", default=[], metavar="INDEX",
                    help="test hook: ignore the first arrival of this setpoint chunk (the ground station resends it)")
     add_signing_arguments(p)
     add_zenoh_security_arguments(p)

@@ -11,6 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.flag_types import float_range
 from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.process_signals import stop_with_parent
 from cable_lift_common.reference import PayloadSetpoint
@@ -39,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     mode.add_argument("--lockstep", action="store_true", default=True,
                       help="advance only when every vehicle's command for the tick has arrived (default)")
     mode.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="real-time factor with --realtime (default 1)")
+    p.add_argument("--speed", type=float_range(0.0, 1000.0, hint="e.g. 1 (real time) or 10"), default=1.0,
+                   metavar="X", help="real-time factor with --realtime (default 1)")
     add_port_arguments(p)
     p.add_argument("--initial", metavar="FILE", help="start hovering on the first setpoint of this trajectory file "
                    "(default: hovering at the mission's tracking start)")
@@ -62,9 +64,7 @@ def first_setpoint(mission: Mission, path: str | None) -> PayloadSetpoint:
 
 
 def options(mission: Mission, args: argparse.Namespace) -> BridgeOptions:
-    """Validated options: speed, ports, endpoint."""
-    if not 0 < args.speed <= 1000:  # NaN too
-        raise UserError(f"--speed {args.speed} must lie in (0, 1000]")
+    """Options from the (type-checked) flags: ports, endpoint, signing, zenoh access."""
     key = signing_key_from(args, "sim-bridge")
     identity = identity_from(args, "sim_bridge", "sim-bridge")
     ports, endpoint = run_ports(mission, args.port_base, args.zenoh, tls=identity is not None)

@@ -187,11 +187,19 @@ def test_ctrl_c_in_bench_prints_one_line(tmp_path: Path) -> None:
         os.killpg(proc.pid, 0)
 
 
-@pytest.mark.parametrize("program", ["sim_bridge", "onboard"])
-def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path, program: str) -> None:
-    """The children follow the same rules for their flags (issue 11): checked before any socket is opened."""
-    args = ["--realtime", "--speed", "nan"] if program == "sim_bridge" else ["--port-base", "5"]
+@pytest.mark.parametrize("program, args, rule", [
+    ("sim_bridge", ["--realtime", "--speed", "nan"], "argument --speed: must be a finite number"),
+    ("sim_bridge", ["--realtime", "--speed", "0"], "argument --speed: must lie in (0, 1000]"),
+    ("sim_bridge", ["--port-base", "5"], "argument --port-base: must lie in [1024, "),
+    ("onboard", ["--port-base", "5"], "argument --port-base: must lie in [1024, "),
+    ("onboard", ["--drop-chunk", "-1"], "argument --drop-chunk: must be at least 0"),
+    ("onboard", ["--drop-chunk", "x"], "argument --drop-chunk: must be an integer")],
+    ids=["speed-nan", "speed-zero", "bridge-port", "onboard-port", "chunk-negative", "chunk-text"])
+def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path, program: str, args: list[str],
+                                                                  rule: str) -> None:
+    """The children check their flags with the ground station's flag types (issue 11), before any socket opens."""
     proc = subprocess.run([sys.executable, "-m", program, str(QUICK), "--no-signing", "--no-zenoh-tls", *args],
                           cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert rule in proc.stderr, proc.stderr
     assert ("--speed" if program == "sim_bridge" else "--port-base") in proc.stderr

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ..errors import UserError
+from ..flag_types import int_range
 
 if TYPE_CHECKING:
     from ..mission import Mission
@@ -105,7 +106,8 @@ def run_ports(mission: "Mission", port_base: int | None, zenoh_endpoint: str | N
 def add_port_arguments(p: argparse.ArgumentParser, zenoh_help: str = "the ground station's zenoh endpoint to "
                        "connect to") -> None:
     """--port-base N and --zenoh ENDPOINT, worded the same in every process."""
-    p.add_argument("--port-base", type=int, metavar="N", help="base of every port (default: the mission's "
+    p.add_argument("--port-base", type=int_range(1024, 65535 - HIGHEST_OFFSET, hint=f"e.g. {DEFAULT_BASE}"),
+                   metavar="N", help="base of every port (default: the mission's "
                    f"[runtime] port_base, {DEFAULT_BASE})")
     p.add_argument("--zenoh", metavar="ENDPOINT", help=f"{zenoh_help} (default tls/127.0.0.1:<port base + "
                    f"{ZENOH_OFFSET}>, tcp/ with --no-zenoh-tls)")

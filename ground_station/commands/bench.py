@@ -6,17 +6,31 @@ import argparse
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+)
 from rich.table import Table
 
+from cable_lift_common.flag_types import int_range, key_flag, name_list
 from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 from cable_lift_common.run_output import default_run_dir, run_dir, write_json
 
 from ..benchmark.ompl_peers import PEERS
-from ..benchmark.report import REFERENCE, markdown_table, runs_json, save_box_plots, save_top_views, summarize
+from ..benchmark.report import (
+    REFERENCE,
+    markdown_table,
+    runs_json,
+    save_box_plots,
+    save_top_views,
+    summarize,
+)
 from ..benchmark.study import StudySpec, run_study
-from ._arguments import check_outputs, int_range, key_flag, name_list, plain, run_dir_label
+from ._arguments import check_outputs, plain, run_dir_label
 
 MAX_WORKERS = 256  # one process per seed at a time; more than this is never more cores
 MAX_SEEDS = 100_000  # the task list is built up front; at ~1 s per seed this is already a day on 2 cores

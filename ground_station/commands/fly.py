@@ -18,16 +18,17 @@ from rich.console import Console
 from rich.table import Table
 
 from cable_lift_common.errors import EXIT_FLIGHT_FAILED, UserError
+from cable_lift_common.flag_types import float_range, int_range
 from cable_lift_common.flight.live_view import LIVE_HOST
 from cable_lift_common.flight.metrics import finite_part, tracking_metrics
 from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
-from cable_lift_common.wire.ports import DEFAULT_BASE, HIGHEST_OFFSET, add_port_arguments
+from cable_lift_common.wire.ports import add_port_arguments
 from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments
 
 from ..pipeline import plan_and_smooth, start_run
 from ..runtime.sitl import SitlFlight, SitlOptions
-from ._arguments import add_run_arguments, float_range, int_range, plain, set_type
+from ._arguments import add_run_arguments, plain
 from .check import summarize
 
 LIVE_PORT = 8765  # Foxglove's default WebSocket port
@@ -59,7 +60,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"also stream the recorded channels live to Foxglove (WebSocket on 127.0.0.1:PORT, default "
                         f"{LIVE_PORT}; 0 picks a free port, printed)")
     add_port_arguments(p, "the zenoh endpoint this ground station listens on (its log session takes the next port)")
-    set_type(p, "--port-base", int_range(1024, 65535 - HIGHEST_OFFSET, hint=f"e.g. {DEFAULT_BASE}"))
     add_zenoh_security_arguments(p, required=False)
     p.set_defaults(run=run)
 

@@ -6,11 +6,12 @@ import argparse
 
 from rich.console import Console
 
+from cable_lift_common.flag_types import key_flag
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 from cable_lift_common.run_output import write_json
 
 from ..pipeline import plan_and_smooth, run_stage1, start_run
-from ._arguments import add_run_arguments, key_flag
+from ._arguments import add_run_arguments
 
 
 def register(sub: argparse._SubParsersAction) -> None:
