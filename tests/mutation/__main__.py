@@ -33,7 +33,6 @@ from rich.table import Table
 from .operators import Mutant, mutants_of
 
 REPO = Path(__file__).resolve().parents[2]
-HERE = Path(__file__).resolve().parent
 _MIN_TIMEOUT_S = 60.0
 
 
@@ -56,29 +55,30 @@ class Outcome:
     seconds: float
 
 
-def load_targets(modules: list[str] | None) -> list[Target]:
-    """targets.toml, restricted to `modules` (path suffixes) when given; test files that do not exist are dropped."""
-    data = tomllib.loads((HERE / "targets.toml").read_text())
+def load_targets(clone: Path, modules: list[str] | None) -> list[Target]:
+    """The clone's targets.toml, restricted to `modules` (path suffixes) when given; test files the clone does not
+    have are dropped."""
+    data = tomllib.loads((clone / "tests" / "mutation" / "targets.toml").read_text())
     targets = []
     for row in data["target"]:
         if modules and not any(row["module"].endswith(m) for m in modules):
             continue
-        tests = tuple(t for t in row["tests"] if (REPO / t).is_file())
+        tests = tuple(t for t in row["tests"] if (clone / t).is_file())
         targets.append(Target(row["module"], tests))
     return targets
 
 
-def equivalent_keys() -> dict[tuple[str, str], str]:
-    """(module, description) -> reason, from equivalent.toml."""
-    path = HERE / "equivalent.toml"
+def equivalent_keys(clone: Path) -> dict[tuple[str, str], str]:
+    """(module, description) -> reason, from the clone's equivalent.toml."""
+    path = clone / "tests" / "mutation" / "equivalent.toml"
     rows = tomllib.loads(path.read_text()).get("mutant", []) if path.is_file() else []
     return {(r["module"], r["mutant"]): r["reason"] for r in rows}
 
 
-def sample(target: Target, per_module: int, seed: int, equivalent: dict[tuple[str, str], str],
+def sample(clone: Path, target: Target, per_module: int, seed: int, equivalent: dict[tuple[str, str], str],
            shard: tuple[int, int]) -> tuple[list[Mutant], int]:
     """This shard's part of a seeded sample of the module's non-equivalent mutants, and how many it has in all."""
-    source = (REPO / target.module).read_text()
+    source = (clone / target.module).read_text()
     points = [m for m in mutants_of(target.module, source) if (target.module, m.description) not in equivalent]
     rng = random.Random(f"{seed}:{target.module}")
     chosen = sorted(rng.sample(points, min(per_module, len(points))), key=lambda m: m.start) if per_module else points
@@ -106,8 +106,9 @@ def run_tests(clone: Path, tests: tuple[str, ...], timeout: float) -> tuple[str,
     return ("passed" if proc.returncode == 0 else "failed"), time.perf_counter() - t0
 
 
-def run_baselines(clones: list[Path], targets: list[Target], console: Console) -> dict[str, float] | None:
-    """Seconds each target's tests take unmutated (the clones share the targets out); None if some fail."""
+def run_baselines(clones: list[Path], targets: list[Target], console: Console) -> tuple[dict[str, float], set[str]]:
+    """Seconds each target's tests take unmutated (the clones share the targets out), and the targets whose tests
+    fail unmutated (they are skipped: a mutant cannot be judged against a failing suite)."""
     seconds: dict[str, float] = {}
     failing: list[str] = []
 
@@ -125,8 +126,8 @@ def run_baselines(clones: list[Path], targets: list[Target], console: Console) -
         for t in threads:
             t.join()
     for module in failing:
-        console.print(f"[red]{module}: its tests fail on the unmutated code; fix that first[/red]")
-    return None if failing else seconds
+        console.print(f"[red]{module}: its tests fail on the unmutated code; skipped (fix that first)[/red]")
+    return seconds, set(failing)
 
 
 def _drop_mutant_caches(clone: Path, keep: set[str]) -> None:
@@ -164,20 +165,21 @@ def main() -> int:
     args = ap.parse_args()
     index, count = (int(x) for x in args.shard.split("/"))
     console = Console(width=max(Console().width, 140))
-    equivalent = equivalent_keys()
-    targets = load_targets(args.modules)
-    work: list[tuple[Target, Mutant]] = []
-    totals: dict[str, int] = {}
-    for target in targets:
-        chosen, totals[target.module] = sample(target, args.per_module, args.seed, equivalent, (index, count))
-        work.extend((target, m) for m in chosen)
-    console.print(f"{len(work)} mutants of {len(targets)} modules (seed {args.seed}, shard {args.shard}), "
-                  f"{args.workers} workers")
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
         clones = [make_clone(Path(tmp), f"w{k}") for k in range(args.workers)]
-        baseline = run_baselines(clones, targets, console)
-        if baseline is None:
-            return 1
+        equivalent = equivalent_keys(clones[0])
+        targets = load_targets(clones[0], args.modules)
+        work: list[tuple[Target, Mutant]] = []
+        totals: dict[str, int] = {}
+        for target in targets:
+            chosen, totals[target.module] = sample(clones[0], target, args.per_module, args.seed, equivalent,
+                                                   (index, count))
+            work.extend((target, m) for m in chosen)
+        console.print(f"{len(work)} mutants of {len(targets)} modules (seed {args.seed}, shard {args.shard}), "
+                      f"{args.workers} workers, on the committed HEAD")
+        baseline, failing = run_baselines(clones, targets, console)
+        targets = [t for t in targets if t.module not in failing]
+        work = [(t, m) for t, m in work if t.module not in failing]
         keep = {p.name for c in clones if (c / ".numba_cache").is_dir() for p in (c / ".numba_cache").iterdir()}
         jobs: queue.Queue = queue.Queue()
         for item in work:
