@@ -107,33 +107,35 @@ def points_clearance(t: ClearanceTables, points: Array, boundary: bool) -> Array
 
 
 @njit(cache=True)
-def _cell_keeps(t: ClearanceTables, centre: Array, slack: float, dist: Array) -> float:
-    """Distances from a cell centre to every box into dist; returns the keep limit (nearest + slack)."""
-    for b in range(t.centers.shape[0]):
-        dist[b] = box_distance(t, b, centre[0], centre[1], centre[2])
-    return dist.min() + slack if dist.size else 0.0
-
-
-@njit(cache=True)
-def grid_candidates(t: ClearanceTables, centres: Array, slack: float) -> tuple[Array, Array]:
-    """Per cell centre, the boxes within `slack` of the nearest one, as (starts, candidates) (see ClearanceTables).
+def grid_candidates(t: ClearanceTables, centres: Array, slack: float, owner: Array, pool_starts: Array,
+                    pool: Array) -> tuple[Array, Array]:
+    """Per cell centre, the boxes within `slack` of the nearest one, as (starts, candidates) (see ClearanceTables),
+    searched among the boxes of its pool: pool[pool_starts[owner[c]]:pool_starts[owner[c] + 1]].
 
     With slack = twice the cell's half-diagonal the lists are exact: the signed distance to a box
-    is 1-Lipschitz, so a box farther than that at the centre is beaten everywhere in the cell.
-    Two passes (count, then fill) keep the memory at one row of distances.
+    is 1-Lipschitz, so a box farther than that at the centre is beaten everywhere in the cell. A
+    pool must hold every box such a list can need (world.build_tables: a coarser cell's list).
+    One pass with one row of distances; the candidate array doubles when full.
     """
     n_cells = centres.shape[0]
-    dist = np.empty(t.centers.shape[0])
+    dist = np.empty(pool.size)
     starts = np.zeros(n_cells + 1, dtype=np.int64)
+    candidates = np.empty(max(16, 4 * n_cells), dtype=np.int32)
+    m = 0
     for c in range(n_cells):
-        limit = _cell_keeps(t, centres[c], slack, dist)
-        starts[c + 1] = starts[c] + np.count_nonzero(dist <= limit)
-    candidates = np.empty(starts[-1], dtype=np.int32)
-    for c in range(n_cells):
-        limit = _cell_keeps(t, centres[c], slack, dist)
-        m = starts[c]
-        for b in range(dist.size):
-            if dist[b] <= limit:
-                candidates[m] = b
+        lo, hi = pool_starts[owner[c]], pool_starts[owner[c] + 1]
+        nearest = np.inf
+        for j in range(lo, hi):
+            dist[j - lo] = box_distance(t, pool[j], centres[c, 0], centres[c, 1], centres[c, 2])
+            nearest = min(nearest, dist[j - lo])
+        limit = nearest + slack
+        for j in range(lo, hi):
+            if dist[j - lo] <= limit:
+                if m == candidates.size:
+                    grown = np.empty(2 * candidates.size, dtype=np.int32)
+                    grown[:m] = candidates[:m]
+                    candidates = grown
+                candidates[m] = pool[j]
                 m += 1
-    return starts, candidates
+        starts[c + 1] = m
+    return starts, candidates[:m].copy()

@@ -9,6 +9,7 @@ found), the rule that was broken and how to fix it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 import types
 import typing
@@ -197,12 +198,18 @@ def _dotted(parts: list[str]) -> str:
 _TYPE_NAMES = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
 
 
+@functools.cache
+def _fields_and_hints(cls: type) -> tuple[dict[str, dataclasses.Field], dict[str, Any]]:
+    """A params dataclass's fields by name and its resolved type hints, once per class (resolving the hints
+    took 0.3 ms a call: 3 s of loading a mission of 10 000 boxes)."""
+    return {f.name: f for f in dataclasses.fields(cls)}, typing.get_type_hints(cls)
+
+
 def load_table(cls: type, table: Any, keypath: str, src: Source) -> Any:
     """Build dataclass `cls` from a TOML table, checking keys, types and rules."""
     if not isinstance(table, dict):
         raise src.error(keypath, "must be a table", f"write it as [{keypath}] with key = value lines")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    hints = typing.get_type_hints(cls)
+    fields, hints = _fields_and_hints(cls)
     for key in table:
         if key not in fields:
             close = _closest(key, list(fields))
