@@ -36,7 +36,7 @@ from .system_model import (
     hover_equilibrium,
     system_radius,
 )
-from .world import Box, World
+from .world import Box, World, box_clearance
 
 Vec3 = tuple[float, float, float]
 
@@ -45,6 +45,8 @@ PAPER_UAV_INERTIAS: tuple[Vec3, ...] = ((0.065, 0.030, 0.100), (0.052, 0.035, 0.
 
 # Ceilings checked at load (each sizes work or memory; the shipped missions are far below them):
 MAX_OBSTACLES = 10_000  # explicit boxes plus forest cubes: the clearance grid and fcl hold one object each
+_FOREST_TRIES = 200  # placements drawn per forest cube before it is skipped
+_FOREST_GIVE_UP = 20  # cubes skipped in a row before the forest stops
 MAX_UAVS = 16  # the allocation, the SOCP and the SITL carry one cable each; the paper flies three
 MIN_SPEED = 0.01  # m/s, v_max: a slower flight lasts hours and its sampled reference grows as 1 / v_max
 MIN_ACCEL = 0.01  # m/s^2, a_max, for the same reason (the speed ramps take v_max / a_max)
@@ -390,21 +392,28 @@ def generate_forest(f: ForestSpec, lower: Array, upper: Array, keep_out_points: 
 
     Deterministic: numpy's PCG64 seeded with `f.seed`; each candidate draws the same
     numbers in the same order, and a candidate that would enter a keep-out sphere is
-    redrawn (at most 200 times per cube, then the cube is skipped).
+    redrawn (at most 200 times per cube, then the cube is skipped; after 20 cubes skipped
+    in a row the forest stops, so a keep-out nothing can meet fails in a moment, not minutes).
     """
     rng = np.random.default_rng(f.seed)
     boxes: list[Box] = []
     probe = np.array(keep_out_points, dtype=float).reshape(-1, 3)
+    missed = 0
     for _ in range(f.count):
-        for _attempt in range(200):
+        for _attempt in range(_FOREST_TRIES):
             s = rng.uniform(f.size_min, f.size_max)
             xy = rng.uniform(lower[:2] + s / 2, upper[:2] - s / 2)
             z = lower[2] + s / 2 if f.on_ground else rng.uniform(lower[2] + s / 2, upper[2] - s / 2)
             yaw = rng.uniform(0.0, np.pi / 2) if f.random_yaw else 0.0
             box = Box(center=np.array([xy[0], xy[1], z]), size=np.full(3, s), rotation=rot_z(yaw))
-            if probe.size == 0 or World(lower, upper, [box]).obstacle_clearance(probe).min() >= f.keep_out:
+            if probe.size == 0 or box_clearance(probe, box).min() >= f.keep_out:
                 boxes.append(box)
+                missed = 0
                 break
+        else:
+            missed += 1
+            if missed == _FOREST_GIVE_UP:
+                break  # no room left outside the keep-out spheres: the rest would miss too
     return boxes
 
 
@@ -430,9 +439,15 @@ def _build_world(spec: MissionSpec, src: Source, warnings: list[str]) -> World:
         if spec.tracking.start is not None:
             keep.append(np.array(spec.tracking.start))
         forest = generate_forest(f, lower, upper, keep)
+        if f.count and not forest:
+            raise src.error("obstacles.forest.keep_out", f"no cube fits: every placement of the first "
+                            f"{_FOREST_GIVE_UP} cubes ({_FOREST_TRIES} tries each) came within keep_out = "
+                            f"{f.keep_out:g} m of the start, goal or tracking start",
+                            "lower keep_out or size_max, or enlarge the workspace")
         if len(forest) < f.count:
             warnings.append(f"{src.path}: obstacles.forest: placed {len(forest)} of {f.count} cubes; the rest did "
-                            "not fit outside the keep-out spheres (lower keep_out or count).")
+                            f"not fit outside the keep-out spheres ({_FOREST_TRIES} tries per cube, and the forest "
+                            f"stops after {_FOREST_GIVE_UP} cubes in a row found no place): lower keep_out or count.")
         boxes.extend(forest)
     return World(lower, upper, boxes)
 

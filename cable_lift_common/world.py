@@ -199,6 +199,12 @@ class World:
         return total / samples
 
 
+def box_clearance(points: Array, box: Box) -> Array:
+    """Signed distance of points (M, 3) to one box, without building a World (the forest generator's test)."""
+    local = (np.asarray(points, dtype=float) - box.center) @ box.rotation  # R^T (p - c), row by row
+    return _signed_distances(local, np.asarray(box.size, dtype=float) / 2.0)
+
+
 def _signed_distances(local: Array, half_sizes: Array) -> Array:
     """Signed distance of points already in box coordinates (..., 3) to boxes of half sizes (..., 3).
 

@@ -160,6 +160,23 @@ def test_flight_sizes_have_a_ceiling(tmp_path, name, base, extra, key, words):
     assert err.key == key and words in err.rule, str(err)
 
 
+def test_a_forest_nothing_can_place_is_refused_after_twenty_cubes(tmp_path, monkeypatch):
+    """keep_out wider than the workspace: the forest stops after 20 cubes of 200 tries each found no place (not
+    10 000 x 200 tries) and the mission is refused naming keep_out; a partly placed forest is a warning."""
+    import cable_lift_common.mission as mission_module
+
+    calls = []
+    real = mission_module.box_clearance
+    monkeypatch.setattr(mission_module, "box_clearance", lambda p, b: calls.append(1) or real(p, b))
+    err = refused(mission(tmp_path, "sealed", "[obstacles.forest]\ncount = 10000\nkeep_out = 100.0\n"))
+    assert err.key == "obstacles.forest.keep_out" and "no cube fits" in err.rule, str(err)
+    assert len(calls) == 20 * 200
+    crowded = load_mission(mission(tmp_path, "crowded", "[obstacles.forest]\ncount = 400\nsize_min = 2.0\n"
+                                   "size_max = 3.0\nkeep_out = 13.0\n"))
+    placed = crowded.world.num_obstacles
+    assert 0 < placed < 400 and any(f"placed {placed} of 400 cubes" in w for w in crowded.warnings)
+
+
 # ---------------------------------------------------------------- rules checked late or not at all
 RULES = [
     ("attitude_not_nested", "[simulation]\nphysics_dt = 0.0003\n", "simulation.attitude_rate_hz",
