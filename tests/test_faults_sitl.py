@@ -170,7 +170,8 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     assert [e.kind for e in ground] == ["fault", "fault"]  # the log session recorded through the cut
     tr = report["tracking"]
     assert tr["slack_events"] == 0 and tr["collision_free"] and tr["pos_max_m"] < 0.05
-    assert report["sim_time_s"] > 25.4 + 3.0 + (resumed - paused)  # the whole flight is in the log, pause and all
+    flown = Trajectory.load(trajectory).duration + 3.0  # the trajectory and its settle time
+    assert report["sim_time_s"] > flown + (resumed - paused)  # the whole flight is in the log, pause and all
     assert "done" in [t.split(" -> ")[-1].split(":")[0] for _, t in texts]
 
 

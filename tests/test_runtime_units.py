@@ -207,3 +207,21 @@ def test_a_vehicle_link_is_up_while_frames_flow_even_before_its_first_heartbeat(
     assert not veh.heard
     assert veh.link_ok(10.9, 1.0)
     assert not veh.link_ok(11.1, 1.0)
+
+
+def test_a_vehicle_link_not_up_yet_is_a_slow_start_and_one_that_was_up_is_lost():
+    """The ground station ends the run for a link that was up and went quiet past LINK_LOST_S, but waits up to
+    STARTUP_TIMEOUT_S for a link never up (a loaded machine made a fly fail 1.2 s in, before the first packet)."""
+    from ground_station.runtime.sitl import LINK_LOST_S, STARTUP_TIMEOUT_S, LinkWatch
+
+    watch = LinkWatch(started=0.0, link_timeout_s=1.0)
+    assert watch.verdict([False, True, False], 5.0) is None  # vehicles 1 and 3 still starting: no verdict
+    assert watch.verdict([True, True, False], 6.0) is None
+    assert watch.verdict([False, True, False], 6.1) is None  # vehicle 1 down for 0 s of its LINK_LOST_S
+    lost = watch.verdict([False, True, False], 6.1 + LINK_LOST_S + 0.01)
+    assert lost and lost.startswith("lost the MAVLink link of vehicle 1") and "1.2 s" in lost
+    late = LinkWatch(started=0.0, link_timeout_s=1.0)
+    assert late.verdict([True, True, False], STARTUP_TIMEOUT_S - 1.0) is None
+    never = late.verdict([True, True, False], STARTUP_TIMEOUT_S + 1.0)
+    assert never and never.startswith("vehicle 3 (system id 3) sent no MAVLink packet")
+    assert LinkWatch(0.0, 1.0).verdict([True, False, True], 1.0) is None  # never up, within the start-up time

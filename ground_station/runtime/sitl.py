@@ -20,6 +20,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -53,6 +54,36 @@ from .uploader import ChunkRefused, SetpointUploader
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
 STALL_TIMEOUT_S = 10.0  # wall without a new onboard status while flying
 LINK_LOST_S = 0.2  # wall a vehicle's link may stay lost (beyond link_timeout_s) before the run ends
+
+
+@dataclass
+class LinkWatch:
+    """Which vehicle links have been up during this run, and since when each one that was is down (wall).
+
+    A link that was up and stays down past LINK_LOST_S ends the run; one never up yet is a slow start
+    (a loaded machine, a process still loading its compiled kernels) until STARTUP_TIMEOUT_S: a
+    vehicle that answers late is not a lost one (a fly on a busy machine once failed 1.2 s in).
+    """
+
+    started: float
+    link_timeout_s: float
+    up: set[int] = field(default_factory=set)
+    down_since: dict[int, float] = field(default_factory=dict)
+
+    def verdict(self, link_ok: Sequence[bool], now: float) -> str | None:
+        """Why the run must end because of a vehicle link, or None."""
+        for k, ok in enumerate(link_ok):
+            if ok:
+                self.up.add(k)
+                self.down_since.pop(k, None)
+            elif k in self.up:
+                if now - self.down_since.setdefault(k, now) > LINK_LOST_S:
+                    return (f"lost the MAVLink link of vehicle {k + 1} (system id {k + 1}): no packet for over "
+                            f"{self.link_timeout_s + LINK_LOST_S:.1f} s")
+            elif now - self.started > STARTUP_TIMEOUT_S:
+                return (f"vehicle {k + 1} (system id {k + 1}) sent no MAVLink packet within {STARTUP_TIMEOUT_S:.0f} s "
+                        "of the start: is the sim bridge running, and does it reach the onboard's ports?")
+        return None
 STOP_TIMEOUT_S = 10.0
 #: the recorder's thread holds the GIL most of the time; zenoh delivers every message through a callback that
 #: needs it, and at Python's default 5 ms switch interval that starved zenoh's receive path (a setpoint ack once
@@ -377,7 +408,7 @@ class SitlFlight:
         if not ok:
             raise RuntimeFailure(f"the onboard refused to start: {reason}")
         track_wall0 = done_wall = track_t0 = None
-        link_lost_since: dict[int, float] = {}
+        links = LinkWatch(time.monotonic(), rt.link_timeout_s)
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
                       console=self.console, transient=True) as bar:
             task = bar.add_task("SITL", total=self.flight_s, info="")
@@ -401,7 +432,7 @@ class SitlFlight:
                     if self.failsafe and self._failsafe_over(st):
                         done_wall = now
                         break
-                    self._check_links(st, now, link_lost_since)
+                    self._check_links(st, now, links)
                     if track_wall0 is not None and now - st_wall > STALL_TIMEOUT_S:
                         raise RuntimeFailure(f"no onboard status for {STALL_TIMEOUT_S:.0f} s: the flight stalled at "
                                              f"mission time {st.mission_time:.2f} s")
@@ -429,13 +460,10 @@ class SitlFlight:
         """A failsafe flight has ended: landed, or still holding FAILSAFE_END_S after the failsafe was seen."""
         return st.state in ("landed", "failed") or st.t - self._failsafe_since > FAILSAFE_END_S
 
-    def _check_links(self, st: Any, now: float, since: dict[int, float]) -> None:
-        for k, ok in enumerate(st.vehicle_link_ok):
-            if ok:
-                since.pop(k, None)
-            elif now - since.setdefault(k, now) > LINK_LOST_S:
-                raise RuntimeFailure(f"lost the MAVLink link of vehicle {k + 1} (system id {k + 1}): no packet for "
-                                     f"over {self.mission.spec.runtime.link_timeout_s + LINK_LOST_S:.1f} s")
+    def _check_links(self, st: Any, now: float, links: LinkWatch) -> None:
+        reason = links.verdict(st.vehicle_link_ok, now)
+        if reason:
+            raise RuntimeFailure(reason)
 
     def _progress_text(self, st: Any, track_wall0: float | None, now: float) -> str:
         rtf = st.mission_time / (now - track_wall0) if track_wall0 and now > track_wall0 else 0.0
