@@ -512,6 +512,14 @@ def _paths(node: Any, path: tuple = ()) -> list[tuple]:
 
 
 PATHS = _paths(FULL)
+
+
+def _leaf(doc: Any, path: tuple) -> Any:
+    for k in path:
+        doc = doc[k]
+    return doc
+
+
 keys = st.one_of(st.sampled_from(["mass", "count", "lower", "box", "uav", "a"]), st.text(max_size=8))
 scalars = st.one_of(st.text(max_size=12), st.integers(), st.integers(-2**63, 2**63 - 1), st.floats(), st.booleans(),
                     st.sampled_from([0, -1, 3, 10**9, 10**9 + 1, 0.0, -0.0, 1e-300, 1e9, 89.0, math.nan, math.inf,
@@ -560,6 +568,47 @@ def test_the_full_document_is_a_valid_mission():
 @given(mutated_missions())
 def test_a_mutated_mission_loads_or_is_refused_with_a_user_error(text):
     _load_or_refuse(text)
+
+
+NUMERIC_PATHS = [p for p in PATHS if isinstance(_leaf(FULL, p), (int, float)) and not isinstance(_leaf(FULL, p), bool)]
+
+
+@st.composite
+def perturbed_missions(draw: st.DrawFn) -> str:
+    """FULL with 1..3 numbers scaled (x0.1 .. x10, or an integer moved by one): odd but mostly valid missions."""
+    doc = copy.deepcopy(FULL)
+    for _ in range(draw(st.integers(1, 3))):
+        path = draw(st.sampled_from(NUMERIC_PATHS))
+        node = doc
+        for k in path[:-1]:
+            node = node[k]
+        value = node[path[-1]]
+        if isinstance(value, int):
+            node[path[-1]] = value + draw(st.sampled_from([-1, 1])) if value else draw(st.integers(0, 3))
+        else:
+            node[path[-1]] = value * draw(st.sampled_from([0.1, 0.5, 0.9, 1.1, 2.0, 10.0])) if value else \
+                draw(st.sampled_from([0.1, 1.0]))
+    return dumps(doc)
+
+
+@fuzz(15)
+@given(perturbed_missions())
+def test_a_perturbed_mission_plans_or_says_why_not(text):
+    """`check` then a short `plan` (Stage I with 300 iterations, shortcut, Stage II) of a mission with a few numbers
+    scaled: exit 0, 2 (bad input) or 3 (no solution), never an exception (issue 11's property test)."""
+    import tempfile
+
+    from ground_station.cli import main
+
+    try:
+        mission_from_text(text, "fuzzed.toml")
+    except (MissionError, UserError):
+        return  # refused at load: the loader's own fuzz test covers it
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "fuzzed.toml"
+        path.write_text(text)
+        assert main(["check", str(path)]) == 0
+        assert main(["plan", str(path), "--budget", "300", "--out", str(Path(tmp) / "run")]) in (0, 2, 3)
 
 
 @fuzz(400)
