@@ -126,6 +126,8 @@ def test_path_metrics() -> None:
     pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
     assert path_length(pts) == pytest.approx(3.0)
     assert turning_angle_sum(pts) == pytest.approx(math.pi)
+    assert turning_angle_sum(pts[:3]) == pytest.approx(math.pi / 2)  # one turn: three points are enough
+    assert turning_angle_sum(pts[:2]) == 0.0 and path_length(pts[:2]) == pytest.approx(1.0)
 
 
 def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None:

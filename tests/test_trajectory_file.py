@@ -78,3 +78,39 @@ def test_fast_derivatives_match_the_vector_evaluation():
         fast = poly.derivatives_at(t)
         for order in range(5):
             np.testing.assert_allclose(fast[order], poly.evaluate(t, order)[0], rtol=1e-12, atol=1e-12)
+
+
+def test_a_one_segment_trajectory_round_trips(tmp_path) -> None:
+    """S = 1 is a trajectory (a straight rest-to-rest hop): saved, loaded and sampled like any other."""
+    rng = np.random.default_rng(4)
+    poly = PiecewisePolynomial(rng.normal(size=(1, 10, 3)), np.array([2.5]))
+    t = np.linspace(0.0, 2.5, 11)
+    samples = {"t": t, "position": poly.evaluate(t), "velocity": poly.evaluate(t, 1),
+               "acceleration": poly.evaluate(t, 2), "jerk": poly.evaluate(t, 3), "snap": poly.evaluate(t, 4),
+               "rotation": np.tile(np.eye(3), (len(t), 1, 1)), "angular_velocity": np.zeros((len(t), 3)),
+               "angular_acceleration": np.zeros((len(t), 3)), "cable_forces": np.full((len(t), 3, 3), 16.0)}
+    back = Trajectory.load(Trajectory(poly, samples, {"mission": "hop"}).save(tmp_path / "hop.npz"))
+    np.testing.assert_array_equal(back.poly.coefficients, poly.coefficients)
+    np.testing.assert_allclose(back.sample(1.3).position, poly.evaluate(1.3)[0], rtol=1e-12)
+
+
+def test_every_sampled_array_of_the_wrong_shape_is_refused() -> None:
+    """Each sampled key is checked against (N,) + its own tail; one row short or a 2-vector instead of 3 fails."""
+    good = _trajectory()
+    for key in ("position", "velocity", "acceleration", "jerk", "snap", "rotation", "angular_velocity",
+                "angular_acceleration", "cable_forces"):
+        for bad in (good.samples[key][:-1], good.samples[key][..., :2]):
+            samples = dict(good.samples, **{key: bad})
+            with pytest.raises(ValueError, match=key):
+                Trajectory(good.poly, samples, {})
+
+
+def test_sampling_in_the_last_interval_interpolates_its_two_samples() -> None:
+    """Between the last two stored samples the rates and forces are their linear interpolation (not an earlier
+    interval's extrapolation)."""
+    traj = _trajectory()
+    ts, forces = traj.samples["t"], traj.samples["cable_forces"]
+    t = 0.25 * ts[-2] + 0.75 * ts[-1]
+    np.testing.assert_allclose(traj.sample(t).cable_forces, 0.25 * forces[-2] + 0.75 * forces[-1], rtol=1e-12)
+    t = 0.5 * (ts[-3] + ts[-2])
+    np.testing.assert_allclose(traj.sample(t).cable_forces, 0.5 * (forces[-3] + forces[-2]), rtol=1e-12)

@@ -173,3 +173,33 @@ def test_prepare_queries_builds_the_tables_the_queries_use(paper_mission):
     brute = np.minimum(fresh.obstacle_distances(pts).min(axis=1), fresh.boundary_clearance(pts))
     assert np.allclose(fresh.clearance(pts), brute, rtol=0.0, atol=1e-12)
     assert fresh.clearance_tables is tables  # built once
+
+
+def test_candidate_grid_is_exact_in_a_workspace_whose_corner_is_not_the_origin():
+    """A workspace from (-30, 5, -2): each axis's cell index uses that axis's own lower corner and cell size."""
+    rng = np.random.default_rng(21)
+    lower, upper = np.array([-30.0, 5.0, -2.0]), np.array([10.0, 17.0, 9.0])
+    boxes = [Box(rng.uniform(lower + 1, upper - 1), rng.uniform(0.3, 2.0, 3), exp_so3(rng.normal(size=3)))
+             for _ in range(60)]
+    world = World(lower, upper, boxes)
+    pts = rng.uniform(lower, upper, size=(400, 3))
+    got = world.obstacle_clearance(pts)
+    assert world.clearance_tables.starts.size > 2  # the grid, not one cell
+    exact = np.array([min(World(lower, upper, [b]).obstacle_clearance(p[None])[0] for b in boxes) for p in pts])
+    np.testing.assert_allclose(got, exact, atol=1e-12)
+
+
+def test_segment_clearance_finds_the_interior_minimum_near_a_single_box():
+    """One box under the middle of a segment whose ends are far from it: the minimum is inside the segment."""
+    world = World([0, 0, 0], [20, 20, 20], [Box(np.array([10.0, 10.0, 5.0]), np.array([2.0, 2.0, 2.0]))])
+    a, b = np.array([2.0, 10.0, 8.0]), np.array([18.0, 10.0, 8.0])
+    along = a + np.linspace(0.0, 1.0, 20001)[:, None] * (b - a)
+    assert world.segment_clearance(a, b) == pytest.approx(world.clearance(along).min(), abs=1e-6)
+    assert world.segment_clearance(a, b) == pytest.approx(2.0, abs=1e-6)  # 8 - (5 + 1)
+
+
+def test_occupied_volume_fraction_of_a_known_world():
+    """A box of one eighth of the workspace: the Monte Carlo fraction is 0.125 within its sampling error."""
+    world = World([0, 0, 0], [10, 10, 10], [Box(np.array([2.5, 2.5, 2.5]), np.array([5.0, 5.0, 5.0]))])
+    frac = world.occupied_volume_fraction(samples=40_000, seed=3)
+    assert abs(frac - 0.125) < 4 * np.sqrt(0.125 * 0.875 / 40_000)
