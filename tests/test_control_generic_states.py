@@ -243,6 +243,22 @@ def test_payload_wrench_at_a_tilted_yawed_spinning_state(quick_mission):
         assert np.linalg.norm(term) > 0.02, name
 
 
+def test_the_position_integral_accumulates_tick_by_tick_and_saturates(quick_mission):
+    """Each tick adds (x - x_ref) / rate to the integral, clamped per axis at integral_limit, and F_d carries
+    -m0 k_i times it: the force moves by m0 k_i e / rate per tick until the clamp holds it."""
+    c = _generic_case(quick_mission)
+    k, m0 = quick_mission.spec.controller, quick_mission.system.payload_mass
+    ctrl = CentralizedController(quick_mission.system, k)
+    e = c.x0 - c.sp.position
+    forces = [ctrl.step(c.est, c.sp).force for _ in range(4)]
+    np.testing.assert_allclose(ctrl.position_error_integral, 4 * e / k.rate_hz, rtol=1e-12)
+    for a, b in zip(forces[:-1], forces[1:]):
+        np.testing.assert_allclose(b - a, -m0 * k.k_i * e / k.rate_hz, rtol=1e-9, atol=1e-12)
+    ctrl.position_error_integral = np.full(3, 10.0 * k.integral_limit)
+    ctrl.step(c.est, c.sp)
+    np.testing.assert_allclose(ctrl.position_error_integral, np.full(3, k.integral_limit))
+
+
 def test_allocation_gets_the_force_in_the_payload_body_frame(quick_mission):
     """mu_i realize F_d (world) and M_d (body) at a tilted, yawed payload, and carry the planned internal part."""
     c = _generic_case(quick_mission)

@@ -122,6 +122,21 @@ def test_turn_energy_and_edge_cost_hand_values() -> None:
     assert model.turn_energy(pp, p, straight, np.array([True]))[0] == pytest.approx(0.0)
 
 
+def test_edge_cost_at_generic_points_matches_the_formula() -> None:
+    """w_L |x - p| / d_ref + w_A (v_ref^2 / dt) (2 - 2 cos(turn)) at points with every coordinate distinct (a mixed-up
+    axis in the kernel passes the axis-aligned hand values above)."""
+    model = CostModel(w_l=1.3, w_a=0.7, d_ref=2.3, v_ref=1.1, dt=0.05)
+    rng = np.random.default_rng(8)
+    pp, p, x = (rng.normal(size=(20, 3)) * [3.0, 5.0, 7.0] + [1.0, -2.0, 4.0] for _ in range(3))
+    u_in = (p - pp) / np.linalg.norm(p - pp, axis=1)[:, None]
+    u_out = (x - p) / np.linalg.norm(x - p, axis=1)[:, None]
+    turn = model.v_ref**2 / model.dt * (2.0 - 2.0 * np.einsum("ij,ij->i", u_in, u_out))
+    length = np.linalg.norm(x - p, axis=1)
+    has = np.arange(20) % 2 == 0
+    expected = model.w_l * length / model.d_ref + np.where(has, model.w_a * turn, 0.0)
+    np.testing.assert_allclose(model.edge_cost(pp, p, x, has), expected, rtol=1e-12)
+
+
 def test_path_metrics() -> None:
     pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
     assert path_length(pts) == pytest.approx(3.0)
