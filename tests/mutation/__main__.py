@@ -225,7 +225,8 @@ def report(console: Console, targets: list[Target], outcomes: list[Outcome], tot
     console.print(table)
     survivors = sorted((o for o in outcomes if o.verdict == "survived"), key=lambda o: (o.module, o.description))
     for o in survivors:
-        console.print(f"survived  {o.module}:{o.description}  [{o.operator}]", markup=False, highlight=False, emoji=False)
+        console.print(f"survived  {o.module}:{o.description}  [{o.operator}]", markup=False, highlight=False,
+                      emoji=False)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"mutation-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}.json"
