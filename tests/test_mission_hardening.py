@@ -160,6 +160,13 @@ def test_flight_sizes_have_a_ceiling(tmp_path, name, base, extra, key, words):
     assert err.key == key and words in err.rule, str(err)
 
 
+def test_rates_that_are_equal_nest(tmp_path):
+    """A controller as fast as the attitude loop is one attitude period per control tick: valid (ratio 1)."""
+    m = load_mission(mission(tmp_path, "equal", "[simulation]\nattitude_rate_hz = 500.0\n[controller]\n"
+                                            "rate_hz = 500.0\n"))
+    assert m.spec.controller.rate_hz == m.spec.simulation.attitude_rate_hz == 500.0
+
+
 def test_a_forest_nothing_can_place_is_refused_after_twenty_cubes(tmp_path, monkeypatch):
     """keep_out wider than the workspace: the forest stops after 20 cubes of 200 tries each found no place (not
     10 000 x 200 tries) and the mission is refused naming keep_out; a partly placed forest is a warning."""

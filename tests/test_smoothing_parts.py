@@ -149,6 +149,17 @@ def test_the_knot_nearer_to_the_trouble_is_pinned_first_and_slowed_step_by_step(
     assert plan.pinned == {0: 0.0, 1: 0.0, 2: 0.0, 3: 0.0} and plan.rounds == len(seen) == 9
 
 
+def test_the_deepest_low_sample_of_each_segment_is_found() -> None:
+    """Per segment, the index of its smallest value, whatever the order the low samples come in."""
+    from ground_station.smoothing.pinned_knots import _deepest_per_segment
+
+    segments = np.array([0, 0, 0, 2, 2, 5])
+    values = np.array([0.01, -0.02, 0.0, 0.015, 0.005, 0.01])
+    index = np.array([3, 4, 5, 20, 21, 40])
+    assert sorted(_deepest_per_segment(segments, values, index).tolist()) == [4, 21, 40]
+    assert _deepest_per_segment(segments[:0], values[:0], index[:0]).size == 0
+
+
 def test_corridor_balls_are_safe(paper_mission) -> None:
     d = json.loads((DATA / "paper_dense_cubes_path.json").read_text())
     w = np.array(d["waypoints"])
