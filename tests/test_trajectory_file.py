@@ -114,3 +114,19 @@ def test_sampling_in_the_last_interval_interpolates_its_two_samples() -> None:
     np.testing.assert_allclose(traj.sample(t).cable_forces, 0.25 * forces[-2] + 0.75 * forces[-1], rtol=1e-12)
     t = 0.5 * (ts[-3] + ts[-2])
     np.testing.assert_allclose(traj.sample(t).cable_forces, 0.5 * (forces[-3] + forces[-2]), rtol=1e-12)
+
+
+def test_a_file_of_another_version_is_refused(tmp_path) -> None:
+    """The same format with version 2 (or none) is not read as version 1: a reader refuses what it does not know."""
+    path = _trajectory().save(tmp_path / "t.npz")
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    header = json.loads(str(arrays["header"]))
+    for version in (2, None):
+        arrays["header"] = np.array(json.dumps({**header, "version": version}))
+        np.savez(tmp_path / "other.npz", **arrays)
+        with pytest.raises(ValueError, match="version 1"):
+            Trajectory.load(tmp_path / "other.npz")
+    arrays["header"] = np.array(json.dumps(header))
+    np.savez(tmp_path / "same.npz", **arrays)
+    assert Trajectory.load(tmp_path / "same.npz").duration == pytest.approx(_trajectory().duration)
