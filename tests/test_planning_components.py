@@ -57,6 +57,10 @@ def test_beta_prior_and_update() -> None:
     assert (sampler.alpha[k], sampler.beta[k]) == (a[k] + 1.0, b[k] + 2.0)
     other = 1 - k
     assert (sampler.alpha[other], sampler.beta[other]) == (a[other], b[other])
+    # the cached Marsaglia-Tsang constants follow the posterior: d = shape - 1/3, c = 1 / sqrt(9 d), per shape
+    for shape, (d, c) in ((sampler.alpha, (0, 1)), (sampler.beta, (2, 3))):
+        np.testing.assert_allclose(sampler.state.tsang[:, d], shape - 1.0 / 3.0, rtol=1e-15)
+        np.testing.assert_allclose(sampler.state.tsang[:, c], 1.0 / np.sqrt(9.0 * (shape - 1.0 / 3.0)), rtol=1e-15)
 
 
 def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
