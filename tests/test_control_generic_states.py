@@ -281,6 +281,7 @@ def test_uav_commands_follow_the_cable_law_at_a_generic_state(quick_mission):
     c = _generic_case(quick_mission, feedforward=False)
     out = CentralizedController(quick_mission.system, quick_mission.spec.controller).step(c.est, c.sp)
     np.testing.assert_allclose(out.cable_directions, c.q, atol=1e-12)
+    assert out.body_rates.shape == (quick_mission.system.n, 3) and not out.body_rates.any()  # no rate feed-forward
     u, _ = _thrust_vectors(quick_mission, c)
     np.testing.assert_allclose(out.thrusts, np.linalg.norm(u, axis=1), rtol=0, atol=1e-9)
     np.testing.assert_allclose(out.rotations, np.array([_attitude_of_thrust(ui) for ui in u]), rtol=0, atol=1e-10)

@@ -11,7 +11,7 @@ from cable_lift_common.so3 import rot_z
 from ground_station.planning.cost import CostModel, path_length, turning_angle_sum
 from ground_station.planning.extension import Superquadric, adaptive_weight, density_step, softmin, turn_step
 from ground_station.planning.pcg64 import new_stream
-from ground_station.planning.sampling import ActiveSampler, Regions, beta_prior
+from ground_station.planning.sampling import ActiveSampler, Regions, UniformSampler, beta_prior
 
 
 def test_softmin_hand_values() -> None:
@@ -61,6 +61,21 @@ def test_beta_prior_and_update() -> None:
     for shape, (d, c) in ((sampler.alpha, (0, 1)), (sampler.beta, (2, 3))):
         np.testing.assert_allclose(sampler.state.tsang[:, d], shape - 1.0 / 3.0, rtol=1e-15)
         np.testing.assert_allclose(sampler.state.tsang[:, c], 1.0 / np.sqrt(9.0 * (shape - 1.0 / 3.0)), rtol=1e-15)
+
+
+def test_uniform_and_region_samples_stay_in_their_boxes_off_the_origin() -> None:
+    """In a workspace from (-8, 3, 1): Tube-RRT*'s uniform samples lie in it, and each region sample is a 3-vector
+    in its own cell (a box read as upper + lower, or a longer buffer, passes where lower is the origin)."""
+    lower, upper = np.array([-8.0, 3.0, 1.0]), np.array([4.0, 9.0, 6.0])
+    uniform = UniformSampler(lower, upper, upper - 1.0, p_goal=0.0, stream=new_stream(5))
+    points = np.array([uniform.sample().point for _ in range(400)])
+    assert np.all(points >= lower) and np.all(points <= upper)
+    assert np.all(points.max(axis=0) - points.min(axis=0) > 0.9 * (upper - lower))  # it fills the box
+    regions = Regions(lower, upper, (3, 2, 2))
+    stream = new_stream(6)
+    for k in range(12):
+        p = regions.sample_in(k, stream)
+        assert p.shape == (3,) and regions.index_of(p) == k
 
 
 def test_mixture_uniform_and_goal_samples_do_not_update() -> None:

@@ -160,6 +160,23 @@ def test_the_deepest_low_sample_of_each_segment_is_found() -> None:
     assert _deepest_per_segment(segments[:0], values[:0], index[:0]).size == 0
 
 
+def test_interpolated_forces_balance_the_payload_for_any_number_of_cables() -> None:
+    """Four cables: forces linear in time between samples, then an equal share of the residual each, so their sum
+    is m0 (a + g e3) at every time (the cable count read from the forces' own axis, not the 3 of a vector)."""
+    from ground_station.smoothing.verify import interpolate_forces
+
+    rng = np.random.default_rng(9)
+    sample_times = np.array([0.0, 1.0, 2.0])
+    forces = rng.normal(size=(3, 4, 3)) + [0.0, 0.0, 12.0]
+    times = np.array([0.25, 1.5, 2.0])
+    accel = rng.normal(size=(3, 3))
+    out = interpolate_forces(sample_times, forces, times, accel, 5.0)
+    assert out.shape == (3, 4, 3)
+    np.testing.assert_allclose(out.sum(axis=1), 5.0 * (accel + [0.0, 0.0, 9.81]), atol=1e-9)
+    linear = 0.75 * forces[0] + 0.25 * forces[1]
+    np.testing.assert_allclose(out[0] - linear, np.broadcast_to((out[0] - linear)[0], (4, 3)), atol=1e-12)
+
+
 def test_corridor_balls_are_safe(paper_mission) -> None:
     d = json.loads((DATA / "paper_dense_cubes_path.json").read_text())
     w = np.array(d["waypoints"])
