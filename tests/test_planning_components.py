@@ -106,6 +106,24 @@ def _field(a: float, b: float) -> Superquadric:
                         amplitude=1.3, eta=0.7, a=a, b=b, c_floor=1e-3)
 
 
+def test_total_force_at_a_generic_point_matches_eq_total_force() -> None:
+    """F_tot = k_att (goal - x) - k_rep grad U + F_line, F_line = -k_line (v - (v.l) l), v = x - parent, at a point
+    with every coordinate distinct (eq:total_force); no line term without a parent."""
+    from ground_station.planning.extension import ExtensionParams, total_force
+
+    p = ExtensionParams(eps0=1.0, tau=0.5, beta=2.0, softmin_alpha=5.0, d0=3.0, p_e=0.1, k_rep=0.8, k_att=1.7,
+                        k_line=0.6, f0=1.0, k_lambda=1.0, s_lambda_max=2.0)
+    sq = _field(2.0, 2.0)
+    x, goal, parent = np.array([3.1, -1.7, 4.3]), np.array([9.0, 6.5, -2.2]), np.array([1.2, -3.4, 2.8])
+    ell = (x - parent) / np.linalg.norm(x - parent) + np.array([0.1, -0.2, 0.3])
+    ell = tuple(ell / np.linalg.norm(ell))
+    base = p.k_att * (goal - x) - p.k_rep * sq.gradient(x)
+    v, l_ = x - parent, np.array(ell)
+    np.testing.assert_allclose(total_force(p, sq, goal, x, True, parent, ell), base - p.k_line * (v - (v @ l_) * l_),
+                               rtol=1e-12)
+    np.testing.assert_allclose(total_force(p, sq, goal, x, False, parent, ell), base, rtol=1e-12)
+
+
 def test_superquadric_implicit_hand_values() -> None:
     sq = Superquadric.of(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, 2.0, 2.0, 1e-3)
     assert sq.implicit(np.array([4.0, 0.0, 0.0]))[0][0] == pytest.approx(15.0)  # u = (2, 0, 0): 2^4 - 1
