@@ -229,7 +229,8 @@ def _check(m: Mission, volume: SystemVolume, poly: PiecewisePolynomial, times: n
 
 def _assert_edges(check: Callable[[float], DenseCheck], value: float, kind: str, message: Callable[[float], str],
                   upper: bool) -> None:
-    """Crossing the bound by _EDGE is reported once, with this kind and message; staying inside by _EDGE passes."""
+    """Crossing the bound by _EDGE is reported once, with this kind and message; staying inside by _EDGE, or being
+    on it, passes."""
     out = value * (1.0 - _EDGE) if upper else value * (1.0 + _EDGE)
     inside = value * (1.0 + _EDGE) if upper else value * (1.0 - _EDGE)
     bad = check(out)
@@ -237,6 +238,8 @@ def _assert_edges(check: Callable[[float], DenseCheck], value: float, kind: str,
     assert not bad.ok
     good = check(inside)
     assert good.ok and not good.kinds, good.violations
+    at = check(value)  # on the bound (to rounding): allowed, the check's tolerance lies outside the bound
+    assert at.ok and not at.kinds, at.violations
 
 
 def test_dense_check_speed(mission: Mission, volume: SystemVolume) -> None:
