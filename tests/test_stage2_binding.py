@@ -137,6 +137,21 @@ def test_socp_force_balance_holds_at_every_sample(mission: Mission) -> None:
     assert np.abs(residual).max() < 1e-6 * m0 * GRAVITY
 
 
+def test_socp_share_term_vanishes_at_its_optimum_so_its_weight_moves_nothing(mission: Mission) -> None:
+    """J_share = sum ||F_k,i - m0 (a_k + g e3) / n_C||^2 (eq:J_share_cn) is nearly zero at the optimum (the forces
+    are close to equal shares, which meet the balance), so raising lambda_share 100 times leaves the trajectory as it
+    is; a share reference that is not the balance's (a sign flipped in it) makes the weight pull the trajectory."""
+    diagonal = _HORIZONTAL[0] + np.linspace(0.0, 10.0, 5)[:, None] * np.array([2.0, 1.0, 2.0]) / 3.0
+    inp, t = _inputs(mission, diagonal, _LOOSE)
+    base = solve_socp(inp, mission.spec.smoother)
+    heavy = solve_socp(inp, dataclasses.replace(mission.spec.smoother, lambda_share=100.0))
+    assert base.status == heavy.status == "optimal"
+    np.testing.assert_allclose(heavy.poly.evaluate(t, 2), base.poly.evaluate(t, 2), atol=1e-4)
+    share = mission.system.payload_mass * (base.poly.evaluate(t, 2) + GRAVITY * E3) / mission.system.n
+    np.testing.assert_allclose(base.forces, np.repeat(share[:, None, :], mission.system.n, axis=1),
+                               atol=2e-3 * mission.system.payload_mass * GRAVITY)  # the moment term asks a little more
+
+
 def test_socp_upper_tension_binds(mission: Mission) -> None:
     """|F_k,i| <= T_u is enforced: climbing with T_u = 18.05 N (hover 16.35 N, loose peak near 18.4 N) it binds."""
     loose, tight, _ = _pair(mission, _CLIMB, tension_max=18.05)
