@@ -34,13 +34,15 @@ class Mutant:
     replacement: str
     operator: str
 
+    column: int = 0  # of the node's start, so two equal edits on one line stay apart
+
     @property
     def description(self) -> str:
-        """`line: original -> replacement` with long spans cut."""
+        """`line:column: original -> replacement` with long spans cut."""
         def cut(text: str) -> str:
             text = " ".join(text.split())
             return text if len(text) <= 70 else text[:67] + "..."
-        return f"{self.line}: {cut(self.original)} -> {cut(self.replacement) or '(deleted)'}"
+        return f"{self.line}:{self.column}: {cut(self.original)} -> {cut(self.replacement) or '(deleted)'}"
 
     def apply(self, source: str) -> str:
         """The mutated module text."""
@@ -96,7 +98,7 @@ def mutants_of(module: str, source: str) -> list[Mutant]:
         if target.lineno in skipped:
             return
         a, b = span(target)
-        out.append(Mutant(module, target.lineno, a, b, source[a:b], replacement, operator))
+        out.append(Mutant(module, target.lineno, a, b, source[a:b], replacement, operator, target.col_offset))
 
     for node in ast.walk(tree):
         if isinstance(node, ast.BinOp) and type(node.op) in _BINOP_SWAPS:
@@ -130,7 +132,8 @@ def mutants_of(module: str, source: str) -> list[Mutant]:
                     a, b = span(node)
                     body = ", ".join(kept) + ("," if isinstance(node, ast.Tuple) and len(kept) == 1 else "")
                     text = f"[{body}]" if isinstance(node, ast.List) else f"({body})"
-                    out.append(Mutant(module, element.lineno, a, b, source[a:b], text, "element removed"))
+                    out.append(Mutant(module, element.lineno, a, b, source[a:b], text, "element removed",
+                                      element.col_offset))
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.For, ast.While, ast.If, ast.With)):
             body = [s for s in node.body if isinstance(s, (ast.Assign, ast.AugAssign, ast.Expr, ast.Return))]
             if len(node.body) >= 2:
