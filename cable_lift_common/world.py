@@ -234,6 +234,11 @@ def grid_shape(lower: Array, upper: Array) -> Array:
     return shape
 
 
+def _cell_indices(shape: Array) -> Array:
+    """(prod(shape), 3) integer (i, j, k) of every cell of a grid, in C order (the last axis fastest)."""
+    return np.stack(np.meshgrid(*[np.arange(k) for k in shape], indexing="ij"), axis=-1).reshape(-1, 3)
+
+
 def build_tables(world: World) -> ClearanceTables:
     """The world as `ClearanceTables`: one cell listing every box, or (many boxes) the exact candidate grid."""
     n = world.num_obstacles
@@ -244,7 +249,7 @@ def build_tables(world: World) -> ClearanceTables:
         return one_cell
     shape = grid_shape(world.lower, world.upper)
     cell = (world.upper - world.lower) / shape
-    index = np.stack(np.meshgrid(*[np.arange(k) for k in shape], indexing="ij"), axis=-1).reshape(-1, 3)
+    index = _cell_indices(shape)
     centres = world.lower + (index + 0.5) * cell
     # Two levels: blocks of up to _BLOCK^3 cells first, over every box, then each cell over its block's list.
     # Exact: a box in a cell's list (within nearest + 2 r_cell at its centre) is, by the 1-Lipschitz
@@ -253,8 +258,7 @@ def build_tables(world: World) -> ClearanceTables:
     blocks = np.minimum(shape, _BLOCK)
     block_shape = -(-shape // blocks)
     block_index = index // blocks
-    block_centres = world.lower + (np.stack(np.meshgrid(*[np.arange(k) for k in block_shape], indexing="ij"),
-                                            axis=-1).reshape(-1, 3) + 0.5) * blocks * cell
+    block_centres = world.lower + (_cell_indices(block_shape) + 0.5) * blocks * cell
     everything = np.array([0, n], dtype=np.int64)
     pool_starts, pool = grid_candidates(one_cell, block_centres, float(np.linalg.norm(blocks * cell)),
                                         np.zeros(len(block_centres), dtype=np.int64), everything,
