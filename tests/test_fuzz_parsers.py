@@ -515,6 +515,7 @@ PATHS = _paths(FULL)
 
 
 def _leaf(doc: Any, path: tuple) -> Any:
+    """The node of a document at a key path (the document itself for the empty path)."""
     for k in path:
         doc = doc[k]
     return doc
@@ -535,10 +536,8 @@ def mutated_missions(draw: st.DrawFn) -> str:
     doc = copy.deepcopy(FULL)
     for _ in range(draw(st.integers(1, 3))):
         path = draw(st.sampled_from(PATHS))
-        node = doc
         try:
-            for k in path[:-1]:
-                node = node[k]
+            node = _leaf(doc, path[:-1])
             node[path[-1]]
         except (KeyError, IndexError, TypeError):
             continue  # an earlier mutation removed it
@@ -579,9 +578,7 @@ def perturbed_missions(draw: st.DrawFn) -> str:
     doc = copy.deepcopy(FULL)
     for _ in range(draw(st.integers(1, 3))):
         path = draw(st.sampled_from(NUMERIC_PATHS))
-        node = doc
-        for k in path[:-1]:
-            node = node[k]
+        node = _leaf(doc, path[:-1])
         value = node[path[-1]]
         if isinstance(value, int):
             node[path[-1]] = value + draw(st.sampled_from([-1, 1])) if value else draw(st.integers(0, 3))
