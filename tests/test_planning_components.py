@@ -9,7 +9,16 @@ import pytest
 
 from cable_lift_common.so3 import rot_z
 from ground_station.planning.cost import CostModel, path_length, turning_angle_sum
-from ground_station.planning.extension import Superquadric, adaptive_weight, density_step, softmin, turn_step
+from ground_station.planning.extension import (
+    ExtensionParams,
+    Superquadric,
+    adaptive_weight,
+    density_step,
+    extend,
+    softmin,
+    total_force,
+    turn_step,
+)
 from ground_station.planning.pcg64 import new_stream
 from ground_station.planning.sampling import ActiveSampler, Regions, UniformSampler, beta_prior
 
@@ -109,8 +118,6 @@ def _field(a: float, b: float) -> Superquadric:
 def test_total_force_at_a_generic_point_matches_eq_total_force() -> None:
     """F_tot = k_att (goal - x) - k_rep grad U + F_line, F_line = -k_line (v - (v.l) l), v = x - parent, at a point
     with every coordinate distinct (eq:total_force); no line term without a parent."""
-    from ground_station.planning.extension import ExtensionParams, total_force
-
     p = ExtensionParams(eps0=1.0, tau=0.5, beta=2.0, softmin_alpha=5.0, d0=3.0, p_e=0.1, k_rep=0.8, k_att=1.7,
                         k_line=0.6, f0=1.0, k_lambda=1.0, s_lambda_max=2.0)
     sq = _field(2.0, 2.0)
@@ -189,3 +196,61 @@ def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None
     general, fast = Superquadric.of(**kw), Superquadric.of(**kw, axis_aligned=True)
     np.testing.assert_allclose(fast.gradient(x), general.gradient(x), rtol=1e-14)
     np.testing.assert_allclose(fast.implicit(x)[0], general.implicit(x)[0], rtol=1e-14)
+
+
+def _extension_params(p_e: float) -> ExtensionParams:
+    return ExtensionParams(eps0=1.2, tau=0.4, beta=2.0, softmin_alpha=4.0, d0=3.0, p_e=p_e, k_rep=0.8, k_att=1.7,
+                           k_line=0.6, f0=1.5, k_lambda=1.0, s_lambda_max=0.5)
+
+
+def _expected_extension(p, sq: Superquadric, goal, near, parent, d_obs: float, rand, rho_mean: float, rho_k: float,
+                        fallback: bool):
+    """Algorithm alg:adaptive_expand written out with numpy: forces at the tentative point xi_near + eps0 u_rand
+    (eq:standard_rrt_expand), eq:adaptive_direction, then the soft-min step (eq:tree_expand)."""
+    r = (rand - near) / np.linalg.norm(rand - near)
+    ell = (near - parent) / np.linalg.norm(near - parent)
+    d = r
+    if not fallback and d_obs < p.d0:
+        force = np.array(total_force(p, sq, goal, near + p.eps0 * r, True, parent, tuple(ell)))
+        alpha = adaptive_weight(d_obs, p.d0, np.linalg.norm(force), p.f0)
+        d = alpha * force / np.linalg.norm(force) + (1.0 - alpha) * r
+        d = d / np.linalg.norm(d)
+    angle = math.acos(min(max(float(ell @ d), -1.0), 1.0))
+    step = softmin(turn_step(p.eps0, p.tau, p.beta, angle),
+                   density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k), p.softmin_alpha)
+    return near + step * d
+
+
+@pytest.mark.parametrize("fallback", [False, True])
+def test_extend_at_a_generic_state_matches_algorithm_adaptive_expand(fallback: bool) -> None:
+    """Near an obstacle (d_obs < d0) the direction blends the force at xi_s = xi_near + eps0 u_rand with u_rand;
+    when the draw falls at or below p_e it is u_rand alone (eq:fallback_cn). The state is generic: a turn from the
+    previous direction, a density step, every coordinate distinct."""
+    seed = 7
+    draw = np.random.default_rng(seed).random()  # the stream's first draw, the one extend compares with p_e
+    p = _extension_params(p_e=draw + 0.01 if fallback else draw - 0.01)
+    sq = _field(2.0, 2.0)
+    goal, near, parent = np.array([9.0, 6.5, -2.2]), np.array([3.1, -1.7, 4.3]), np.array([2.2, -2.9, 3.6])
+    rand, d_obs, rho_mean, rho_k = np.array([4.0, 1.5, 7.9]), 1.1, 0.3, 0.45
+    out, probe = np.zeros(3), np.zeros(3)
+    extend(p, sq, goal, new_stream(seed), near, True, parent, d_obs, rand, rho_mean, rho_k, probe, out)
+    expected = _expected_extension(p, sq, goal, near, parent, d_obs, rand, rho_mean, rho_k, fallback)
+    np.testing.assert_allclose(out, expected, rtol=1e-12, atol=1e-12)
+    if not fallback:  # the state is one where evaluating the forces at xi_near - eps0 u_rand would show
+        mirrored = _expected_extension(p, sq, goal, near, parent, d_obs, rand, rho_mean, rho_k, fallback=True)
+        assert np.linalg.norm(out - mirrored) > 1e-3
+
+
+def test_extend_straight_on_takes_the_zero_turn_step() -> None:
+    """Going straight on, ell . d is 1 + 2^-52 in floating point for this direction (1, 1, 1): the cosine is clamped,
+    so the turn angle is 0 and the step the zero-turn soft-min, not NaN."""
+    p = _extension_params(p_e=0.1)
+    parent, near, rand = np.zeros(3), np.ones(3), np.full(3, 2.0)
+    unit = near / math.sqrt(3.0)
+    assert unit @ unit > 1.0  # the rounding this test is about
+    out, probe = np.zeros(3), np.zeros(3)
+    extend(p, _field(2.0, 2.0), np.full(3, 9.0), new_stream(0), near, True, parent, p.d0 + 1.0, rand, 0.3, 0.3,
+           probe, out)
+    step = softmin(turn_step(p.eps0, p.tau, p.beta, 0.0), density_step(p.eps0, p.k_lambda, p.s_lambda_max, 0.3, 0.3),
+                   p.softmin_alpha)
+    np.testing.assert_allclose(out, near + step * unit, rtol=1e-14)

@@ -95,7 +95,9 @@ def make_clone(base: Path, name: str) -> Path:
 
 def run_tests(clone: Path, tests: tuple[str, ...], timeout: float) -> tuple[str, float]:
     """("passed" | "failed" | "timeout", seconds) for the test files in this clone."""
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
+    # NUMBA_BOUNDSCHECK: an index a mutant pushes out of bounds raises in a kernel instead of reading or writing
+    # past the array unnoticed (numba does not check by default)
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", NUMBA_BOUNDSCHECK="1")
     env.pop("NUMBA_CACHE_DIR", None)  # the clone's own .numba_cache, keyed by its sources
     t0 = time.perf_counter()
     try:
