@@ -1,5 +1,5 @@
-"""Running a process loop until a stop command or SIGTERM/SIGINT, and waking its select(), the same way in every
-process."""
+"""Running a process loop until a stop command or SIGTERM/SIGINT, waking its select() and ending the process, the
+same way in every process."""
 
 from __future__ import annotations
 
@@ -26,6 +26,18 @@ def stop_with_parent() -> None:
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     if os.getppid() != int(parent):  # it died before the request was made
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def exit_without_teardown(code: int) -> None:
+    """Flush stdout and stderr and end the process with `code` at once (os._exit). A runtime child has closed its
+    sockets and files by now; the interpreter's own teardown after numba's kernels are loaded takes about half a
+    second, which every flight would wait for. An uncaught exception never gets here: it keeps its traceback."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken pipe: nothing more can be said on it
+            pass
+    os._exit(code)
 
 
 def run_until_stopped(run: Callable[[], None], stop: Callable[[], None], close: Callable[[], None]) -> None:

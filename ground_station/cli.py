@@ -11,22 +11,30 @@ import sys
 from collections.abc import Sequence
 
 from cable_lift_common.errors import UserError, exit_code_of
+from cable_lift_common.process_signals import exit_without_teardown
 
 from . import commands
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand found in ground_station/commands/."""
+def command_names() -> list[str]:
+    """Every subcommand: the modules of ground_station/commands/ (each module is named after its command)."""
+    return sorted(m.name for m in pkgutil.iter_modules(commands.__path__) if not m.name.startswith("_"))
+
+
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser. When argv names a subcommand only that command's module is imported (a command's
+    imports cost up to a second, and one run needs one command); otherwise, for the help and for a misspelt
+    command, every one is, so argparse lists them all."""
     parser = argparse.ArgumentParser(
         prog="ground-station",
         description="Plan, smooth, simulate and fly cable-suspended payload missions (missions/*.toml).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):  # helpers shared by commands, not commands
-            continue
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
-        module.register(sub)
+    names = command_names()
+    args = list(sys.argv[1:] if argv is None else argv)
+    first = args[0] if args else None  # the top level's only option is -h: a command is the first argument
+    for name in [first] if first in names else names:
+        importlib.import_module(f"{commands.__name__}.{name}").register(sub)
     return parser
 
 
@@ -53,10 +61,16 @@ def _run(args: argparse.Namespace) -> int | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: run one subcommand; bad input exits 2 with one paragraph and no traceback."""
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     signal.signal(signal.SIGTERM, _interrupt)
     return exit_code_of(lambda: _run(args))
 
 
+def entry_point() -> None:
+    """The `ground-station` console script and `python -m ground_station.cli`: main(), then the process ends without
+    the interpreter's teardown (about half a second once numba's kernels are loaded; every file is closed by now)."""
+    exit_without_teardown(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

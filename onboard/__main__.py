@@ -1,7 +1,7 @@
 """`python -m onboard` is `onboard`."""
 
-import sys
+from cable_lift_common.process_signals import exit_without_teardown
 
 from .cli import main
 
-sys.exit(main())
+exit_without_teardown(main())

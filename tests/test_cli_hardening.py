@@ -203,3 +203,33 @@ def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert rule in proc.stderr, proc.stderr
     assert ("--speed" if program == "sim_bridge" else "--port-base") in proc.stderr
+
+
+
+def test_a_command_imports_only_its_own_module_and_the_help_lists_all(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`ground-station check M` imports the check command alone (a command's imports cost up to a second); the help
+    and a misspelt command import all, so argparse can list every command."""
+    import importlib
+
+    from ground_station import cli
+
+    asked: list[str] = []
+    real_import = importlib.import_module
+
+    def recording_import(name: str, package: str | None = None):
+        if name.startswith("ground_station.commands."):
+            asked.append(name.rsplit(".", 1)[1])
+        return real_import(name, package)
+
+    def imported(argv: list[str]) -> list[str]:
+        asked.clear()
+        cli.build_parser(argv)
+        return list(asked)
+
+    monkeypatch.setattr(cli.importlib, "import_module", recording_import)
+    names = cli.command_names()
+    assert imported(["check", "missions/quick_small.toml"]) == ["check"] and imported(["fly", "-h"]) == ["fly"]
+    assert imported([]) == imported(["--help", "fly"]) == imported(["flyy"]) == names and len(names) == 9
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "flyy"], cwd=REPO, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and all(f"'{name}'" in proc.stderr for name in names)

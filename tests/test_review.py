@@ -46,7 +46,7 @@ def flight(tmp_path_factory) -> Path:
     if not path_json.exists():
         shutil.copy(REPO / "tests" / "data" / "quick_small_path.json", path_json)
     fly = ground_station("fly", str(QUICK), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
-                         str(out / "run"), "--port-base", str(free_port_base()))
+                         str(out / "run"), "--port-base", str(free_port_base()), "--no-plots")  # review draws them
     assert fly.returncode == 0, fly.stderr
     return out / "run"
 

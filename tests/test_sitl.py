@@ -68,18 +68,19 @@ def quick_with_errors(tmp_path_factory) -> Path:
 
 def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 180,
         mission: Path = QUICK) -> subprocess.CompletedProcess:
-    """`ground-station fly MISSION --trajectory T` on private ports (quick_small unless told)."""
+    """`ground-station fly MISSION --trajectory T --no-plots` on private ports (quick_small unless told); test_fly
+    draws the plots."""
     return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(mission), "--trajectory",
-                           str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
-                          capture_output=True, text=True, timeout=timeout)
+                           str(trajectory), "--out", str(out), "--port-base", str(base), "--no-plots", *extra],
+                          cwd=REPO, capture_output=True, text=True, timeout=timeout)
 
 
 @contextlib.contextmanager
 def fly_in_background(trajectory: Path, out: Path, base: int, *extra: str):
     """`ground-station fly` as a running process (its own session); killed with its group if the test fails."""
     gs = subprocess.Popen([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
-                           str(trajectory), "--out", str(out), "--port-base", str(base), *extra], cwd=REPO,
-                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                           str(trajectory), "--out", str(out), "--port-base", str(base), "--no-plots", *extra],
+                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         yield gs
     finally:
@@ -138,6 +139,7 @@ def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs
     assert abs(sitl["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6  # float32 on the wire: about 1e-8 m apart
     assert (sitl["slack_events"], sitl["collision_free"]) == (ref["slack_events"], ref["collision_free"])
     assert report["runtime"]["lockstep_resends"] == 0
+    assert report["files"]["plots"] == [] and not list((tmp_path / "a").glob("*.png"))  # --no-plots
 
     offboard = mav.px4_custom_mode(mav.MODE_OFFBOARD)
     for sysid in (1, 2, 3):  # the stock GCS saw every vehicle, armed in OFFBOARD during the flight

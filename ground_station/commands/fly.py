@@ -1,5 +1,5 @@
 """`ground-station fly MISSION [--trajectory FILE] [--realtime [--speed X]] [--attach] [--live [PORT]]
-[--out DIR] [--json PATH]`.
+[--no-plots] [--out DIR] [--json PATH]`.
 
 Check, plan (Stage I) and smooth (Stage II), or take --trajectory; then fly the trajectory in the
 SITL: sim-bridge and onboard as child processes (or, with --attach, ones already running) over
@@ -53,6 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(started with the same mission and --port-base)")
     p.add_argument("--no-record", action="store_true", help="fly without writing flight.mcap, so without tracking "
                    "metrics or plots (they come from the log): to measure what recording costs")
+    p.add_argument("--no-plots", action="store_true", help="skip the tracking plots, about 2 s of matplotlib "
+                   "(`ground-station review RUN --png` draws them from flight.mcap later)")
     p.add_argument("--no-signing", action="store_true", help="unsigned MAVLink between onboard and vehicles (for "
                    "stock tools that cannot sign); by default each run makes a key (mavlink_signing.key, mode 0600)")
     p.add_argument("--live", type=int_range(0, 65535, hint="give 1 to 65535, or 0 for any free one"),
@@ -118,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
     report["runtime"] = result.runtime
     report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
     report["failsafe"] = result.failsafe or None
-    plots = write_plots(mission, finite_part(result.log), out) if result.log is not None else []
+    drawn = result.log is not None and not args.no_plots
+    plots = write_plots(mission, finite_part(result.log), out) if drawn else []
     report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
     if args.json:
