@@ -9,6 +9,7 @@ in a rotation error changes a result. The closed-loop case yaws the payload by 1
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -299,6 +300,17 @@ def test_cable_feedforward_of_a_rotating_reference_with_jerk_and_snap(quick_miss
                                rtol=0, atol=1e-6)  # finite differences of q_d: about 1e-8 here
 
 
+def test_cable_feedforward_off_leaves_out_the_jerk_and_snap_terms(quick_mission):
+    """controller.cable_feedforward = false: with the same jerk and snap in the setpoint the commands are those of a
+    reference without them (steps 4 and 5 with omega_id = domega_id = 0)."""
+    params = dataclasses.replace(quick_mission.spec.controller, cable_feedforward=False)
+    c = _generic_case(quick_mission, feedforward=True)
+    out = CentralizedController(quick_mission.system, params).step(c.est, c.sp)
+    off, _ = _thrust_vectors(quick_mission, _generic_case(quick_mission, feedforward=False))
+    np.testing.assert_allclose(np.array([r[:, 2] * f for r, f in zip(out.rotations, out.thrusts)]), off,
+                               rtol=0, atol=1e-9)
+
+
 # ----------------------------------------------------------------------------------------------------------------
 # the per-vehicle attitude autopilot
 
@@ -329,15 +341,17 @@ def test_autopilot_moment_with_off_axis_rates_and_unequal_inertia(quick_mission)
     """M_i equals Lee's law, whose gyroscopic and rate feed-forward terms are large at off-axis rates."""
     sim = quick_mission.spec.simulation
     inertias, r, r_d, omega, omega_d = _autopilot_case()
-    ap = AttitudeAutopilot(inertias, sim.attitude_k_r, sim.attitude_k_omega, sim.attitude_rate_hz)
-    ap.set_target(r_d, np.array([10.0, 12.0, 14.0]), omega_d)
-    thrust, m = ap.update(r, omega)
-    np.testing.assert_array_equal(thrust, [10.0, 12.0, 14.0])
-    for i in range(3):
-        expected = _lee_moments(inertias[i], r[i], r_d[i], omega[i], omega_d[i], sim.attitude_k_r,
-                                sim.attitude_k_omega)
-        np.testing.assert_allclose(m[i], expected, rtol=0, atol=1e-12)
-        assert np.linalg.norm(np.cross(omega[i], inertias[i] @ omega[i])) > 0.01  # the gyroscopic term is not zero
+    for k in (3, 1, 2):  # a per-vehicle process holds one vehicle's loop (k = 1); the in-process loop all of them
+        ap = AttitudeAutopilot(inertias[:k], sim.attitude_k_r, sim.attitude_k_omega, sim.attitude_rate_hz)
+        ap.set_target(r_d[:k], np.array([10.0, 12.0, 14.0])[:k], omega_d[:k])
+        thrust, m = ap.update(r[:k], omega[:k])
+        np.testing.assert_array_equal(thrust, [10.0, 12.0, 14.0][:k])
+        assert m.shape == (k, 3)
+        for i in range(k):
+            expected = _lee_moments(inertias[i], r[i], r_d[i], omega[i], omega_d[i], sim.attitude_k_r,
+                                    sim.attitude_k_omega)
+            np.testing.assert_allclose(m[i], expected, rtol=0, atol=1e-12)
+            assert np.linalg.norm(np.cross(omega[i], inertias[i] @ omega[i])) > 0.01  # the gyroscopic term is not 0
 
 
 def test_autopilot_holds_an_off_axis_spin_with_the_gyroscopic_moment(quick_mission):

@@ -8,6 +8,8 @@ import pytest
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
 from sim_bridge.dynamics import CascadedDynamics, Wind
 from sim_bridge.dynamics.invariants import angular_momentum, kinetic_energy, linear_momentum, potential_energy
+from sim_bridge.dynamics.layout import CABLE_SIZE, OM, PAYLOAD_SIZE
+from sim_bridge.dynamics.model import derivative
 
 from dynamics_helpers import hover_state, tumbling_state
 
@@ -119,3 +121,25 @@ def test_steady_wind_changes_momentum_by_its_impulse(system):
     dyn.step(np.zeros(system.n), np.zeros((system.n, 3)), steps=2000)
     total_force = wind.steady * (1.0 + system.n * wind.uav_scale)
     np.testing.assert_allclose(linear_momentum(s, system) - p0, total_force * 2.0, atol=1e-9)
+
+
+def test_uav_attitude_obeys_euler_with_a_full_inertia_and_a_disturbance_moment(system):
+    """J_i dOmega_i = M_i + d_i - Omega_i x J_i Omega_i for each UAV (eq. of Lee's model), with an inertia that has
+    products of inertia and a disturbance moment d_i: the tested missions have diagonal inertias and no moment
+    disturbance, where a wrong off-diagonal term or the disturbance's sign would not show."""
+    s = tumbling_state(system.n, seed=8, speed=1.3)
+    dyn = CascadedDynamics(system, s, 1e-3)
+    m0, j0, rho, m, lengths, _, _, g = dyn.model_constants()
+    rng = np.random.default_rng(9)
+    a = 0.2 * rng.normal(size=(system.n, 3, 3))
+    j = np.ascontiguousarray(a @ a.transpose(0, 2, 1) + 0.05 * np.eye(3))  # SPD, every product of inertia nonzero
+    moments, disturbance = rng.normal(size=(system.n, 3)), 0.4 * rng.normal(size=(system.n, 3))
+    thrusts = hover_equilibrium(system).thrusts
+    dy, tensions, z3 = np.empty_like(s.y), np.empty(system.n), np.zeros(3)
+    derivative(s.y, dy, tensions, m0, j0, rho, m, lengths, j, np.linalg.inv(j), g, thrusts, moments, z3, z3,
+               np.zeros((system.n, 3)), disturbance)
+    for i in range(system.n):
+        w = s.uav_omegas[i]
+        o = PAYLOAD_SIZE + CABLE_SIZE * i + OM
+        expected = np.linalg.solve(j[i], moments[i] + disturbance[i] - np.cross(w, j[i] @ w))
+        np.testing.assert_allclose(dy[o:o + 3], expected, rtol=1e-12, atol=1e-12)

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 from conftest import MISSIONS, REPO
 
-from cable_lift_common.mission import MAX_MISSION_BYTES, load_mission
+from cable_lift_common.mission import MAX_MISSION_BYTES, MAX_REFERENCE_SAMPLES, load_mission
 from cable_lift_common.schema import MissionError
 from ground_station.cli import main
 
@@ -144,6 +144,15 @@ FLIGHTS = [
     ("smoother_too_many_samples", LONG.format(goal=1000.0), "[smoother]\nsample_spacing = 0.01\n",
      "smoother.sample_spacing", "Stage II would need"),
 ]
+
+
+def test_the_reference_size_limit_is_inclusive(tmp_path):
+    """Exactly MAX_REFERENCE_SAMPLES load: 196 m straight at v_max 2 m/s and a_max 1 m/s^2 takes 98 + 2 = 100 s,
+    1e6 samples at 10 kHz. A centimetre more is refused."""
+    rate = "[smoother]\noutput_rate_hz = 10000\n"
+    assert MAX_REFERENCE_SAMPLES == 1_000_000
+    load_mission(mission(tmp_path, "at_the_limit", rate, LONG.format(goal=199.0)))
+    assert refused(mission(tmp_path, "over_the_limit", rate, LONG.format(goal=199.01))).key == "smoother.output_rate_hz"
 
 
 @pytest.mark.parametrize("name,extra,key,words", CEILINGS, ids=[c[0] for c in CEILINGS])

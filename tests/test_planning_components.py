@@ -254,3 +254,57 @@ def test_extend_straight_on_takes_the_zero_turn_step() -> None:
     step = softmin(turn_step(p.eps0, p.tau, p.beta, 0.0), density_step(p.eps0, p.k_lambda, p.s_lambda_max, 0.3, 0.3),
                    p.softmin_alpha)
     np.testing.assert_allclose(out, near + step * unit, rtol=1e-14)
+
+
+def test_superquadric_of_takes_plain_lists() -> None:
+    """Superquadric.of converts its inputs: a mission's numbers may arrive as lists."""
+    sq = Superquadric.of(centers=[[1.0, 2.0, 3.0]], rotations=[np.eye(3).tolist()], scales=[[2, 1, 4]],
+                         amplitude=1, eta=0.5, a=1, b=1, c_floor=1e-3)
+    np.testing.assert_array_equal(sq.inv_scales, [[0.5, 1.0, 0.25]])
+    assert sq.scales.dtype == float and sq.centers.dtype == float
+
+
+def test_a_region_sample_names_its_region_even_region_0() -> None:
+    """A Thompson sample reports the subregion it came from, 0 included (only uniform and goal samples report
+    none), so its posterior is the one updated."""
+    regions = Regions(np.zeros(3), np.ones(3), (1, 1, 1))
+    sampler = ActiveSampler(regions, np.full(3, 0.5), epsilon_u=0.0, p_goal=0.0, kappa_p=1.0, stream=new_stream(2))
+    s = sampler.sample()
+    assert s.region == 0 and regions.index_of(s.point) == 0
+    before = sampler.alpha.copy()
+    sampler.update(s, True)
+    np.testing.assert_array_equal(sampler.alpha, before + 1.0)
+
+
+def test_is_ancestor_walks_the_root_path() -> None:
+    """is_ancestor(a, i): a is on the path from i to the root (i itself included), never a sibling or a child."""
+    from ground_station.planning.tree import NO_PARENT, add_node, empty_tree, is_ancestor
+
+    t = empty_tree(8)
+    root = add_node(t, np.zeros(3), 1.0, 1.0, NO_PARENT, 0.0)
+    a = add_node(t, np.ones(3), 1.0, 1.0, root, 1.0)
+    b = add_node(t, np.ones(3), 1.0, 1.0, root, 1.0)
+    a1 = add_node(t, np.ones(3), 1.0, 1.0, a, 2.0)
+    a11 = add_node(t, np.ones(3), 1.0, 1.0, a1, 3.0)
+    assert all(is_ancestor(t, x, a11) for x in (a11, a1, a, root))
+    assert not is_ancestor(t, b, a11) and not is_ancestor(t, a1, a) and not is_ancestor(t, a11, root)
+
+
+def test_chain_balls_bisects_and_reuses_the_known_midpoint(quick_mission) -> None:
+    """Two balls too far apart for the edge rule are bridged by their midpoint (one bisection); a midpoint whose
+    fraction is in known_t is taken from the known points with its clearance, not queried again."""
+    from ground_station.planning.certify import chain_balls, chain_work
+
+    tables = quick_mission.world.clearance_tables
+    a, b = np.array([3.0, 3.0, 5.0]), np.array([7.0, 3.0, 5.0])  # 4 m apart in free space
+    r_min, r_max, c = 1.0, 10.0, 2.5  # 2.5 + 2.5 - 2 = 3 < 4: no overlap; a half of 2 m overlaps
+    mid = 0.5 * (a + b)
+    out_p, out_c, queries = np.zeros((4, 3)), np.zeros(4), np.zeros(1, dtype=np.int64)
+    n = chain_balls(tables, r_min, r_max, a, c, b, c, 2, np.array([0.5]), mid[None, :], np.array([2.25]), out_p,
+                    out_c, queries, chain_work(2))
+    assert n == 2 and queries[0] == 0  # the known midpoint, with its (deliberately lower) clearance 2.25
+    np.testing.assert_array_equal(out_p[:2], [mid, b])
+    np.testing.assert_array_equal(out_c[:2], [2.25, c])
+    n = chain_balls(tables, r_min, r_max, a, c, b, c, 2, np.array([0.25]), mid[None, :], np.array([2.25]), out_p,
+                    out_c, queries, chain_work(2))
+    assert n == 2 and queries[0] == 1 and out_c[0] == quick_mission.world.clearance_at(mid)  # no known 0.5: queried

@@ -343,8 +343,10 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
 
 
 def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(trajectory, tmp_path):
+    """Ctrl-C 2 s after the onboard starts: in real time (the flight takes 25 s), so the signal always lands in the
+    flight; a lockstep flight can be over by then and exit 0."""
     base = free_port_base()
-    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
+    with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
         wait_for(lambda: (tmp_path / "run" / "onboard.log").exists()
                  and (tmp_path / "run" / "onboard.log").read_text().strip(), 60, "the onboard to start")
         time.sleep(2.0)

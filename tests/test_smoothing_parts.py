@@ -283,3 +283,30 @@ def test_smooth_command_no_solution_exit_3(tmp_path, capsys) -> None:
     err = capsys.readouterr().err
     assert rc == 3
     assert "To relax" in err and "time_scale" in err and "Traceback" not in err
+
+
+def test_moment_matrix_maps_each_cable_force_through_its_own_block() -> None:
+    """eq:M_k_def: (M f)_k = sum_i B_ki f_ik, with f stacked cable by cable (cable i's N samples, then the next);
+    generic blocks, so a transposed or misplaced block shows."""
+    from ground_station.smoothing.socp import _moment_matrix
+
+    rng = np.random.default_rng(11)
+    big_n, nc = 4, 3
+    blocks, f = rng.normal(size=(big_n, nc, 3, 3)), rng.normal(size=(nc, big_n, 3))
+    expected = np.array([sum(blocks[k, i] @ f[i, k] for i in range(nc)) for k in range(big_n)])
+    np.testing.assert_allclose(_moment_matrix(blocks) @ f.ravel(), expected.ravel(), rtol=1e-12, atol=1e-12)
+
+
+def test_stop_and_go_durations_put_the_peak_speed_exactly_at_v_max(quick_mission) -> None:
+    """A chord whose speed bound binds (a_max large) is flown from rest to rest with its peak speed exactly v_max:
+    the smoothstep's peak rate is found on a grid that holds tau = 1/2, where it lies."""
+    from cable_lift_common.trajectory_file import derivative_rows
+    from ground_station.smoothing.hermite import hermite_columns
+    from ground_station.smoothing.timing import stop_and_go_durations
+
+    sm = quick_mission.spec.smoother
+    degree, r, v_max = sm.poly_degree, sm.derivative_order, 2.0
+    lengths = np.array([3.0, 0.7])
+    durations = stop_and_go_durations(lengths, v_max, 100.0, degree, r)
+    rate = derivative_rows(np.linspace(0.0, 1.0, 100_001), degree, 1) @ hermite_columns(degree, r)[1][:, 0]
+    np.testing.assert_allclose(lengths * np.abs(rate).max() / durations, v_max, rtol=1e-9)

@@ -130,3 +130,23 @@ def test_a_file_of_another_version_is_refused(tmp_path) -> None:
     arrays["header"] = np.array(json.dumps(header))
     np.savez(tmp_path / "same.npz", **arrays)
     assert Trajectory.load(tmp_path / "same.npz").duration == pytest.approx(_trajectory().duration)
+
+
+def test_sample_times_that_are_not_one_vector_are_refused() -> None:
+    """t must be (N,) with N >= 1: none, or a column, is refused by name before any other sampled key."""
+    good = _trajectory()
+    for bad in (good.samples["t"][:0], good.samples["t"][:, None]):
+        with pytest.raises(ValueError, match="sample times"):
+            Trajectory(good.poly, dict(good.samples, t=bad), {})
+
+
+def test_sampling_past_the_last_stored_sample_holds_it() -> None:
+    """A file whose samples stop before the polynomial's end: rates and forces hold the last sample's values
+    there (no extrapolation from the last interval); position still follows the polynomial."""
+    good = _trajectory()
+    keep = good.samples["t"] <= good.duration - 0.4
+    samples = {k: v[keep] for k, v in good.samples.items()}
+    traj = Trajectory(good.poly, samples, {})
+    sp = traj.sample(good.duration)
+    np.testing.assert_array_equal(sp.cable_forces, samples["cable_forces"][-1])
+    np.testing.assert_allclose(sp.position, good.poly.evaluate(np.array([good.duration]))[0], rtol=1e-12)
