@@ -3,12 +3,14 @@ same way in every process."""
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import os
 import selectors
 import signal
 import socket
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from typing import Generic, TypeVar
 
@@ -29,9 +31,14 @@ def stop_with_parent() -> None:
 
 
 def exit_without_teardown(code: int) -> None:
-    """Flush stdout and stderr and end the process with `code` at once (os._exit). A runtime child has closed its
-    sockets and files by now; the interpreter's own teardown after numba's kernels are loaded takes about half a
-    second, which every flight would wait for. An uncaught exception never gets here: it keeps its traceback."""
+    """End the process as Python's own exit does, less its last step: join the non-daemon threads, run the atexit
+    handlers (multiprocessing's ends a pool's daemon workers), flush stdout and stderr, then os._exit(code). The
+    step skipped, freeing every module and object, takes about half a second once numba's kernels are loaded,
+    which every flight waited for three times. An uncaught exception never gets here: it keeps its traceback."""
+    for thread in threading.enumerate():
+        if thread is not threading.current_thread() and not thread.daemon:
+            thread.join()
+    atexit._run_exitfuncs()  # CPython's own call at exit; there is no public one
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

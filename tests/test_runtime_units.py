@@ -233,11 +233,12 @@ def test_a_vehicle_link_not_up_yet_is_a_slow_start_and_one_that_was_up_is_lost()
 
 @pytest.mark.parametrize("code", [0, 3])
 def test_exit_without_teardown_keeps_the_code_and_every_buffered_line(code: int) -> None:
-    """The processes end with os._exit: the exit code and what stdout and stderr still buffered (both pipes, so
-    block-buffered) must come out."""
+    """The processes end with os._exit: the exit code, the atexit handlers (multiprocessing's ends a pool's workers)
+    and what stdout and stderr still buffered (both pipes, so block-buffered) must come out."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as a process usually is
-    script = ("import sys; from cable_lift_common.process_signals import exit_without_teardown; "
+    script = ("import atexit, sys; from cable_lift_common.process_signals import exit_without_teardown; "
+              "atexit.register(lambda: print(' and the atexit handler', end='')); "
               "print('last line', end=''); sys.stderr.write('last error'); exit_without_teardown(%d)" % code)
     proc = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=env, capture_output=True, text=True,
                           timeout=60)
-    assert (proc.returncode, proc.stdout, proc.stderr) == (code, "last line", "last error")
+    assert (proc.returncode, proc.stdout, proc.stderr) == (code, "last line and the atexit handler", "last error")
