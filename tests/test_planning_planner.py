@@ -240,6 +240,11 @@ def test_the_obstacle_densities_are_the_worlds_drawn_once_and_each_seed_stays_re
     again = make_planner(quick_mission, params, seed=3).run(3000)
     assert np.array_equal(alone.waypoints, again.waypoints) and alone.metrics["nodes"] == again.metrics["nodes"]
     assert np.array_equal(make_planner(quick_mission, params, seed=7).regions.density, first)  # every seed's
+    wider = Regions(world.lower, world.upper + np.array([0.0, 0.0, 10.0]), params.regions)  # same counts and lower
+    wider_fresh = wider.estimate_density(lambda x: world.clearance(x) <= 0.0, params.density_samples,
+                                         np.random.default_rng(DENSITY_SEED))
+    assert np.array_equal(world_densities(world, wider, params.density_samples), wider_fresh)  # its own, not cached
+    assert not np.array_equal(wider_fresh, first)
 
 
 def test_a_study_seed_gives_each_planner_the_same_result_in_any_run_order():

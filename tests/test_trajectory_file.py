@@ -150,3 +150,23 @@ def test_sampling_past_the_last_stored_sample_holds_it() -> None:
     sp = traj.sample(good.duration)
     np.testing.assert_array_equal(sp.cable_forces, samples["cable_forces"][-1])
     np.testing.assert_allclose(sp.position, good.poly.evaluate(np.array([good.duration]))[0], rtol=1e-12)
+
+
+def test_polynomial_arrays_that_do_not_form_one_trajectory_are_refused() -> None:
+    """Coefficients must be (S, n+1, 3) with durations (S,), every duration positive (zero included)."""
+    good = _trajectory()
+    c, d = good.poly.coefficients, good.poly.durations
+    for coefficients, durations, words in ((c[..., :2], d, "do not form"), (c, d[:-1], "do not form"),
+                                           (c, np.array([1.5, 0.0, 0.5]), "durations positive")):
+        with pytest.raises(ValueError, match=words):
+            Trajectory(PiecewisePolynomial(coefficients, durations), good.samples, {})
+
+
+def test_a_file_with_one_sample_gives_that_sample_everywhere() -> None:
+    """One stored sample (N = 1): there is no interval to interpolate in, so every time gets that sample."""
+    good = _trajectory()
+    one = {k: v[:1] for k, v in good.samples.items()}
+    for t in (0.0, 0.7):  # at the sample's own time too, where a zero-length interval would give 0 / 0
+        sp = Trajectory(good.poly, one, {}).sample(t)
+        np.testing.assert_array_equal(sp.cable_forces, one["cable_forces"][0])
+        np.testing.assert_array_equal(sp.angular_velocity, one["angular_velocity"][0])

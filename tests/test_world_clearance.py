@@ -198,6 +198,14 @@ def test_segment_clearance_finds_the_interior_minimum_near_a_single_box():
     assert world.segment_clearance(a, b) == pytest.approx(2.0, abs=1e-6)  # 8 - (5 + 1)
 
 
+def test_segment_clearance_takes_points_of_any_shape_that_holds_three_numbers():
+    """a and b may be lists, tuples or (1, 3) rows: each is read as one point."""
+    world = World([0, 0, 0], [20, 20, 20], [Box(np.array([10.0, 10.0, 5.0]), np.array([2.0, 2.0, 2.0]))])
+    flat = world.segment_clearance(np.array([2.0, 10.0, 8.0]), np.array([18.0, 10.0, 8.0]))
+    assert world.segment_clearance([2.0, 10.0, 8.0], np.array([[18.0, 10.0, 8.0]])) == flat
+    assert world.segment_clearance(np.array([[2.0, 10.0, 8.0]]), (18.0, 10.0, 8.0)) == flat
+
+
 def test_occupied_volume_fraction_of_a_known_world():
     """A box of one eighth of the workspace: the Monte Carlo fraction is 0.125 within its sampling error."""
     world = World([0, 0, 0], [10, 10, 10], [Box(np.array([2.5, 2.5, 2.5]), np.array([5.0, 5.0, 5.0]))])
