@@ -412,3 +412,33 @@ def test_a_ground_station_lost_with_no_stream_left_rests_where_it_ends_and_resum
     v = np.array([p.setpoint.velocity for p in plans])
     # from rest, no velocity step: the ramp adds its 0.5 a_max to the path's own acceleration, which is a_max here
     assert np.linalg.norm(v[0]) == 0.0 and np.linalg.norm(np.diff(v, axis=0), axis=1).max() * RATE < 1.55
+
+
+def test_a_child_stopped_for_the_lease_is_frozen_whatever_zenoh_says(tmp_path):
+    """fly sees its own child's state: stopped (SIGSTOP) for FROZEN_S it is lost, before any lease could say so;
+    continued, it is not."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from types import SimpleNamespace
+
+    from ground_station.runtime.children import Child
+    from ground_station.runtime.sitl import FROZEN_S, SitlFlight
+
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        flight = SimpleNamespace(children=SimpleNamespace(children=[Child("onboard", proc, tmp_path / "log")]))
+        assert SitlFlight._frozen_child(flight) is None
+        proc.send_signal(signal.SIGSTOP)
+        deadline = time.monotonic() + 10.0
+        while SitlFlight._frozen_child(flight) is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        frozen_after = time.monotonic() - (deadline - 10.0)
+        assert SitlFlight._frozen_child(flight) is not None and frozen_after >= FROZEN_S
+        proc.send_signal(signal.SIGCONT)
+        time.sleep(0.1)
+        assert SitlFlight._frozen_child(flight) is None
+    finally:
+        proc.kill()
+        proc.wait()

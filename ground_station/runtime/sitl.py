@@ -45,7 +45,7 @@ from cable_lift_common.wire.ports import log_endpoint, run_ports
 from cable_lift_common.wire.zenoh_security import TlsIdentity, create_pki
 from cable_lift_common.wire.zenoh_session import ZenohAccess, open_session
 
-from .children import Children, process_state
+from .children import Child, Children, process_state
 from .chunk_faults import corrupt_chunk
 from .ground_link import GroundLink
 from .recorder import Recorder
@@ -93,6 +93,7 @@ PROCESSES = ("sim_bridge", "onboard")
 FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
 TLS_DIR = "zenoh_tls"  # the run's zenoh certificates, in the run directory
 REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
+FROZEN_S = 1.0  # wall a child of ours may stay stopped (SIGSTOP) before it counts as lost: the zenoh lease
 FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
 
@@ -276,6 +277,12 @@ class SitlFlight:
             if lost[0] == "onboard":
                 why += self._vehicle_failsafes()
             raise RuntimeFailure(why)
+        frozen = self._frozen_child()
+        if frozen is not None:
+            why = f"lost the {frozen.name.replace('_', '-')} process: it is frozen (stopped for {FROZEN_S:.0f} s)"
+            if frozen.name == "onboard":
+                why += self._vehicle_failsafes()
+            raise RuntimeFailure(why)
         if stalled is not None:  # the onboard lives (its token is there) but let lockstep wait too long
             raise RuntimeFailure(f"sim-bridge: {stalled.text}; yet the onboard process is alive: it was too slow "
                                  "(an overloaded machine, or code compiled in the middle of the flight)")
@@ -295,6 +302,19 @@ class SitlFlight:
             return (f"; every vehicle entered its failsafe (HOLD) by t = {max(e.t for e in losses):.2f} s of "
                     "simulated time")
         return f"; only {len(losses)} of {n} vehicles reported their failsafe within {FAILSAFE_REPORT_S:.0f} s"
+
+    def _frozen_child(self) -> Child | None:
+        """A child of ours stopped (state T) for FROZEN_S, before or whatever its zenoh lease says: the lease alone
+        was once seen to take over 10 s while an upload to the stopped onboard kept the link busy."""
+        now = time.monotonic()
+        for child in self.children.children:
+            if child.exit_code() is None and process_state(child.proc.pid) == "T":
+                child.stopped_since = child.stopped_since or now
+                if now - child.stopped_since >= FROZEN_S:
+                    return child
+            else:
+                child.stopped_since = None
+        return None
 
     def _continue_frozen(self) -> None:
         """SIGCONT a child that a [[faults.process]] freeze stopped, `for_s` wall seconds after it stopped."""
