@@ -310,3 +310,23 @@ def test_stop_and_go_durations_put_the_peak_speed_exactly_at_v_max(quick_mission
     durations = stop_and_go_durations(lengths, v_max, 100.0, degree, r)
     rate = derivative_rows(np.linspace(0.0, 1.0, 100_001), degree, 1) @ hermite_columns(degree, r)[1][:, 0]
     np.testing.assert_allclose(lengths * np.abs(rate).max() / durations, v_max, rtol=1e-9)
+
+
+def test_project_to_tilt_cone_treats_every_leading_axis_alike() -> None:
+    """Forces of shape (N, n_C, 3) project as each (n_C, 3) row alone does: the cone acts on the last axis."""
+    rng = np.random.default_rng(12)
+    f = rng.normal(size=(5, 3, 3)) * np.array([4.0, 4.0, 1.0]) + np.array([0.0, 0.0, 5.0])
+    alpha = np.deg2rad(12.0)
+    np.testing.assert_array_equal(project_to_tilt_cone(f, alpha), np.stack([project_to_tilt_cone(r, alpha) for r in f]))
+
+
+def test_segment_time_scales_refuse_a_cone_that_cannot_hold_the_hover_share() -> None:
+    """With tension_max below the hover share m0 g / n_C no stretch is feasible: a clear ValueError, not an endless
+    doubling."""
+    from ground_station.smoothing.closed_form import min_derivative_trajectory
+
+    knots = np.array([[0.0, 0.0, 5.0], [4.0, 0.0, 5.0], [4.0, 3.0, 6.0]])
+    shape = min_derivative_trajectory(knots, np.array([3.0, 3.0]), 9, 5)
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=10.0, tilt_max_rad=np.deg2rad(10.0))
+    with pytest.raises(ValueError, match="no time scale"):
+        segment_time_scales(shape, lim, 5.0, 3, 20)  # hover share 5 * 9.81 / 3 = 16.4 N > 10 N

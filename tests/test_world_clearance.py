@@ -206,6 +206,16 @@ def test_segment_clearance_takes_points_of_any_shape_that_holds_three_numbers():
     assert world.segment_clearance(np.array([[2.0, 10.0, 8.0]]), (18.0, 10.0, 8.0)) == flat
 
 
+def test_box_clearance_equals_the_worlds_distance_to_that_box():
+    """box_clearance (the forest generator's test, no World built) is the World's signed distance to the box."""
+    from cable_lift_common.world import box_clearance
+
+    box = Box(np.array([10.0, 9.0, 5.0]), np.array([4.0, 2.0, 3.0]), exp_so3(np.array([0.2, -0.1, 0.7])))
+    points = np.random.default_rng(4).uniform(0.0, 20.0, size=(200, 3))
+    world = World([0, 0, 0], [20, 20, 20], [box])
+    np.testing.assert_allclose(box_clearance(points, box), world.obstacle_distances(points)[:, 0], atol=1e-12)
+
+
 def test_occupied_volume_fraction_of_a_known_world():
     """A box of one eighth of the workspace: the Monte Carlo fraction is 0.125 within its sampling error."""
     world = World([0, 0, 0], [10, 10, 10], [Box(np.array([2.5, 2.5, 2.5]), np.array([5.0, 5.0, 5.0]))])
