@@ -431,11 +431,10 @@ def test_a_child_stopped_for_the_lease_is_frozen_whatever_zenoh_says(tmp_path):
         flight = SimpleNamespace(children=SimpleNamespace(children=[Child("onboard", proc, tmp_path / "log")]))
         assert SitlFlight._frozen_child(flight) is None
         proc.send_signal(signal.SIGSTOP)
-        deadline = time.monotonic() + 10.0
-        while SitlFlight._frozen_child(flight) is None and time.monotonic() < deadline:
+        stopped_at = time.monotonic()
+        while SitlFlight._frozen_child(flight) is None and time.monotonic() < stopped_at + 10.0:
             time.sleep(0.05)
-        frozen_after = time.monotonic() - (deadline - 10.0)
-        assert SitlFlight._frozen_child(flight) is not None and frozen_after >= FROZEN_S
+        assert SitlFlight._frozen_child(flight) is not None and time.monotonic() - stopped_at >= FROZEN_S
         proc.send_signal(signal.SIGCONT)
         time.sleep(0.1)
         assert SitlFlight._frozen_child(flight) is None

@@ -323,8 +323,6 @@ def test_project_to_tilt_cone_treats_every_leading_axis_alike() -> None:
 def test_segment_time_scales_refuse_a_cone_that_cannot_hold_the_hover_share() -> None:
     """With tension_max below the hover share m0 g / n_C no stretch is feasible: a clear ValueError, not an endless
     doubling."""
-    from ground_station.smoothing.closed_form import min_derivative_trajectory
-
     knots = np.array([[0.0, 0.0, 5.0], [4.0, 0.0, 5.0], [4.0, 3.0, 6.0]])
     shape = min_derivative_trajectory(knots, np.array([3.0, 3.0]), 9, 5)
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=10.0, tilt_max_rad=np.deg2rad(10.0))

@@ -28,11 +28,19 @@ class Child:
     name: str
     proc: subprocess.Popen
     log_path: Path
-    stopped_since: float | None = None  # monotonic time a freeze fault was first seen
+    stopped_since: float | None = None  # monotonic time it was first seen stopped (state T), None while it runs
 
     def exit_code(self) -> int | None:
         """Its exit code once it ended (negative: killed by that signal), else None."""
         return self.proc.poll()
+
+    def stopped_for(self, now: float) -> float | None:
+        """Wall seconds it has been seen stopped (SIGSTOP, state T) up to `now`; None while it runs or once ended."""
+        if self.exit_code() is None and process_state(self.proc.pid) == "T":
+            self.stopped_since = self.stopped_since or now
+            return now - self.stopped_since
+        self.stopped_since = None
+        return None
 
     def last_words(self, lines: int = 3) -> str:
         """The last non-empty lines of its log, for an error message."""

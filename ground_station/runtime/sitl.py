@@ -54,6 +54,17 @@ from .uploader import ChunkRefused, SetpointUploader
 STARTUP_TIMEOUT_S = 120.0  # wall: both liveliness tokens must appear (process start, numba loading)
 STALL_TIMEOUT_S = 10.0  # wall without a new onboard status while flying
 LINK_LOST_S = 0.2  # wall a vehicle's link may stay lost (beyond link_timeout_s) before the run ends
+STOP_TIMEOUT_S = 10.0
+#: the recorder's thread holds the GIL most of the time; zenoh delivers every message through a callback that
+#: needs it, and at Python's default 5 ms switch interval that starved zenoh's receive path (a setpoint ack once
+#: waited over 10 s under a full test run): hand the GIL over ten times as often
+SWITCH_INTERVAL_S = 5e-4
+PROCESSES = ("sim_bridge", "onboard")
+FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
+TLS_DIR = "zenoh_tls"  # the run's zenoh certificates, in the run directory
+REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
+FROZEN_S = 1.0  # wall a child of ours may stay stopped (SIGSTOP) before it counts as lost: the zenoh lease
+FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
 
 @dataclass
@@ -84,17 +95,6 @@ class LinkWatch:
                 return (f"vehicle {k + 1} (system id {k + 1}) sent no MAVLink packet within {STARTUP_TIMEOUT_S:.0f} s "
                         "of the start: is the sim bridge running, and does it reach the onboard's ports?")
         return None
-STOP_TIMEOUT_S = 10.0
-#: the recorder's thread holds the GIL most of the time; zenoh delivers every message through a callback that
-#: needs it, and at Python's default 5 ms switch interval that starved zenoh's receive path (a setpoint ack once
-#: waited over 10 s under a full test run): hand the GIL over ten times as often
-SWITCH_INTERVAL_S = 5e-4
-PROCESSES = ("sim_bridge", "onboard")
-FAILSAFE_REPORT_S = 15.0  # wall: after losing the onboard, how long the vehicles' failsafes may take to be reported
-TLS_DIR = "zenoh_tls"  # the run's zenoh certificates, in the run directory
-REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
-FROZEN_S = 1.0  # wall a child of ours may stay stopped (SIGSTOP) before it counts as lost: the zenoh lease
-FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
 
 
 @dataclass(frozen=True)
@@ -307,14 +307,7 @@ class SitlFlight:
         """A child of ours stopped (state T) for FROZEN_S, before or whatever its zenoh lease says: the lease alone
         was once seen to take over 10 s while an upload to the stopped onboard kept the link busy."""
         now = time.monotonic()
-        for child in self.children.children:
-            if child.exit_code() is None and process_state(child.proc.pid) == "T":
-                child.stopped_since = child.stopped_since or now
-                if now - child.stopped_since >= FROZEN_S:
-                    return child
-            else:
-                child.stopped_since = None
-        return None
+        return next((c for c in self.children.children if (c.stopped_for(now) or 0.0) >= FROZEN_S), None)
 
     def _continue_frozen(self) -> None:
         """SIGCONT a child that a [[faults.process]] freeze stopped, `for_s` wall seconds after it stopped."""
@@ -322,13 +315,10 @@ class SitlFlight:
             if fault.action != "freeze" or fault.for_s is None or i in self._continued:
                 continue
             child = self.children.named(fault.process)
-            if child is None or child.exit_code() is not None:
-                continue
-            if process_state(child.proc.pid) == "T":
-                child.stopped_since = child.stopped_since or time.monotonic()
-                if time.monotonic() - child.stopped_since >= fault.for_s:
-                    self.children.resume(child)
-                    self._continued.add(i)
+            stopped = child.stopped_for(time.monotonic()) if child is not None else None
+            if stopped is not None and stopped >= fault.for_s:
+                self.children.resume(child)
+                self._continued.add(i)
 
     def _wait_alive(self) -> None:
         deadline = time.monotonic() + STARTUP_TIMEOUT_S
