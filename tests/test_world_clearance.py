@@ -151,6 +151,32 @@ def test_candidate_grid_is_exact_where_the_nearest_box_changes_inside_a_cell():
     assert np.allclose(world.clearance(pts), brute, rtol=0.0, atol=1e-12)  # a wrong candidate list errs by far more
 
 
+@pytest.mark.parametrize("upper", [[10.0, 10.0, 10.0], [13.0, 7.0, 5.0]])
+def test_two_level_candidate_build_lists_what_one_level_over_every_box_lists(upper):
+    """The block level only narrows the search: each cell's list equals the one-level list over every box (the
+    boxes within nearest + cell diagonal at the cell's centre, world.py's build_tables), block edges included."""
+    from cable_lift_common.clearance_kernel import grid_candidates
+
+    rng = np.random.default_rng(8)
+    upper = np.array(upper)
+    boxes = [Box(rng.uniform(0.5, upper - 0.5), rng.uniform(0.05, 0.3, 3), exp_so3(rng.normal(size=3)))
+             for _ in range(120)]
+    world = World([0, 0, 0], upper, boxes)
+    grid = world.clearance_tables
+    assert np.all(grid.shape > 4)  # more than one block along every axis
+    centres = world.lower + (np.stack(np.meshgrid(*[np.arange(k) for k in grid.shape], indexing="ij"),
+                                      axis=-1).reshape(-1, 3) + 0.5) * grid.cell
+    n = len(boxes)
+    one_starts, one_list = grid_candidates(grid._replace(starts=np.array([0, n], dtype=np.int64),
+                                                         candidates=np.arange(n, dtype=np.int32)),
+                                           centres, float(np.linalg.norm(grid.cell)),
+                                           np.zeros(len(centres), dtype=np.int64), np.array([0, n], dtype=np.int64),
+                                           np.arange(n, dtype=np.int32))
+    for c in range(len(centres)):
+        two = set(grid.candidates[grid.starts[c]:grid.starts[c + 1]].tolist())
+        assert two == set(one_list[one_starts[c]:one_starts[c + 1]].tolist()), f"cell {c}"
+
+
 def test_candidate_grid_stays_small_for_thin_workspaces():
     from cable_lift_common.world import _GRID_CELLS, grid_shape
 
