@@ -60,3 +60,28 @@ def test_agrees_with_dop853_at_the_default_step(quick_mission, dop853_final):
 def test_global_error_is_fourth_order(quick_mission, dop853_final):
     errors = [np.max(np.abs(_fly_rk4(quick_mission.system, dt) - dop853_final)) for dt in (0.002, 0.001)]
     assert 12.0 < errors[0] / errors[1] < 20.0
+
+
+def test_projection_removes_the_drift_and_moves_nothing_else(quick_mission):
+    """`project` (after each RK4 step): a q_i scaled off S^2 and an omega_i with a component along q_i come back
+    as q_i / |q_i| and omega_i's tangent part; every other entry (rotations already on SO(3), positions,
+    velocities and rates) is unchanged."""
+    from cable_lift_common.so3 import exp_so3
+    from sim_bridge.dynamics.integrator import project
+    from sim_bridge.dynamics.layout import CABLE_SIZE, PAYLOAD_SIZE
+
+    n = quick_mission.system.n
+    s = tumbling_state(n, seed=4)
+    rng = np.random.default_rng(4)
+    s.payload_rotation[:] = exp_so3(rng.normal(size=3))
+    for i in range(n):
+        s.uav_rotations[i] = exp_so3(rng.normal(size=3))
+    expected = s.y.copy()
+    y = s.y.copy()
+    for i in range(n):
+        o = PAYLOAD_SIZE + CABLE_SIZE * i
+        q = y[o:o + 3].copy()
+        y[o:o + 3] = 1.1 * q  # off the sphere
+        y[o + 3:o + 6] += 0.3 * q  # off the tangent plane
+    project(y)
+    np.testing.assert_allclose(y, expected, rtol=0.0, atol=1e-12)

@@ -84,6 +84,31 @@ def test_fifo_directory_and_device_are_refused_without_reading(tmp_path, capsys)
     assert "not a regular file" in check_in_process(tmp_path, capsys)
 
 
+CLOSED_STDIN_THEN_REFUSED = """
+import os, sys
+from cable_lift_common.mission import read_mission_text
+from cable_lift_common.schema import MissionError
+os.close(0)  # a daemon's case: the next open() returns descriptor 0
+try:
+    read_mission_text(sys.argv[1])
+except MissionError:
+    pass
+try:
+    os.fstat(0)
+except OSError:
+    print("closed")
+else:
+    print("leaked")
+"""
+
+
+def test_a_refused_file_is_closed_even_as_descriptor_0(tmp_path):
+    """A file refused after its open (here a directory) is closed, also when the open returned descriptor 0."""
+    out = subprocess.run([sys.executable, "-c", CLOSED_STDIN_THEN_REFUSED, str(tmp_path)], cwd=REPO,
+                         capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "closed", out.stdout + out.stderr
+
+
 def test_oversized_file_is_refused_before_it_is_read(tmp_path):
     path = mission(tmp_path, "big", "# padding\n" * (MAX_MISSION_BYTES // 10 + 1))
     assert path.stat().st_size > MAX_MISSION_BYTES

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cable_lift_common.so3 import rot_z
+from cable_lift_common.so3 import exp_so3
 from ground_station.planning.cost import CostModel, path_length, turning_angle_sum
 from ground_station.planning.extension import (
     ExtensionParams,
@@ -97,7 +97,10 @@ def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
     all_goal.update(s, True)
     assert np.array_equal(all_goal.alpha, before)
     uniform = ActiveSampler(regions, goal, epsilon_u=1.0, p_goal=1.0, kappa_p=1.0, stream=new_stream(1))
-    assert all(uniform.sample().region is None for _ in range(20))
+    draws = [uniform.sample() for _ in range(200)]
+    assert all(d.region is None for d in draws)
+    points = np.array([d.point for d in draws])  # the global uniform draw comes first: never the goal, p_g = 1 or not
+    assert not any(np.array_equal(p, goal) for p in points) and np.all(points.max(axis=0) - points.min(axis=0) > 0.9)
 
 
 def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
@@ -105,13 +108,22 @@ def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
     pts = np.random.default_rng(2).uniform(regions.lower, regions.upper, size=(500, 3))
     nearest = np.argmin(np.linalg.norm(pts[:, None] - regions.generators[None], axis=2), axis=1)
     assert [regions.index_of(p) for p in pts] == nearest.tolist()
+    corner_cells = {tuple(c): k for k, c in enumerate(regions.cell_lower)}
+    top = corner_cells[tuple(regions.upper - regions.cell)]
+    assert regions.index_of(regions.upper) == top == regions.k - 1  # the upper corner is in the last cell
+    faces = np.array([[50.0, 10.0, 3.0], [7.0, 50.0, 3.0], [7.0, 10.0, 15.0]])  # on each upper face
+    nearest = np.argmin(np.linalg.norm(faces[:, None] - regions.generators[None], axis=2), axis=1)
+    assert [regions.index_of(p) for p in faces] == nearest.tolist()
     stream = new_stream(3)
     assert all(regions.index_of(regions.sample_in(k, stream)) == k for k in range(regions.k))
 
 
 def _field(a: float, b: float) -> Superquadric:
+    """Two boxes, the first turned about a generic axis (about z alone, R[2, 0] = R[2, 1] = 0 hide a mixed-up
+    entry of the gradient's rotation)."""
     return Superquadric.of(centers=np.array([[1.0, 2.0, 3.0], [-2.0, 0.0, 1.0]]),
-                        rotations=np.stack([rot_z(0.4), np.eye(3)]), scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]),
+                        rotations=np.stack([exp_so3(np.array([0.3, -0.5, 0.4])), np.eye(3)]),
+                        scales=np.array([[2.0, 1.5, 1.0], [1.0, 1.0, 2.5]]),
                         amplitude=1.3, eta=0.7, a=a, b=b, c_floor=1e-3)
 
 
@@ -262,6 +274,15 @@ def test_superquadric_of_takes_plain_lists() -> None:
                          amplitude=1, eta=0.5, a=1, b=1, c_floor=1e-3)
     np.testing.assert_array_equal(sq.inv_scales, [[0.5, 1.0, 0.25]])
     assert sq.scales.dtype == float and sq.centers.dtype == float
+
+
+def test_uniform_sampler_takes_plain_lists() -> None:
+    """UniformSampler converts its bounds: lists give the same draws as float arrays from the same stream."""
+    lists = UniformSampler([-8, 3, 1], [4, 9, 6], [3, 8, 5], p_goal=0.1, stream=new_stream(4))
+    arrays = UniformSampler(np.array([-8.0, 3.0, 1.0]), np.array([4.0, 9.0, 6.0]), np.array([3.0, 8.0, 5.0]),
+                            p_goal=0.1, stream=new_stream(4))
+    for _ in range(50):
+        np.testing.assert_array_equal(lists.sample().point, arrays.sample().point)
 
 
 def test_a_region_sample_names_its_region_even_region_0() -> None:

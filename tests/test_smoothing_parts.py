@@ -31,6 +31,28 @@ def test_trapezoid_total_time() -> None:
     assert short.sum() == pytest.approx(2.0 * np.sqrt(3.0 / 1.0))
 
 
+@pytest.mark.parametrize("length", [10.0, 2.0])  # trapezoid (2 m ramps), triangle (v peaks at sqrt(2) m/s)
+def test_trapezoid_times_at_knots_in_every_phase(length: float) -> None:
+    """Each knot's time is that of the rest-to-rest profile at its arc length, written out here: sqrt(2 x / a) while
+    speeding up, then cruising at v_peak, then T - sqrt(2 (L - x) / a) while braking (knots in all three)."""
+    v_max, a_max = 2.0, 1.0
+    v_peak = min(v_max, np.sqrt(a_max * length))
+    ramp = v_peak**2 / (2.0 * a_max)
+    total = 2.0 * v_peak / a_max + (length - 2.0 * ramp) / v_peak
+    x = length * np.array([0.0, 0.05, 0.15, 0.5, 0.85, 0.9, 0.95, 1.0])
+    path = np.column_stack([x, 0.5 * x, np.zeros_like(x)]) / np.sqrt(1.25)  # arc length x along a slanted line
+
+    def time_at(s: float) -> float:
+        if s <= ramp:
+            return np.sqrt(2.0 * s / a_max)
+        if s >= length - ramp:
+            return total - np.sqrt(2.0 * (length - s) / a_max)
+        return v_peak / a_max + (s - ramp) / v_peak
+
+    expected = np.diff([time_at(s) for s in x])
+    np.testing.assert_allclose(trapezoid_durations(path, v_max, a_max), expected, rtol=1e-12, atol=1e-12)
+
+
 def test_cone_projection() -> None:
     rng = np.random.default_rng(5)
     f = rng.normal(size=(2000, 3)) * [10.0, 10.0, 20.0]
@@ -208,6 +230,19 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
         assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
 
 
+@pytest.mark.parametrize("room_m, pins", [(0.025, False), (0.015, True)])
+def test_knots_are_pinned_below_2_cm_of_room(room_m: float, pins: bool) -> None:
+    """The pinning rule's threshold is docs/design.md's 0.02 m above r_min: a shape with 2.5 cm of room at every
+    sample keeps its free knots, one with 1.5 cm pins them (room given directly, so nothing else decides)."""
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(15.0))
+    knots = np.array([[0.0, 0.0, 5.0], [4.0, 1.0, 5.0], [8.0, 0.0, 5.5], [12.0, 1.0, 5.0]])
+    plan = pinned_allocation(
+        knots, lambda pinned: allocate_durations(knots, lim, 5.0, 3, 40, 9, 5, 4, 10.0, pinned),
+        lambda d: np.full(len(d), 8), lambda points: np.full(len(points), room_m), 9, 5)
+    assert (plan.pinned != {0: 0.0, 3: 0.0}) is pins
+    assert (plan.rounds > 1) is pins
+
+
 def test_merged_chords_keep_their_room_and_long_ones_are_cut(paper_mission) -> None:
     """Every merged chord keeps clearance >= r_min + room on a 1 mm grid (the sparse check is sound); long chords
     come back as equal collinear pieces no longer than max_length, each with its chord's candidate balls."""
@@ -247,7 +282,13 @@ def test_a_tight_tube_merges_when_checked_densely(tmp_path) -> None:
     y = 4.0 + m.r_min + 0.12
     w = np.array([[x, y, 5.0] for x in np.linspace(20.0, 40.0, 9)])
     np.testing.assert_allclose(m.world.clearance(w) - m.r_min, 0.12, atol=1e-9)
-    assert build_corridor(m.world, w, m.r_min, 0.3).knot_indices.tolist() == [0, 8]
+    corridor = build_corridor(m.world, w, m.r_min, 0.3)
+    assert corridor.knot_indices.tolist() == [0, 8]
+    # its candidate balls are the chord at the default 0.25 m spacing (81 points over 20 m, ends included), not
+    # at the check's 0.06 m step, then the tube's waypoints
+    chord = w[0] + np.linspace(0.0, 1.0, 81)[:, None] * (w[8] - w[0])
+    np.testing.assert_allclose(corridor.centres[0], np.vstack([chord, w]), atol=1e-12)
+    np.testing.assert_allclose(corridor.radii[0], m.world.clearance(np.vstack([chord, w])) - m.r_min, atol=1e-12)
 
 
 def test_smooth_command(tmp_path, capsys) -> None:

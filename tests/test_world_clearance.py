@@ -82,6 +82,26 @@ def test_boundary_clearance_is_signed_distance_to_the_walls():
     assert np.all(np.isinf(w.obstacle_clearance(pts)))
 
 
+def test_compiled_clearance_measures_each_wall_of_an_uneven_workspace():
+    """The kernel's boundary term, at points near each of the six walls of a workspace whose sides all differ and
+    whose corner is not the origin (in a cube a wall read for another passes), inside and outside."""
+    lower, upper = np.array([-3.0, 2.0, 1.0]), np.array([9.0, 7.0, 4.0])
+    w = World(lower, upper)
+    centre = (lower + upper) / 2
+    pts = []
+    for axis in range(3):
+        for wall in (lower[axis], upper[axis]):
+            for offset in (0.3, -0.2):  # inside, outside
+                p = centre.copy()
+                p[axis] = wall + (offset if wall == lower[axis] else -offset)
+                pts.append(p)
+    pts = np.array(pts)
+    expected = np.tile([0.3, -0.2], 6)
+    np.testing.assert_allclose(w.boundary_clearance(pts), expected, atol=1e-12)
+    np.testing.assert_allclose(w.clearance(pts), expected, atol=1e-12)
+    np.testing.assert_allclose([w.clearance_at(p) for p in pts], expected, atol=1e-12)
+
+
 def test_nearest_obstacle_closest_point_is_on_the_surface():
     world = random_world(7)
     rng = np.random.default_rng(7)
