@@ -31,7 +31,9 @@ from cable_lift_common.fault_injection import SelfFaults
 from cable_lift_common.frames import normalized_thrust, wire_quats_of_rots
 from cable_lift_common.mission import Mission
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
+from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.so3 import rotation_error_angle
+from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
 from cable_lift_common.wire import topics
@@ -439,15 +441,8 @@ class Onboard:
                 self.fly_tick(tick)
 
     def load_kernels(self) -> None:
-        """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log
-        quaternions) on a hover estimate, so numba's loading is not inside the first tick."""
-        sysp = self.mission.system
-        level = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # at the origin, identity attitude
-        est = estimate_from({k: level for k in (*range(self.n), -1)}, self.n)
-        out = CentralizedController(sysp, self.mission.spec.controller).step(
-            est, self.sequence.hover_at(np.zeros(3), np.eye(3)))
-        wire_quats_of_rots(out.rotations)
-        quats_of_rots(out.rotations)
+        """`load_tick_kernels` for this mission, so numba's loading is not inside the first tick."""
+        load_tick_kernels(self.mission)
 
     def close(self) -> None:
         """Final status, release sockets and the session."""
@@ -472,3 +467,16 @@ def run_onboard(mission: Mission, opts: OnboardOptions) -> int:
     print(f"onboard: stopped at t = {onboard.t:.2f} s, state {onboard.sequence.state.value}, {onboard.ticks} ticks, "
           f"CPU {time.process_time():.2f} s", flush=True)
     return 0
+
+
+def load_tick_kernels(mission: Mission) -> None:
+    """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log
+    quaternions) on a hover estimate at the origin: compiles or loads every kernel of a tick. No sockets, so a
+    test session can fill numba's cache with it before its workers start (tests/numba_cache_warm_up.py)."""
+    sysp = mission.system
+    level = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # at the origin, identity attitude
+    est = estimate_from({k: level for k in (*range(sysp.n), -1)}, sysp.n)
+    out = CentralizedController(sysp, mission.spec.controller).step(
+        est, PayloadSetpoint.hover(np.zeros(3), hover_equilibrium(sysp).tensions))
+    wire_quats_of_rots(out.rotations)
+    quats_of_rots(out.rotations)

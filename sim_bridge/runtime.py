@@ -32,6 +32,7 @@ from cable_lift_common.frames import rot_of_wire_quat, wire_rows
 from cable_lift_common.mission import Mission
 from cable_lift_common.params.faults import LinkFault
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
+from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
@@ -42,6 +43,7 @@ from cable_lift_common.wire.zenoh_session import PLAIN, ZenohAccess, open_sessio
 
 from .dynamics import SystemState
 from .dynamics.layout import body_states
+from .initial_state import initial_state
 from .plant import PeriodReport, Plant, nested_ratio
 from .radio import COMMANDS, TELEMETRY, Radio
 from .truth_message import ground_truth
@@ -119,6 +121,27 @@ class VehicleEndpoint:
         self.gcs.close()
 
 
+def cable_geometry(mission: Mission) -> tuple[np.ndarray, np.ndarray]:
+    """Attach points (n, 3) and cable lengths (n,) as contiguous float arrays, the types body_states is compiled for."""
+    sysp = mission.system
+    return (np.ascontiguousarray(sysp.attach_points, dtype=float),
+            np.ascontiguousarray(sysp.cable_lengths, dtype=float))
+
+
+def load_tick_kernels(mission: Mission, plant: Plant | None = None) -> None:
+    """Run a tick's compiled code once (plant, body states and wire rows, command decoding) on `plant`'s state
+    without changing it: compiles or loads every kernel of a tick. Without a plant, on one at the hover: no sockets, so
+    a test session can fill numba's cache with it before its workers start (tests/numba_cache_warm_up.py)."""
+    if plant is None:
+        plant = Plant(mission, initial_state(mission, PayloadSetpoint.hover(
+            np.zeros(3), hover_equilibrium(mission.system).tensions)))
+    plant.load_kernels()
+    p, v, r, w = body_states(plant.state.y, *cable_geometry(mission))
+    quats_of_rots(r)
+    wire_rows(p, v, r, w)
+    rot_of_wire_quat(np.array([1.0, 0.0, 0.0, 0.0]))
+
+
 class SimBridge:
     """The bridge: plant, vehicles' mode logic, MAVLink endpoints and the zenoh side (truth, frames, events)."""
 
@@ -136,8 +159,7 @@ class SimBridge:
         self.vehicles = [VehicleModes(k, u.max_thrust, hover.thrusts[k], rt.offboard_loss_timeout_s)
                          for k, u in enumerate(sysp.uavs)]
         self.max_thrust = [u.max_thrust for u in sysp.uavs]
-        self._attach_points = np.ascontiguousarray(sysp.attach_points, dtype=float)
-        self._cable_lengths = np.ascontiguousarray(sysp.cable_lengths, dtype=float)
+        self._attach_points, self._cable_lengths = cable_geometry(mission)
         self.endpoints: list[VehicleEndpoint] = []
         try:
             faults = mission.spec.faults
@@ -435,11 +457,8 @@ class SimBridge:
 
     # ------------------------------------------------------------------ loops
     def load_kernels(self) -> None:
-        """Run the tick's compiled code once (plant, body states and wire rows, command decoding) so numba's
-        loading is not inside the flight."""
-        self.plant.load_kernels()
-        self.snapshot()
-        rot_of_wire_quat(np.array([1.0, 0.0, 0.0, 0.0]))
+        """`load_tick_kernels` on this bridge's plant, so numba's loading is not inside the flight."""
+        load_tick_kernels(self.mission, self.plant)
 
     def wait_for_onboard(self, timeout_s: float) -> None:
         """Lockstep: the clock starts when the onboard computer's HEARTBEAT has reached every vehicle."""

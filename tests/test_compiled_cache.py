@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from conftest import MISSIONS, REPO
+from sitl_helpers import free_port_base
 
 from cable_lift_common.compiled import sources_digest
 
@@ -25,16 +26,19 @@ def test_digest_follows_compiled_sources_only(tmp_path: Path) -> None:
     assert sources_digest(tmp_path) != before  # a callee inlined elsewhere changed: new cache
 
 
-WARM_THEN_PLAN = """
+OVERLOADS = """
 import sys
 from numba.core.dispatcher import Dispatcher
 from cable_lift_common.mission import load_mission
-from ground_station.planning import make_planner, warm_up
 
 def overloads():
     return {(name, f): len(obj.overloads) for name, mod in list(sys.modules.items())
-            if name.startswith(("ground_station", "cable_lift_common"))
+            if name.startswith(("ground_station", "cable_lift_common", "onboard", "sim_bridge", "closed_loop"))
             for f, obj in vars(mod).items() if isinstance(obj, Dispatcher)}
+"""
+
+WARM_THEN_PLAN = OVERLOADS + """
+from ground_station.planning import make_planner, warm_up
 
 mission = load_mission(sys.argv[1])
 mission.world.prepare_queries()
@@ -46,6 +50,20 @@ after = overloads()
 print(sorted(k for k in after if after[k] != before.get(k, 0)))
 """
 
+TICK_KERNELS_THEN_FLY = OVERLOADS + """
+from onboard.runtime import load_tick_kernels as onboard_tick_kernels
+from sim_bridge.runtime import load_tick_kernels as bridge_tick_kernels
+
+mission = load_mission(sys.argv[1])
+onboard_tick_kernels(mission)
+bridge_tick_kernels(mission)
+before = overloads()
+from closed_loop.bench_tick import main  # the runtime's own objects, through the pre-flight sequence and tracking
+assert main([sys.argv[1], "--ticks", "100", "--port-base", sys.argv[2]]) == 0
+after = overloads()
+print(sorted(k for k in after if after[k] != before.get(k, 0)))
+"""
+
 
 def test_warm_up_leaves_nothing_to_compile_inside_the_clock() -> None:
     """After warm_up, a whole planning run (tree growth included) compiles or loads no compiled function:
@@ -53,6 +71,16 @@ def test_warm_up_leaves_nothing_to_compile_inside_the_clock() -> None:
     out = subprocess.run([sys.executable, "-c", WARM_THEN_PLAN, str(MISSIONS / "paper_dense_cubes.toml")],
                          capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_tick_kernels_loaded_at_a_process_start_are_all_a_flight_calls() -> None:
+    """onboard's and sim_bridge's `load_tick_kernels(mission)`, without sockets, compile or load every kernel their
+    ticks call: a lockstep flight of the runtime objects after them compiles nothing. The processes call them
+    before the clock starts, and a parallel test session fills numba's cache with them
+    (tests/numba_cache_warm_up.py)."""
+    out = subprocess.run([sys.executable, "-c", TICK_KERNELS_THEN_FLY, str(MISSIONS / "quick_small.toml"),
+                          str(free_port_base())], capture_output=True, text=True, check=True, cwd=REPO, timeout=300)
+    assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout[-2000:]
 
 
 def _compiled_functions() -> list[tuple[str, object]]:
