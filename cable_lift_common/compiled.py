@@ -18,7 +18,7 @@ from pathlib import Path
 import numba
 from numba import njit
 
-__all__ = ["njit", "njit_no_arrays", "numba_cache_dir", "sources_digest"]
+__all__ = ["njit", "njit_no_arrays", "sources_digest"]
 
 PACKAGES = ("cable_lift_common", "ground_station", "onboard", "sim_bridge", "closed_loop")
 
@@ -34,11 +34,9 @@ def sources_digest(root: Path) -> str:
     return digest.hexdigest()[:16]
 
 
-def _configure_cache() -> Path | None:
-    """Point numba at the cache of these sources; the directory, or None when the user's NUMBA_CACHE_DIR decides
-    (or nowhere is writable)."""
+def _configure_cache() -> None:
     if os.environ.get("NUMBA_CACHE_DIR"):
-        return None
+        return
     root = Path(__file__).resolve().parents[1]
     for base in (root / ".numba_cache", Path(tempfile.gettempdir()) / "cable-lift-numba-cache"):
         try:
@@ -47,18 +45,10 @@ def _configure_cache() -> Path | None:
             continue
         if os.access(base, os.W_OK):
             numba.config.CACHE_DIR = str(base / sources_digest(root))
-            return Path(numba.config.CACHE_DIR)
-    return None
+            return
 
 
-_CACHE_DIR = _configure_cache()
-
-
-def numba_cache_dir() -> Path | None:
-    """The cache directory of the current compiled sources (created), None when the user's NUMBA_CACHE_DIR decides."""
-    if _CACHE_DIR is not None:
-        _CACHE_DIR.mkdir(parents=True, exist_ok=True)
-    return _CACHE_DIR
+_configure_cache()
 
 
 def njit_no_arrays(fn):  # noqa: ANN001, ANN201 - a decorator

@@ -471,8 +471,9 @@ def run_onboard(mission: Mission, opts: OnboardOptions) -> int:
 
 def load_tick_kernels(mission: Mission) -> None:
     """Run a tick's compiled path once (estimate from ODOMETRY rows, controller, attitude-target and log
-    quaternions) on a hover estimate at the origin: compiles or loads every kernel of a tick. No sockets, so a
-    test session can fill numba's cache with it before its workers start (tests/numba_cache_warm_up.py)."""
+    quaternions) on a hover estimate at the origin: compiles or loads every kernel of a tick before the clock
+    starts, so neither a lockstep tick nor a real-time one waits for numba (tests/test_compiled_cache.py checks
+    that a flight compiles nothing after it)."""
     sysp = mission.system
     level = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # at the origin, identity attitude
     est = estimate_from({k: level for k in (*range(sysp.n), -1)}, sysp.n)

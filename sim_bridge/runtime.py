@@ -32,7 +32,6 @@ from cable_lift_common.frames import rot_of_wire_quat, wire_rows
 from cable_lift_common.mission import Mission
 from cable_lift_common.params.faults import LinkFault
 from cable_lift_common.process_signals import ReadyWaiter, Waker, run_until_stopped
-from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.vec_kernels import quats_of_rots
 from cable_lift_common.wire import mavlink as mav
@@ -43,7 +42,6 @@ from cable_lift_common.wire.zenoh_session import PLAIN, ZenohAccess, open_sessio
 
 from .dynamics import SystemState
 from .dynamics.layout import body_states
-from .initial_state import initial_state
 from .plant import PeriodReport, Plant, nested_ratio
 from .radio import COMMANDS, TELEMETRY, Radio
 from .truth_message import ground_truth
@@ -128,13 +126,11 @@ def cable_geometry(mission: Mission) -> tuple[np.ndarray, np.ndarray]:
             np.ascontiguousarray(sysp.cable_lengths, dtype=float))
 
 
-def load_tick_kernels(mission: Mission, plant: Plant | None = None) -> None:
+def load_tick_kernels(mission: Mission, plant: Plant) -> None:
     """Run a tick's compiled code once (plant, body states and wire rows, command decoding) on `plant`'s state
-    without changing it: compiles or loads every kernel of a tick. Without a plant, on one at the hover: no sockets, so
-    a test session can fill numba's cache with it before its workers start (tests/numba_cache_warm_up.py)."""
-    if plant is None:
-        plant = Plant(mission, initial_state(mission, PayloadSetpoint.hover(
-            np.zeros(3), hover_equilibrium(mission.system).tensions)))
+    without changing it: compiles or loads every kernel of a tick before the clock starts, so neither a lockstep
+    tick nor a real-time one waits for numba (tests/test_compiled_cache.py checks that a flight compiles nothing
+    after it)."""
     plant.load_kernels()
     p, v, r, w = body_states(plant.state.y, *cable_geometry(mission))
     quats_of_rots(r)

@@ -51,12 +51,18 @@ print(sorted(k for k in after if after[k] != before.get(k, 0)))
 """
 
 TICK_KERNELS_THEN_FLY = OVERLOADS + """
+import numpy as np
+from cable_lift_common.reference import PayloadSetpoint
+from cable_lift_common.system_model import hover_equilibrium
 from onboard.runtime import load_tick_kernels as onboard_tick_kernels
+from sim_bridge.initial_state import initial_state
+from sim_bridge.plant import Plant
 from sim_bridge.runtime import load_tick_kernels as bridge_tick_kernels
 
 mission = load_mission(sys.argv[1])
 onboard_tick_kernels(mission)
-bridge_tick_kernels(mission)
+hover = PayloadSetpoint.hover(np.zeros(3), hover_equilibrium(mission.system).tensions)
+bridge_tick_kernels(mission, Plant(mission, initial_state(mission, hover)))
 before = overloads()
 from closed_loop.bench_tick import main  # the runtime's own objects, through the pre-flight sequence and tracking
 assert main([sys.argv[1], "--ticks", "100", "--port-base", sys.argv[2]]) == 0
@@ -74,10 +80,9 @@ def test_warm_up_leaves_nothing_to_compile_inside_the_clock() -> None:
 
 
 def test_the_tick_kernels_loaded_at_a_process_start_are_all_a_flight_calls() -> None:
-    """onboard's and sim_bridge's `load_tick_kernels(mission)`, without sockets, compile or load every kernel their
-    ticks call: a lockstep flight of the runtime objects after them compiles nothing. The processes call them
-    before the clock starts, and a parallel test session fills numba's cache with them
-    (tests/numba_cache_warm_up.py)."""
+    """onboard's and sim_bridge's `load_tick_kernels`, which the processes call before the clock starts, compile or
+    load every kernel their ticks call: a lockstep flight of the runtime objects after them compiles nothing (a
+    compile inside a real-time flight would stall its ticks for seconds)."""
     out = subprocess.run([sys.executable, "-c", TICK_KERNELS_THEN_FLY, str(MISSIONS / "quick_small.toml"),
                           str(free_port_base())], capture_output=True, text=True, check=True, cwd=REPO, timeout=300)
     assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout[-2000:]
