@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import os
 import random
 import socket
 import struct
@@ -383,6 +384,55 @@ def test_writer_errors_are_raised_by_close(tmp_path):
         talker.close()
         listener.close()
     assert [m.log_time_ns for m in read_messages(tmp_path / "bad.mcap")] == [2_000_000_000]
+
+
+def _recorder_with_slow_events(path: Path, delays: list[float]) -> tuple[Recorder, object]:
+    """A Recorder on a private session whose event writes take delays[i] s each (a starved writer, for real)."""
+    session = open_session(listen=[free_endpoint()])
+    recorder = Recorder(path, session)
+    write = recorder._file.write_event
+    pending = iter(delays)
+
+    def slow(*args) -> None:
+        recorder.policies.append(os.sched_getscheduler(0))  # the writer thread's scheduling class
+        time.sleep(next(pending, 0.0))
+        write(*args)
+
+    recorder.policies = []
+    recorder._file.write_event = slow
+    for i in range(len(delays)):
+        recorder.log_event(0.1 * i, "info", "test", f"event {i}")
+    return recorder, session
+
+
+def test_close_waits_for_a_slow_writer_while_it_makes_progress(tmp_path):
+    """Writing the queue takes 1.6 s, more than the 0.5 s stall allowance, but never stalls: everything is kept,
+    and the writer leaves the idle scheduling class it flew in (a busy machine would starve it)."""
+    recorder, session = _recorder_with_slow_events(tmp_path / "slow.mcap", [0.04] * 40)
+    try:
+        counts = recorder.close(stall_s=0.5)
+    finally:
+        session.close()
+    assert counts["/ground_station/events"] == 40
+    assert recorder.policies[-1] == os.SCHED_OTHER
+    assert len([m for m in read_messages(tmp_path / "slow.mcap") if m.topic == "/ground_station/events"]) == 40
+
+
+def test_close_gives_up_on_a_stalled_writer_with_a_clear_error_and_a_finished_file(tmp_path):
+    """One write stalls 1.5 s (> stall_s 0.5 s): close stops waiting, drops what is left and says so as a
+    RuntimeFailure (one paragraph, exit code 5), and the MCAP is finished with what was written before."""
+    from cable_lift_common.errors import EXIT_RUNTIME, RuntimeFailure
+
+    recorder, session = _recorder_with_slow_events(tmp_path / "stalled.mcap", [0.0, 0.0, 1.5] + [0.0] * 7)
+    try:
+        with pytest.raises(RuntimeFailure, match="wrote nothing for 0.5 s, so the last 7 queued messages were "
+                                                 "dropped") as refused:
+            recorder.close(stall_s=0.5)
+    finally:
+        session.close()
+    assert refused.value.exit_code == EXIT_RUNTIME
+    stream = read_messages(tmp_path / "stalled.mcap")
+    assert [m.topic for m in stream].count("/ground_station/events") == 3 and not stream.truncated
 
 
 def random_value(kind: str, rng: random.Random) -> float | int:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import queue
 import threading
+import time
 from collections.abc import Callable
 from functools import partial
 from pathlib import Path
@@ -17,6 +18,7 @@ from typing import Any
 
 import zenoh
 
+from cable_lift_common.errors import RuntimeFailure
 from cable_lift_common.flight.run_writer import RunWriter
 from cable_lift_common.flight.scene_messages import CableScene
 from cable_lift_common.wire import mavlink_schema, topics
@@ -25,6 +27,7 @@ _STOP = None  # queue sentinel: everything before it is written, then the writer
 FIFO_CAPACITY = 1 << 20  # samples a subscription holds before zenoh's receive path waits (never, at 3000 msg/s)
 IDLE_WAIT_S = 0.02  # the writer thread's poll period when nothing is waiting (batches come every 50 ticks)
 RECORDER_NICE = 19  # where SCHED_IDLE is refused
+CLOSE_POLL_S = 0.5  # how often close() looks at the writer's progress
 
 
 def _lower_priority() -> None:
@@ -45,6 +48,16 @@ def _lower_priority() -> None:
         pass
 
 
+def _normal_priority(tid: int) -> None:
+    """Undo `_lower_priority` (SCHED_IDLE) for thread tid: once the flight is over, nothing needs the cores more
+    than the writer, and on a busy machine an idle-class thread may get almost none (a nice value of 19 stays:
+    raising a priority back needs a privilege)."""
+    try:
+        os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):  # not Linux, or not allowed: the progress rule of close() still holds
+        pass
+
+
 class Recorder:
     """One MCAP file per run, fed by zenoh subscriptions to every stream and by the ground station's calls."""
 
@@ -55,6 +68,7 @@ class Recorder:
         self.live_url = self._file.live_url
         self._error: BaseException | None = None
         self._dropped = 0
+        self._written = 0  # messages handled by the writer thread: close() waits while this moves
         self._abandon = threading.Event()
         self._closed = False
         self._queue: queue.SimpleQueue[tuple[Callable[[Any], None], Any] | None] = queue.SimpleQueue()
@@ -92,13 +106,20 @@ class Recorder:
         """What the writer thread does with one sample of a stream (bench_recorder calls it to time the writer)."""
         return self._file.stream_handler(topic)
 
-    def close(self, timeout_s: float = 10.0) -> dict[str, int]:
-        """Stop listening, write what is queued (up to timeout_s), finish the file; re-raise a writer error."""
+    def close(self, stall_s: float = 10.0) -> dict[str, int]:
+        """Stop listening, write what is queued at normal priority for as long as the writer makes progress (it
+        is given up once stall_s pass without a message written), finish the file; re-raise a writer error."""
         if self._closed:
             return self.counts()
         self._closed = True
         self._queue.put(_STOP)
-        self._thread.join(timeout_s)
+        if self._thread.native_id is not None:
+            _normal_priority(self._thread.native_id)
+        written, since = self._written, time.monotonic()
+        while self._thread.is_alive() and time.monotonic() - since < stall_s:
+            self._thread.join(min(CLOSE_POLL_S, stall_s))
+            if self._written != written:
+                written, since = self._written, time.monotonic()
         if self._thread.is_alive():
             self._abandon.set()
             self._thread.join()
@@ -106,8 +127,9 @@ class Recorder:
         if self._error is not None:
             raise self._error
         if self._dropped:
-            raise TimeoutError(f"recorder: {self._dropped} queued messages were not written within {timeout_s} s; "
-                               "the MCAP holds everything before them")
+            raise RuntimeFailure(f"recorder: the log writer wrote nothing for {stall_s:g} s, so the last "
+                                 f"{self._dropped} queued messages were dropped; the MCAP is finished and holds "
+                                 "everything before them (is the machine overloaded?)")
         return counts
 
     def _refuse_closed(self) -> None:
@@ -171,6 +193,7 @@ class Recorder:
             self._dropped += 1
         else:
             self._guarded(handler, data)
+            self._written += 1
 
     def _guarded(self, work: Callable[..., None], *args: Any) -> None:
         """Run writer work; keep the first error for close() to raise and go on with the rest of the log."""
