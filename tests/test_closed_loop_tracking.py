@@ -78,8 +78,8 @@ def test_cli_writes_the_issue_json_keys(tmp_path, source):
     proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(MISSIONS / "quick_small.toml"),
                            *source, "--json", str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True,
                           timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    data = json.loads(js.read_text())
+    assert proc.returncode == 0, proc.stderr  # a normal flight: exit 0, no failure (tests/test_failed_flights.py)
+    data = json.loads(js.read_text(), parse_constant=lambda token: pytest.fail(f"the JSON holds {token}"))
     assert set(data) == {"tracking", "sim_time_s", "wall_time_s", "real_time_factor"}
     assert set(data["tracking"]) == {"pos_rms_m", "pos_max_m", "att_rms_deg", "att_max_deg", "min_tension_n",
                                      "max_tension_n", "max_swing_deg", "slack_events", "collision_free",

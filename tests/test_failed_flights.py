@@ -63,12 +63,6 @@ def test_flight_out_of_the_workspace_fails_with_its_report(tmp_path):
     assert (tmp_path / "run" / "payload_position.png").is_file()  # the plots were written before the exit
 
 
-def test_normal_flight_exits_zero_with_no_failure(tmp_path):
-    proc, report = _simulate(tmp_path, _mission(tmp_path, ""))
-    assert proc.returncode == 0, proc.stderr
-    assert _load_strict(report)["tracking"]["failed"] == []
-
-
 def test_write_json_turns_non_finite_numbers_into_null(tmp_path):
     data = {"nan": float("nan"), "inf": math.inf, "ninf": -math.inf, "ok": 1.5, "np": np.float64("nan"),
             "np32": np.float32(np.inf), "int": np.int64(3), "arr": np.array([1.0, np.nan, np.inf]),

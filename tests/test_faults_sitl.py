@@ -1,5 +1,7 @@
 """The fault table of docs/design.md ("Faults"), a lockstep flight per row: the fault injected for real, what each
-process does, the exit code, the log, no orphan process.
+process does, the exit code, the log, no orphan process. The flights are QUICK's 10.8 s trajectory (the mission
+clock reaches its end at 11.8 s); faults that end in a descent start at 9 s, where the path is clear below. The
+ground-station pause and the hostile datagrams need the 24 s trajectory (LONG).
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ from pathlib import Path
 
 import pytest
 from sitl_helpers import free_port_base, processes_with
-from test_sitl import QUICK, fly, trajectory  # noqa: F401  (the module's trajectory fixture)
+from test_sitl import LONG, QUICK, fly, long_trajectory, trajectory  # noqa: F401  (the module's fixtures)
 
 from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
 from cable_lift_common.flight.mcap_reader import read_messages
@@ -21,11 +23,11 @@ from cable_lift_common.wire.messages import decode
 EVENT_TOPICS = ("/onboard/events", "/sim/events")
 
 
-def faulty(tmp_path: Path, faults: str) -> Path:
-    """quick_small with a [faults] section."""
+def faulty(tmp_path: Path, faults: str, mission: Path = QUICK) -> Path:
+    """The mission with a [faults] section."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     path = tmp_path / "faulty.toml"
-    path.write_text(QUICK.read_text() + "\n" + faults)
+    path.write_text(mission.read_text() + "\n" + faults)
     return path
 
 
@@ -37,9 +39,9 @@ def events(run: Path) -> list:
     return out
 
 
-def fly_faulty(trajectory: Path, tmp_path: Path, faults: str):  # noqa: F811
+def fly_faulty(trajectory: Path, tmp_path: Path, faults: str, mission: Path = QUICK):  # noqa: F811
     base = free_port_base()
-    proc = fly(trajectory, tmp_path / "run", base, mission=faulty(tmp_path, faults))
+    proc = fly(trajectory, tmp_path / "run", base, mission=faulty(tmp_path, faults, mission))
     assert not processes_with(f"--port-base {base}")
     report = tmp_path / "run" / "fly.json"
     return proc, (json.loads(report.read_text()) if report.exists() else None), events(tmp_path / "run")
@@ -51,7 +53,7 @@ def kinds(evs: list) -> list[str]:
 
 def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):  # noqa: F811
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
-                                   "start_s = 8.0\nend_s = 8.1\ncut = true\n")
+                                   "start_s = 4.0\nend_s = 4.1\ncut = true\n")
     assert proc.returncode == 0, proc.stderr
     faults = report["runtime"]["faults"]
     assert faults["telemetry_held_ticks"] == [0, 10, 0] and faults["failsafe"] is None
@@ -62,11 +64,11 @@ def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):  # n
 
 def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory, tmp_path):  # noqa: F811
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
-                                   "start_s = 8.0\nend_s = 8.5\ncut = true\n")
+                                   "start_s = 9.0\nend_s = 9.5\ncut = true\n")
     assert proc.returncode == EXIT_FAILSAFE, proc.stderr
     assert "no ODOMETRY from vehicle 2 for 0.20 s" in proc.stderr and "Traceback" not in proc.stderr
     failsafe = next(e for e in evs if e.kind == "failsafe")
-    assert 8.19 <= failsafe.t <= 8.21  # detected within telemetry_loss_s (0.2 s) of the cut
+    assert 9.19 <= failsafe.t <= 9.21  # detected within telemetry_loss_s (0.2 s) of the cut
     texts = [e.text for e in evs if e.kind == "transition"]
     assert any("braking along the path" in t for t in texts) and any("landing -> landed" in t for t in texts)
     tr = report["tracking"]
@@ -76,14 +78,14 @@ def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory,
 def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_with_all_three(trajectory,  # noqa: F811
                                                                                            tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"commands\"\n"
-                                   "start_s = 8.0\nend_s = 9.0\ncut = true\n")
+                                   "start_s = 9.0\nend_s = 10.0\ncut = true\n")
     assert proc.returncode == EXIT_FAILSAFE, proc.stderr
     loss = next(e for e in evs if e.kind == "offboard_loss")
     failsafe = next(e for e in evs if e.kind == "failsafe")
-    assert "vehicle 2" in loss.text and 8.5 <= loss.t <= 8.52  # offboard_loss_timeout_s 0.5
+    assert "vehicle 2" in loss.text and 9.5 <= loss.t <= 9.52  # offboard_loss_timeout_s 0.5
     assert "vehicle 2 left OFFBOARD" in failsafe.text and failsafe.t - loss.t <= 0.02  # seen within two ticks
     back = [e for e in evs if e.kind == "command" and "vehicle 2 in OFFBOARD" in e.text]
-    assert len(back) == 2 and back[1].t > 9.0  # asked again once its link was back
+    assert len(back) == 2 and back[1].t > 10.0  # asked again once its link was back
     landing = next(e for e in evs if e.kind == "transition" and "-> landing" in e.text)
     assert landing.t > back[1].t
     assert report["tracking"]["slack_events"] == 0 and report["tracking"]["collision_free"]
@@ -93,7 +95,7 @@ def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_wit
 def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(trajectory, tmp_path,  # noqa: F811
                                                                             action, words):
     proc, _, evs = fly_faulty(trajectory, tmp_path, f"[[faults.process]]\nprocess = \"onboard\"\naction = "
-                              f"\"{action}\"\nat_s = 8.0\n" + ("for_s = 20\n" if action == "freeze" else ""))
+                              f"\"{action}\"\nat_s = 4.0\n" + ("for_s = 20\n" if action == "freeze" else ""))
     assert proc.returncode == EXIT_RUNTIME, proc.stderr
     assert words in proc.stderr and "every vehicle entered its failsafe (HOLD)" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
@@ -103,7 +105,7 @@ def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(tra
 
 def test_a_killed_sim_bridge_stops_the_run_with_one_message(trajectory, tmp_path):  # noqa: F811
     proc, _, evs = fly_faulty(trajectory, tmp_path, "[[faults.process]]\nprocess = \"sim_bridge\"\naction = \"kill\"\n"
-                              "at_s = 8.0\n")
+                              "at_s = 4.0\n")
     assert proc.returncode == EXIT_RUNTIME, proc.stderr
     assert "sim-bridge was killed by SIGKILL" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
@@ -148,9 +150,12 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
 
 
 def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
-        trajectory, tmp_path):  # noqa: F811
+        long_trajectory, tmp_path):  # noqa: F811
+    """On the 24 s trajectory: a cut at 6 s (up to 4.4 s late on a loaded machine) plus the 5 s lead must end
+    before the trajectory does, so the flight pauses."""
+    trajectory = long_trajectory  # noqa: F811
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 60\n"  # the pause, not the
-                                   "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n")  # failsafe, is tested here
+                                   "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n", LONG)  # failsafe, here
     assert proc.returncode == 0, proc.stderr
     cuts = report["runtime"]["faults"]["ground_link_cuts"]
     assert len(cuts) == 1 and 6.0 <= cuts[0][0] < 12.0 and cuts[0][1] >= 20.0  # timed from the status: late when
@@ -178,7 +183,7 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
 def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_failsafe(trajectory,  # noqa: F811
                                                                                     tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 3\n"
-                                   "[[faults.ground_link]]\nstart_s = 6\nend_s = 60\n")
+                                   "[[faults.ground_link]]\nstart_s = 5\nend_s = 60\n")
     assert proc.returncode == EXIT_FAILSAFE, proc.stderr
     assert "the ground station has been lost for 3.0 s (ground_loss_s 3)" in proc.stderr.replace("\n", " ")
     lost = next(e for e in evs if e.kind == "ground_station_lost")
@@ -189,10 +194,12 @@ def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_fail
     assert report["tracking"]["slack_events"] == 0 and report["runtime"]["faults"]["ground_link_cuts"][0][1] is None
 
 
-def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_nothing(trajectory,  # noqa: F811
+def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_nothing(long_trajectory,  # noqa: F811
                                                                                          tmp_path):
     """Random bytes, damaged frames, unsigned frames, and frames signed with the run's own key but absurd inside
-    (NaN odometry, a stamp a minute ahead, NaN attitude targets), sent at every onboard and vehicle port mid-flight."""
+    (NaN odometry, a stamp a minute ahead, NaN attitude targets), sent at every onboard and vehicle port mid-flight
+    (the 24 s trajectory: the 2 s of sending stays inside the flight)."""
+    trajectory = long_trajectory  # noqa: F811
     import random
     import time
 
@@ -204,7 +211,7 @@ def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_
 
     base, run = free_port_base(), tmp_path / "run"
     ports, rng, nan = PortMap(base), random.Random(5), math.nan
-    with fly_in_background(trajectory, run, base) as gs:
+    with fly_in_background(trajectory, run, base, mission=LONG) as gs:
         wait_for(lambda: (run / "mavlink_signing.key").exists(), 60, "the run's key")
         key = (run / "mavlink_signing.key").read_bytes()
         forgers = {who: mav.UdpLink(sysid, 1, ("127.0.0.1", 0), key=key, link_id=77)
@@ -242,6 +249,6 @@ def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_
         assert mavlink[f"vehicle{k}"]["from_vehicle"]["refused"] > 50 and mavlink[f"vehicle{k}"]["to_vehicle"][
             "refused"] > 50, mavlink
     assert faults["odometry_refused"] > 10 and faults["failsafe"] is None
-    tracking, ref = report["tracking"], in_process(trajectory)  # the flight is unchanged: as the in-process loop
+    tracking, ref = report["tracking"], in_process(trajectory, LONG)  # the flight is unchanged: as in process
     assert abs(tracking["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6 and tracking["slack_events"] == 0
     assert sent > 3000 and not processes_with(f"--port-base {base}")

@@ -26,6 +26,8 @@ from cable_lift_common.flight.metrics import cable_config_errors, swing_angles_r
 from cable_lift_common.flight.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
+SHORT = REPO / "tests" / "data" / "quick_short.toml"  # the SITL tests' mission: an 11 s trajectory
+SHORT_PATH = REPO / "tests" / "data" / "quick_short_path.json"
 FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
            "swing_tension.png", "trajectory_views.png")
 
@@ -37,15 +39,15 @@ def ground_station(*args: str, timeout: float = 180) -> subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory) -> Path:
-    """A lockstep SITL flight of quick_small on the stored Stage I path: its run directory."""
+    """A lockstep SITL flight of SHORT on its stored Stage I path: its run directory."""
     out = tmp_path_factory.mktemp("review")
-    smooth = ground_station("smooth", str(QUICK), "--path", str(REPO / "tests" / "data" / "quick_small_path.json"),
+    smooth = ground_station("smooth", str(SHORT), "--path", str(SHORT_PATH),
                             "--out", str(out / "plan"))
     assert smooth.returncode == 0, smooth.stderr
     path_json = out / "plan" / "path.json"  # beside the trajectory, as `plan` leaves it: the log then holds the tube
     if not path_json.exists():
-        shutil.copy(REPO / "tests" / "data" / "quick_small_path.json", path_json)
-    fly = ground_station("fly", str(QUICK), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
+        shutil.copy(SHORT_PATH, path_json)
+    fly = ground_station("fly", str(SHORT), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
                          str(out / "run"), "--port-base", str(free_port_base()), "--no-plots")  # review draws them
     assert fly.returncode == 0, fly.stderr
     return out / "run"
@@ -113,8 +115,8 @@ def test_every_channel_decodes_with_its_own_schema_by_mcap_s_decoder_and_foxglov
     assert seen == mcap_counts(path)
     assert seen["/scene/cables"] == len(range(0, seen["/sim/truth"], CABLE_EVERY)) and seen["/plan/scene"] == 1
     parts = {e.id: e for e in plan.entities}
-    mission_boxes = QUICK.read_text().count("[[obstacles.box]]")
-    path_json = json.loads((REPO / "tests" / "data" / "quick_small_path.json").read_text())
+    mission_boxes = SHORT.read_text().count("[[obstacles.box]]")
+    path_json = json.loads(SHORT_PATH.read_text())
     assert len(parts["obstacles"].cubes) == mission_boxes
     assert len(parts["tube"].spheres) == len(path_json["waypoints"])
     assert parts["tube"].spheres[0].size.x == pytest.approx(2 * path_json["radii"][0])

@@ -39,25 +39,35 @@ from cable_lift_common.wire.ports import PortMap
 from cable_lift_common.wire.zenoh_security import create_pki
 from closed_loop.runner import run_closed_loop
 
-QUICK = MISSIONS / "quick_small.toml"
+QUICK = REPO / "tests" / "data" / "quick_short.toml"  # quick_small with a nearer goal: an 11 s trajectory
+LONG = MISSIONS / "quick_small.toml"  # its 24 s trajectory, for the tests that need a long flight
 #: wall-clock-dependent channels: buffer depth (upload timing), CPU and wall figures
 WALL_CLOCK_TOPICS = {"/onboard/status", "/sim/stats", "/ground_station/events"}
 
 
-@pytest.fixture(scope="module")
-def trajectory(tmp_path_factory) -> Path:
-    """Stage II on the stored Stage I path of quick_small (one smooth, about 2 s)."""
-    out = tmp_path_factory.mktemp("traj")
-    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "smooth", str(QUICK), "--path",
-                           str(REPO / "tests" / "data" / "quick_small_path.json"), "--out", str(out)], cwd=REPO,
-                          capture_output=True, text=True, timeout=300)
+def smoothed(mission: Path, path: Path, out: Path) -> Path:
+    """Stage II of a mission on a stored Stage I path (one smooth, about 2 s): the trajectory file."""
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "smooth", str(mission), "--path", str(path),
+                           "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return out / "trajectory.npz"
 
 
 @pytest.fixture(scope="module")
+def trajectory(tmp_path_factory) -> Path:
+    """QUICK's trajectory (10.8 s) on its stored path: the first 14 waypoints of quick_small's."""
+    return smoothed(QUICK, REPO / "tests" / "data" / "quick_short_path.json", tmp_path_factory.mktemp("traj"))
+
+
+@pytest.fixture(scope="module")
+def long_trajectory(tmp_path_factory) -> Path:
+    """quick_small's trajectory (24 s, flown with mission LONG) on its stored Stage I path."""
+    return smoothed(LONG, REPO / "tests" / "data" / "quick_small_path.json", tmp_path_factory.mktemp("long"))
+
+
+@pytest.fixture(scope="module")
 def quick_with_errors(tmp_path_factory) -> Path:
-    """quick_small starting off its reference: the pre-flight ticks then see a tracking error, so the onboard
+    """QUICK starting off its reference: the pre-flight ticks then see a tracking error, so the onboard
     must start its controller anew when tracking starts (no integral from the hover) to match the in-process
     loop."""
     path = tmp_path_factory.mktemp("mission") / "quick_small_errors.toml"
@@ -68,7 +78,7 @@ def quick_with_errors(tmp_path_factory) -> Path:
 
 def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 180,
         mission: Path = QUICK) -> subprocess.CompletedProcess:
-    """`ground-station fly MISSION --trajectory T --no-plots` on private ports (quick_small unless told); test_fly
+    """`ground-station fly MISSION --trajectory T --no-plots` on private ports (QUICK unless told); test_fly
     draws the plots."""
     return subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(mission), "--trajectory",
                            str(trajectory), "--out", str(out), "--port-base", str(base), "--no-plots", *extra],
@@ -76,9 +86,9 @@ def fly(trajectory: Path, out: Path, base: int, *extra: str, timeout: float = 18
 
 
 @contextlib.contextmanager
-def fly_in_background(trajectory: Path, out: Path, base: int, *extra: str):
+def fly_in_background(trajectory: Path, out: Path, base: int, *extra: str, mission: Path = QUICK):
     """`ground-station fly` as a running process (its own session); killed with its group if the test fails."""
-    gs = subprocess.Popen([sys.executable, "-m", "ground_station.cli", "fly", str(QUICK), "--trajectory",
+    gs = subprocess.Popen([sys.executable, "-m", "ground_station.cli", "fly", str(mission), "--trajectory",
                            str(trajectory), "--out", str(out), "--port-base", str(base), "--no-plots", *extra],
                           cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -212,8 +222,9 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
 
 
 def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
+    """In real time (the flight takes 14 s), so the kill 3 s after the recording starts lands in the flight."""
     base = free_port_base()
-    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
+    with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
         wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
         wait_for(lambda: (tmp_path / "run" / "flight.mcap").exists(), 60, "the recording")
         time.sleep(3.0)  # into the flight
@@ -343,7 +354,7 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
 
 
 def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(trajectory, tmp_path):
-    """Ctrl-C 2 s after the onboard starts: in real time (the flight takes 25 s), so the signal always lands in the
+    """Ctrl-C 2 s after the onboard starts: in real time (the flight takes 14 s), so the signal always lands in the
     flight; a lockstep flight can be over by then and exit 0."""
     base = free_port_base()
     with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
@@ -432,13 +443,13 @@ def test_live_view_streams_the_recorded_channels_to_a_foxglove_client(trajectory
     tf = [(ns, payload) for ch, ns, payload in data if channels[ch]["topic"] == "/tf"]
     truth = [decode("GroundTruth", p) for ch, _, p in data if channels[ch]["topic"] == "/sim/truth"]
     got = Counter(channels[ch]["topic"] for ch, _, _ in data)
-    assert len(tf) > 100 and len(truth) > 100 and not statuses, (got, statuses)  # 290 of 2900 ticks, from where
+    assert len(tf) > 100 and len(truth) > 100 and not statuses, (got, statuses)  # 148 of 1480 ticks, from where
     # the client joined (its two subscriptions start a message apart)
     assert all(g.tick % LIVE_EVERY == 0 for g in truth)
     assert any(channels[ch]["topic"] == "/plan/scene" for ch, _, _ in data)
     schema = base64.b64decode(by_topic["/tf"]["schema"])
     last = decode_with_schema(schema, "foxglove.FrameTransforms", tf[-1][1])
     assert [t.child_frame_id for t in last.transforms] == ["payload", "uav1", "uav2", "uav3"]
-    assert truth[-1].tick > 2000
+    assert truth[-1].tick >= Trajectory.load(trajectory).duration * load_mission(QUICK).spec.controller.rate_hz
     assert times and times == sorted(times) and times[-1] >= tf[-1][0] - 10**9
     assert not processes_with(f"--port-base {base}")
