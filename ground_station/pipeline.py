@@ -24,7 +24,6 @@ from cable_lift_common.run_output import check_writable, default_run_dir, run_di
 
 from .commands._arguments import check_outputs, plain, run_dir_label
 from .planning import PlanResult, plan_path, warm_up
-from .planning.plot import save_top_view
 from .planning.shortcut import shortcut_result
 
 if TYPE_CHECKING:
@@ -64,6 +63,7 @@ def run_stage1(mission: Mission, out: Path, console: Console, *, variant: str | 
     m = result.metrics
     write_json(out / "path.json", result.path_json(mission.name))
     write_json(out / "metrics.json", m)
+    from .planning.plot import save_top_view  # matplotlib only when a plan is drawn
     save_top_view(out / "top_view.png", mission.world, result.tree, result.waypoints, result.radii,
                   mission.start, mission.goal, f"{mission.name}: {result.variant}, seed {result.seed}")
     t = Table(title=f"Stage I: {result.variant} on {plain(mission.name)} (seed {result.seed})", show_header=False)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 from sitl_helpers import free_port_base, processes_with
-from test_sitl import LONG, QUICK, fly, long_trajectory, trajectory  # noqa: F401  (the module's fixtures)
+from test_sitl import LONG, QUICK, fly
 
 from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
 from cable_lift_common.flight.mcap_reader import read_messages
@@ -39,7 +39,7 @@ def events(run: Path) -> list:
     return out
 
 
-def fly_faulty(trajectory: Path, tmp_path: Path, faults: str, mission: Path = QUICK):  # noqa: F811
+def fly_faulty(trajectory: Path, tmp_path: Path, faults: str, mission: Path = QUICK):
     base = free_port_base()
     proc = fly(trajectory, tmp_path / "run", base, mission=faulty(tmp_path, faults, mission))
     assert not processes_with(f"--port-base {base}")
@@ -51,7 +51,7 @@ def kinds(evs: list) -> list[str]:
     return [e.kind for e in evs]
 
 
-def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):  # noqa: F811
+def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
                                    "start_s = 4.0\nend_s = 4.1\ncut = true\n")
     assert proc.returncode == 0, proc.stderr
@@ -62,7 +62,7 @@ def test_a_short_telemetry_dropout_is_ridden_through(trajectory, tmp_path):  # n
     assert "failsafe" not in kinds(evs) and kinds(evs).count("fault") == 2  # the window's start and end
 
 
-def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory, tmp_path):  # noqa: F811
+def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory, tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"telemetry\"\n"
                                    "start_s = 9.0\nend_s = 9.5\ncut = true\n")
     assert proc.returncode == EXIT_FAILSAFE, proc.stderr
@@ -75,7 +75,7 @@ def test_telemetry_lost_past_the_threshold_brakes_holds_and_descends(trajectory,
     assert tr["slack_events"] == 0 and tr["collision_free"] and tr["pos_max_m"] < 0.1
 
 
-def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_with_all_three(trajectory,  # noqa: F811
+def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_with_all_three(trajectory,
                                                                                            tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[[faults.link]]\nvehicle = 2\ndirection = \"commands\"\n"
                                    "start_s = 9.0\nend_s = 10.0\ncut = true\n")
@@ -92,7 +92,7 @@ def test_commands_lost_put_the_vehicle_in_its_failsafe_and_the_onboard_lands_wit
 
 
 @pytest.mark.parametrize("action, words", [("kill", "was killed by SIGKILL"), ("freeze", "it is frozen")])
-def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(trajectory, tmp_path,  # noqa: F811
+def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(trajectory, tmp_path,
                                                                             action, words):
     proc, _, evs = fly_faulty(trajectory, tmp_path, f"[[faults.process]]\nprocess = \"onboard\"\naction = "
                               f"\"{action}\"\nat_s = 4.0\n" + ("for_s = 20\n" if action == "freeze" else ""))
@@ -103,7 +103,7 @@ def test_a_lost_onboard_leaves_every_vehicle_in_its_failsafe_and_fly_says_so(tra
     assert any(e.kind == "fault" and action in e.text for e in evs)  # the onboard logged its own fault first
 
 
-def test_a_killed_sim_bridge_stops_the_run_with_one_message(trajectory, tmp_path):  # noqa: F811
+def test_a_killed_sim_bridge_stops_the_run_with_one_message(trajectory, tmp_path):
     proc, _, evs = fly_faulty(trajectory, tmp_path, "[[faults.process]]\nprocess = \"sim_bridge\"\naction = \"kill\"\n"
                               "at_s = 4.0\n")
     assert proc.returncode == EXIT_RUNTIME, proc.stderr
@@ -112,7 +112,7 @@ def test_a_killed_sim_bridge_stops_the_run_with_one_message(trajectory, tmp_path
 
 @pytest.mark.parametrize("corruption, words", [("non_finite", "non-finite values"),
                                                ("outside_workspace", "outside the workspace")])
-def test_a_refused_chunk_is_never_flown_and_the_flight_holds_then_descends(trajectory, tmp_path,  # noqa: F811
+def test_a_refused_chunk_is_never_flown_and_the_flight_holds_then_descends(trajectory, tmp_path,
                                                                           corruption, words):
     proc, report, evs = fly_faulty(trajectory, tmp_path, f"[[faults.chunk]]\nindex = 8\ncorruption = "
                                    f"\"{corruption}\"\n")
@@ -127,14 +127,14 @@ def test_a_refused_chunk_is_never_flown_and_the_flight_holds_then_descends(traje
     # the ground station kept when the refusal came: docs/design.md, "Faults")
 
 
-def test_a_chunk_damaged_in_transit_is_sent_again_and_the_flight_is_unchanged(trajectory, tmp_path):  # noqa: F811
+def test_a_chunk_damaged_in_transit_is_sent_again_and_the_flight_is_unchanged(trajectory, tmp_path):
     proc, report, _ = fly_faulty(trajectory, tmp_path, "[[faults.chunk]]\nindex = 3\ncorruption = \"bit_flip\"\n")
     assert proc.returncode == 0, proc.stderr
     assert report["runtime"]["setpoint_chunks"]["resent"] == 1 and report["runtime"]["faults"]["chunks_refused"] == 1
     assert report["tracking"]["pos_max_m"] < 0.01
 
 
-def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajectory, tmp_path):  # noqa: F811
+def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajectory, tmp_path):
     faults = "[faults]\nseed = 5\n[[faults.link]]\ndirection = \"both\"\ndrop = 0.05\nduplicate = 0.02\n"
     runs = [fly_faulty(trajectory, tmp_path / name, faults) for name in ("a", "b")]
     (pa, ra, _), (pb, rb, _) = runs
@@ -150,10 +150,10 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
 
 
 def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
-        long_trajectory, tmp_path):  # noqa: F811
+        long_trajectory, tmp_path):
     """On the 24 s trajectory: a cut at 6 s (up to 4.4 s late on a loaded machine) plus the 5 s lead must end
     before the trajectory does, so the flight pauses."""
-    trajectory = long_trajectory  # noqa: F811
+    trajectory = long_trajectory
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 60\n"  # the pause, not the
                                    "[[faults.ground_link]]\nstart_s = 6\nend_s = 20\n", LONG)  # failsafe, here
     assert proc.returncode == 0, proc.stderr
@@ -180,7 +180,7 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     assert "done" in [t.split(" -> ")[-1].split(":")[0] for _, t in texts]
 
 
-def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_failsafe(trajectory,  # noqa: F811
+def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_failsafe(trajectory,
                                                                                     tmp_path):
     proc, report, evs = fly_faulty(trajectory, tmp_path, "[runtime]\nground_loss_s = 3\n"
                                    "[[faults.ground_link]]\nstart_s = 5\nend_s = 60\n")
@@ -194,12 +194,12 @@ def test_a_ground_station_lost_past_ground_loss_s_puts_the_onboard_into_its_fail
     assert report["tracking"]["slack_events"] == 0 and report["runtime"]["faults"]["ground_link_cuts"][0][1] is None
 
 
-def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_nothing(long_trajectory,  # noqa: F811
+def test_hostile_datagrams_on_every_mavlink_port_are_counted_dropped_and_change_nothing(long_trajectory,
                                                                                          tmp_path):
     """Random bytes, damaged frames, unsigned frames, and frames signed with the run's own key but absurd inside
     (NaN odometry, a stamp a minute ahead, NaN attitude targets), sent at every onboard and vehicle port mid-flight
     (the 24 s trajectory: the 2 s of sending stays inside the flight)."""
-    trajectory = long_trajectory  # noqa: F811
+    trajectory = long_trajectory
     import random
     import time
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-from conftest import REPO
+from conftest import DATA, REPO, SHORT
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from sitl_helpers import free_port_base
@@ -26,8 +26,7 @@ from cable_lift_common.flight.metrics import cable_config_errors, swing_angles_r
 from cable_lift_common.flight.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
-SHORT = REPO / "tests" / "data" / "quick_short.toml"  # the SITL tests' mission: an 11 s trajectory
-SHORT_PATH = REPO / "tests" / "data" / "quick_short_path.json"
+SHORT_PATH = DATA / "quick_short_path.json"  # the Stage I path of SHORT's trajectory (conftest.py)
 FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
            "swing_tension.png", "trajectory_views.png")
 
@@ -38,15 +37,13 @@ def ground_station(*args: str, timeout: float = 180) -> subprocess.CompletedProc
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory) -> Path:
-    """A lockstep SITL flight of SHORT on its stored Stage I path: its run directory."""
+def flight(tmp_path_factory, trajectory) -> Path:
+    """A lockstep SITL flight of SHORT on its stored Stage I path (the `trajectory` fixture): its run directory."""
     out = tmp_path_factory.mktemp("review")
-    smooth = ground_station("smooth", str(SHORT), "--path", str(SHORT_PATH),
-                            "--out", str(out / "plan"))
-    assert smooth.returncode == 0, smooth.stderr
-    path_json = out / "plan" / "path.json"  # beside the trajectory, as `plan` leaves it: the log then holds the tube
-    if not path_json.exists():
-        shutil.copy(SHORT_PATH, path_json)
+    (out / "plan").mkdir()
+    shutil.copy(trajectory, out / "plan" / "trajectory.npz")
+    shutil.copy(SHORT_PATH, out / "plan" / "path.json")  # beside the trajectory, as `plan` leaves it: the log then
+    # holds the tube
     fly = ground_station("fly", str(SHORT), "--trajectory", str(out / "plan" / "trajectory.npz"), "--out",
                          str(out / "run"), "--port-base", str(free_port_base()), "--no-plots")  # review draws them
     assert fly.returncode == 0, fly.stderr

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MISSIONS, REPO
+from conftest import MISSIONS, REPO, SHORT
 from sitl_helpers import Gcs, free_port_base, kill_processes_with, processes_with, wait_for
 from websockets import exceptions as ws_exceptions
 from websockets.sync import client as ws_client
@@ -39,30 +39,10 @@ from cable_lift_common.wire.ports import PortMap
 from cable_lift_common.wire.zenoh_security import create_pki
 from closed_loop.runner import run_closed_loop
 
-QUICK = REPO / "tests" / "data" / "quick_short.toml"  # quick_small with a nearer goal: an 11 s trajectory
-LONG = MISSIONS / "quick_small.toml"  # its 24 s trajectory, for the tests that need a long flight
+QUICK = SHORT  # the mission of the `trajectory` fixture (conftest.py)
+LONG = MISSIONS / "quick_small.toml"  # the mission of `long_trajectory`, for the tests that need a long flight
 #: wall-clock-dependent channels: buffer depth (upload timing), CPU and wall figures
 WALL_CLOCK_TOPICS = {"/onboard/status", "/sim/stats", "/ground_station/events"}
-
-
-def smoothed(mission: Path, path: Path, out: Path) -> Path:
-    """Stage II of a mission on a stored Stage I path (one smooth, about 2 s): the trajectory file."""
-    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "smooth", str(mission), "--path", str(path),
-                           "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    return out / "trajectory.npz"
-
-
-@pytest.fixture(scope="module")
-def trajectory(tmp_path_factory) -> Path:
-    """QUICK's trajectory (10.8 s) on its stored path: the first 14 waypoints of quick_small's."""
-    return smoothed(QUICK, REPO / "tests" / "data" / "quick_short_path.json", tmp_path_factory.mktemp("traj"))
-
-
-@pytest.fixture(scope="module")
-def long_trajectory(tmp_path_factory) -> Path:
-    """quick_small's trajectory (24 s, flown with mission LONG) on its stored Stage I path."""
-    return smoothed(LONG, REPO / "tests" / "data" / "quick_small_path.json", tmp_path_factory.mktemp("long"))
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ import pytest
 import zenoh
 from conftest import REPO
 from sitl_helpers import free_port_base, processes_with
-from test_sitl import fly_in_background, trajectory  # noqa: F401  (the module's trajectory fixture)
+from test_sitl import fly_in_background
 
 from cable_lift_common.errors import UserError
 from cable_lift_common.flight.mcap_reader import read_messages
@@ -143,7 +143,7 @@ def test_each_process_publishes_and_answers_only_under_its_own_prefix(pki):
         assert tokens == []  # the onboard session declares none here: the impostor's "alive/onboard" was refused
 
 
-def test_a_flight_through_a_router_with_tls_flies_and_refuses_foreign_commands(pki, trajectory,  # noqa: F811
+def test_a_flight_through_a_router_with_tls_flies_and_refuses_foreign_commands(pki, trajectory,
                                                                                tmp_path):
     base = free_port_base()
     router_endpoint = f"tls/127.0.0.1:{base + 30}"

@@ -21,7 +21,6 @@ from cable_lift_common.errors import EXIT_FLIGHT_FAILED, UserError
 from cable_lift_common.flag_types import float_range, int_range
 from cable_lift_common.flight.live_view import LIVE_HOST
 from cable_lift_common.flight.metrics import finite_part, tracking_metrics
-from cable_lift_common.flight.plots import write_plots
 from cable_lift_common.run_output import write_json
 from cable_lift_common.wire.ports import add_port_arguments
 from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments
@@ -121,7 +120,11 @@ def run(args: argparse.Namespace) -> int:
     report["sim_time_s"], report["wall_time_s"] = result.sim_time_s, result.wall_time_s
     report["failsafe"] = result.failsafe or None
     drawn = result.log is not None and not args.no_plots
-    plots = write_plots(mission, finite_part(result.log), out) if drawn else []
+    plots = []
+    if drawn:
+        from cable_lift_common.flight.plots import write_plots  # matplotlib: 0.2 s of import a flight with
+        # --no-plots (every SITL test) need not pay
+        plots = write_plots(mission, finite_part(result.log), out)
     report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)
     if args.json:
