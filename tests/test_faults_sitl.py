@@ -17,8 +17,10 @@ from test_sitl import LONG, QUICK, fly
 
 from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
 from cable_lift_common.flight.mcap_reader import read_messages
+from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire.messages import decode
+from onboard.sequence import BRAKE_SHARE
 
 EVENT_TOPICS = ("/onboard/events", "/sim/events")
 
@@ -176,7 +178,12 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     tr = report["tracking"]
     assert tr["slack_events"] == 0 and tr["collision_free"] and tr["pos_max_m"] < 0.05
     flown = Trajectory.load(trajectory).duration + 3.0  # the trajectory and its settle time
-    assert report["sim_time_s"] > flown + (resumed - paused)  # the whole flight is in the log, pause and all
+    # the whole flight is in the log, pause and all: the clock stood from the brake's start to the resumption's end
+    # but for half of each ramp, so the pause adds (resumed - paused) + (T_up - T_down) / 2 of simulated time,
+    # T_down at most v_max / (BRAKE_SHARE a_max) (onboard/sequence.py)
+    limits = load_mission(LONG).limits
+    longest_brake = limits.v_max / (BRAKE_SHARE * limits.a_max)
+    assert report["sim_time_s"] > flown + (resumed - paused) - 0.5 * longest_brake
     assert "done" in [t.split(" -> ")[-1].split(":")[0] for _, t in texts]
 
 
