@@ -1,7 +1,5 @@
 """`python -m onboard` is `onboard`."""
 
-from cable_lift_common.process_signals import exit_without_teardown
+from .cli import entry_point
 
-from .cli import main
-
-exit_without_teardown(main())
+entry_point()

@@ -7,13 +7,12 @@ ground station uploads over zenoh, and commands each vehicle with SET_ATTITUDE_T
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 
 from cable_lift_common.errors import exit_code_of
 from cable_lift_common.flag_types import non_negative_int
 from cable_lift_common.mission import load_mission
-from cable_lift_common.process_signals import stop_with_parent
+from cable_lift_common.process_signals import exit_without_teardown, stop_with_parent
 from cable_lift_common.wire.mavlink_signing import (
     add_signing_arguments,
     signing_key_from,
@@ -65,5 +64,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return exit_code_of(lambda: run(args))
 
 
+def entry_point() -> None:
+    """The `onboard` console script and `python -m onboard`: main(), then the process ends without the interpreter's
+    teardown (process_signals.exit_without_teardown)."""
+    exit_without_teardown(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

@@ -7,13 +7,12 @@ Simulates the mission's payload, cables and vehicles behind one MAVLink 2 endpoi
 from __future__ import annotations
 
 import argparse
-import sys
 from collections.abc import Sequence
 
 from cable_lift_common.errors import UserError, exit_code_of
 from cable_lift_common.flag_types import float_range
 from cable_lift_common.mission import Mission, load_mission
-from cable_lift_common.process_signals import stop_with_parent
+from cable_lift_common.process_signals import exit_without_teardown, stop_with_parent
 from cable_lift_common.reference import PayloadSetpoint
 from cable_lift_common.system_model import hover_equilibrium
 from cable_lift_common.trajectory_file import Trajectory
@@ -92,5 +91,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     return exit_code_of(lambda: run(args))
 
 
+def entry_point() -> None:
+    """The `sim-bridge` console script and `python -m sim_bridge`: main(), then the process ends without the
+    interpreter's teardown (process_signals.exit_without_teardown)."""
+    exit_without_teardown(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry_point()

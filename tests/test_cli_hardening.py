@@ -206,6 +206,23 @@ def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path
 
 
 
+def test_each_process_console_script_ends_without_the_interpreters_teardown() -> None:
+    """`ground-station`, `onboard` and `sim-bridge` (pyproject.toml's scripts) are their package's entry_point, which
+    ends the process through exit_without_teardown as `python -m` does (the teardown costs ~0.8 s once numba's
+    kernels are loaded)."""
+    from importlib.metadata import entry_points
+
+    import ground_station.cli
+    import onboard.cli
+    import sim_bridge.cli
+
+    scripts = {ep.name: ep for ep in entry_points(group="console_scripts")}
+    for name, module in (("ground-station", ground_station.cli), ("onboard", onboard.cli),
+                         ("sim-bridge", sim_bridge.cli)):
+        assert scripts[name].load() is module.entry_point, name
+        assert "exit_without_teardown" in module.entry_point.__code__.co_names
+
+
 def test_a_command_imports_only_its_own_module_and_the_help_lists_all(monkeypatch: pytest.MonkeyPatch) -> None:
     """`ground-station check M` imports the check command alone (a command's imports cost up to a second); the help
     and a misspelt command import all, so argparse can list every command."""
