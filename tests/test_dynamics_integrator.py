@@ -85,3 +85,34 @@ def test_projection_removes_the_drift_and_moves_nothing_else(quick_mission):
         y[o + 3:o + 6] += 0.3 * q  # off the tangent plane
     project(y)
     np.testing.assert_allclose(y, expected, rtol=0.0, atol=1e-12)
+
+
+class _DirtyNumpy:
+    """numpy whose np.empty hands out memory full of 1e9 (what a reused buffer may hold), for one module."""
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        return getattr(np, name)
+
+    @staticmethod
+    def empty(shape, dtype=float):  # noqa: ANN001, ANN205
+        return np.full(shape, True if dtype is np.bool_ else 1e9, dtype=dtype)
+
+
+def test_a_steps_tension_extremes_start_afresh_whatever_their_buffers_held(quick_mission, monkeypatch):
+    """advance() resets t_min and t_max before the step (they are np.empty in CascadedDynamics.step): a step
+    from the same state reports the same extremes whether its buffers held zeros or 1e9."""
+    from sim_bridge.dynamics import simulator
+
+    system = quick_mission.system
+    thrusts = hover_equilibrium(system).thrusts + 2.0
+    moments = np.zeros((system.n, 3))
+    reports = []
+    for dirty in (False, True):
+        if dirty:
+            monkeypatch.setattr(simulator, "np", _DirtyNumpy())
+        dyn = CascadedDynamics(system, tumbling_state(system.n, seed=2, speed=0.5), 0.001)
+        reports.append(dyn.step(thrusts, moments, steps=5))
+    clean, dirty = reports
+    np.testing.assert_array_equal(dirty.max_tensions, clean.max_tensions)
+    np.testing.assert_array_equal(dirty.min_tensions, clean.min_tensions)
+    assert np.all(clean.max_tensions < 1e3)

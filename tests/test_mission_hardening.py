@@ -109,6 +109,22 @@ def test_a_refused_file_is_closed_even_as_descriptor_0(tmp_path):
     assert out.stdout.strip() == "closed", out.stdout + out.stderr
 
 
+def test_a_mission_of_exactly_the_size_limit_loads_whole(tmp_path):
+    """MAX_MISSION_BYTES is allowed: all of it is read (its last byte closes the workspace's upper corner)."""
+    head, workspace = BASE.split("[workspace]")
+    text = head + "#" * (MAX_MISSION_BYTES - len(BASE)) + "\n[workspace]" + workspace.rstrip("\n")
+    path = tmp_path / "exact.toml"
+    path.write_text(text)
+    assert path.stat().st_size == MAX_MISSION_BYTES and text.endswith("10.0]")
+    assert load_mission(path).world.upper.tolist() == [20.0, 20.0, 10.0]
+
+
+def test_a_forest_placed_whole_loads_without_a_warning(paper_mission):
+    """The paper's 60-cube forest fits: no "placed N of M cubes" warning (it is for a forest cut short)."""
+    assert len(paper_mission.world.boxes) >= paper_mission.spec.obstacles.forest.count
+    assert not [w for w in paper_mission.warnings if "obstacles.forest" in w]
+
+
 def test_oversized_file_is_refused_before_it_is_read(tmp_path):
     path = mission(tmp_path, "big", "# padding\n" * (MAX_MISSION_BYTES // 10 + 1))
     assert path.stat().st_size > MAX_MISSION_BYTES

@@ -103,6 +103,30 @@ def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
     assert not any(np.array_equal(p, goal) for p in points) and np.all(points.max(axis=0) - points.min(axis=0) > 0.9)
 
 
+def test_density_is_the_blocked_fraction_of_each_region() -> None:
+    """estimate_density samples each region's own box: two cells along x, the half x > 7.5 blocked, give rho_obs
+    0 and 0.5 (Monte Carlo, 4000 points a region)."""
+    regions = Regions(np.zeros(3), np.array([10.0, 4.0, 2.0]), (2, 1, 1))
+    rho = regions.estimate_density(lambda p: p[:, 0] > 7.5, 4000, np.random.default_rng(1))
+    np.testing.assert_allclose(rho, [0.0, 0.5], atol=0.03)
+
+
+def test_edge_cost_from_a_node_takes_its_parent_edge_for_the_turn() -> None:
+    """tree.edge_cost_from(i, x): eq:total_cost_taes for the edge node i -> x, turning against i's parent edge, and
+    no turning term from the root."""
+    from ground_station.planning.tree import NO_PARENT, add_node, edge_cost_from, empty_tree
+
+    model = CostModel(w_l=1.3, w_a=0.7, d_ref=2.3, v_ref=1.1, dt=0.05)
+    t = empty_tree(4)
+    root = add_node(t, np.array([0.0, 0.0, 0.0]), 1.0, 1.0, NO_PARENT, 0.0)
+    a = add_node(t, np.array([2.0, 0.5, 0.0]), 1.0, 1.0, root, 1.0)
+    x = np.array([3.0, 2.0, 1.0])
+    assert edge_cost_from(model, t, a, x) == pytest.approx(
+        model.edge_cost(t.pos[root], t.pos[a], x, np.array([True]))[0], rel=1e-12)
+    assert edge_cost_from(model, t, root, x) == pytest.approx(
+        model.edge_cost(t.pos[root], t.pos[root], x, np.array([False]))[0], rel=1e-12)
+
+
 def test_regions_are_the_voronoi_cells_of_their_generators() -> None:
     regions = Regions(np.array([0.0, 0.0, 0.0]), np.array([50.0, 50.0, 15.0]), (5, 4, 2))
     pts = np.random.default_rng(2).uniform(regions.lower, regions.upper, size=(500, 3))
@@ -199,6 +223,8 @@ def test_path_metrics() -> None:
     assert turning_angle_sum(pts) == pytest.approx(math.pi)
     assert turning_angle_sum(pts[:3]) == pytest.approx(math.pi / 2)  # one turn: three points are enough
     assert turning_angle_sum(pts[:2]) == 0.0 and path_length(pts[:2]) == pytest.approx(1.0)
+    bent = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1 - 0.5**0.5, 1 + 0.5**0.5, 0]])  # turns of 90 and 45 deg
+    assert turning_angle_sum(bent) == pytest.approx(0.75 * math.pi)  # each turn between its own two segments
 
 
 def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None:

@@ -12,7 +12,7 @@ from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
 from ground_station.smoothing.corridor import assign_balls, build_corridor
 from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone,
-                                             segment_time_scales, trapezoid_durations)
+                                             limit_ratio, segment_time_scales, trapezoid_durations)
 from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
 from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
@@ -241,6 +241,15 @@ def test_knots_are_pinned_below_2_cm_of_room(room_m: float, pins: bool) -> None:
         lambda d: np.full(len(d), 8), lambda points: np.full(len(points), room_m), 9, 5)
     assert (plan.pinned != {0: 0.0, 3: 0.0}) is pins
     assert (plan.rounds > 1) is pins
+    if pins:  # room never comes back: each knot slows, then stops, the far ends of segments included
+        assert plan.pinned == {0: 0.0, 1: 0.0, 2: 0.0, 3: 0.0}
+
+
+def test_limit_ratio_sweeps_both_ways_to_the_first_segment() -> None:
+    """Neighbouring durations end within `ratio`: a long last segment lengthens every one before it, the first
+    included (the backward sweep), and a long first one those after it (the forward sweep)."""
+    np.testing.assert_allclose(limit_ratio([1.0, 1.0, 100.0], 2.0), [25.0, 50.0, 100.0])
+    np.testing.assert_allclose(limit_ratio([100.0, 1.0, 1.0], 2.0), [100.0, 50.0, 25.0])
 
 
 def test_merged_chords_keep_their_room_and_long_ones_are_cut(paper_mission) -> None:

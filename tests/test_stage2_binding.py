@@ -119,6 +119,32 @@ def test_socp_speed_bound_binds(mission: Mission) -> None:
     _assert_binds_above(_speed(tight, t).max(), 1.65, _speed(loose, t).max())
 
 
+@pytest.mark.parametrize("failure", ["raises", "returns"])
+def test_a_clarabel_failure_is_retried_with_scs_and_said(mission: Mission, monkeypatch: pytest.MonkeyPatch,
+                                                         failure: str) -> None:
+    """When Clarabel raises a SolverError or returns a failed status, solve_socp solves the same problem with SCS,
+    names SCS as the solver and says why in `note`; the solution is SCS's, close to Clarabel's."""
+    import cvxpy as cp
+
+    inp, times = _inputs(mission, _HORIZONTAL, _LOOSE)
+    reference = _solve(mission, inp)
+    solve = cp.Problem.solve
+
+    def clarabel_fails(problem: cp.Problem, *args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        if kwargs.get("solver") == cp.CLARABEL:
+            if failure == "raises":
+                raise cp.SolverError("injected")
+            problem._status = "solver_error"  # what cvxpy reports for a failed solve
+            return None
+        return solve(problem, *args, **kwargs)
+
+    monkeypatch.setattr(cp.Problem, "solve", clarabel_fails)
+    sol = solve_socp(inp, mission.spec.smoother)
+    assert sol.solver == cp.SCS and sol.status == "optimal", (sol.solver, sol.status)
+    assert "retried with SCS" in sol.note and ("injected" in sol.note) is (failure == "raises")
+    np.testing.assert_allclose(sol.poly.evaluate(times), reference.poly.evaluate(times), atol=1e-3)
+
+
 def test_socp_accel_bound_binds(mission: Mission) -> None:
     """|a_k| <= a_max is enforced: at a_max = 1.05 m/s^2 (loose peak near 1.2, tightest feasible near 0.94) it binds."""
     loose, tight, t = _pair(mission, _HORIZONTAL, a_max=1.05)
@@ -299,6 +325,9 @@ def test_dense_check_tension_min_is_on_the_vertical_force(mission: Mission, volu
     low = hover - 6.0  # cable 1's vertical force at T / 2
     assert np.hypot(3.0, low) > (1.0 + 1e-2) * low  # its magnitude is well above: a |F| test would pass
     assert np.degrees(np.arctan2(3.0, low)) < mission.limits.tilt_max_deg  # and its tilt is allowed
+    report = _check(mission, volume, poly, _TIMES, f)
+    assert report.min_vertical == pytest.approx(f[..., 2].min(), rel=1e-12)  # over every sample and cable
+    assert report.min_vertical == pytest.approx(low, rel=1e-6)  # cable 1 at T / 2
     _assert_edges(lambda lo: _check(_with_limits(mission, tension_min=lo), volume, poly, _TIMES, f), low, "tension",
                   lambda lo: f"vertical cable force {low:.4g} N is below {lo:.4g} N at t = {_T / 2:.2f} s",
                   upper=False)

@@ -82,6 +82,14 @@ def test_boundary_clearance_is_signed_distance_to_the_walls():
     assert np.all(np.isinf(w.obstacle_clearance(pts)))
 
 
+def test_point_query_is_compiled_once_per_world():
+    """World.point_query binds the tables into a compiled function once (about 0.25 s) and hands out that one."""
+    w = random_world(3)
+    query = w.point_query()
+    assert w.point_query() is query
+    assert query(5.0, 6.0, 7.0) == pytest.approx(w.clearance_at(np.array([5.0, 6.0, 7.0])), abs=1e-12)
+
+
 def test_compiled_clearance_measures_each_wall_of_an_uneven_workspace():
     """The kernel's boundary term, at points near each of the six walls of a workspace whose sides all differ and
     whose corner is not the origin (in a cube a wall read for another passes), inside and outside."""
@@ -192,9 +200,14 @@ def test_two_level_candidate_build_lists_what_one_level_over_every_box_lists(upp
                                            centres, float(np.linalg.norm(grid.cell)),
                                            np.zeros(len(centres), dtype=np.int64), np.array([0, n], dtype=np.int64),
                                            np.arange(n, dtype=np.int32))
+    distances = world.obstacle_distances(centres)  # numpy's signed distances, (cells, boxes)
+    limit = distances.min(axis=1) + np.linalg.norm(grid.cell)
     for c in range(len(centres)):
         two = set(grid.candidates[grid.starts[c]:grid.starts[c + 1]].tolist())
         assert two == set(one_list[one_starts[c]:one_starts[c + 1]].tolist()), f"cell {c}"
+        # and both are the definition itself: no box farther than the nearest + the cell's diagonal
+        assert set(np.flatnonzero(distances[c] <= limit[c] - 1e-9)) <= two <= set(
+            np.flatnonzero(distances[c] <= limit[c] + 1e-9)), f"cell {c}"
 
 
 def test_candidate_grid_stays_small_for_thin_workspaces():
