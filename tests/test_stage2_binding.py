@@ -379,6 +379,41 @@ def test_dense_check_payload_tilt(mission: Mission, volume: SystemVolume) -> Non
                   f"{_T / 2:.2f} s", upper=True)
 
 
+_OVERHANG = """name = "overhang"
+start = [5.0, 5.0, 5.0]
+goal = [15.0, 5.0, 5.0]
+[workspace]
+lower = [0.0, 0.0, 0.0]
+upper = [40.0, 40.0, 40.0]
+[[obstacles.box]]
+center = [4.0, 9.0, 5.0]
+size = [6.0, 3.0, 6.0]
+[[obstacles.box]]
+center = [15.0, 5.0, 9.3]
+size = [6.0, 4.0, 3.0]
+"""
+
+
+def test_dense_check_clearance_finds_the_system_nearest_where_the_centre_is_not(tmp_path) -> None:
+    """The fcl sweep visits samples by a lower bound from the payload centre's clearance (clearance - r_sys) and
+    stops when no bound can beat the best distance found. Here the centre is nearest beside a wall at the start
+    (2.5 m) but the system is nearest at the end, its UAVs under an overhang 2.8 m above the centre: the reported
+    minimum is the one a check of every sample finds, and it is at the end."""
+    path = tmp_path / "overhang.toml"
+    path.write_text(_OVERHANG)
+    m = load_mission(path)
+    volume = SystemVolume(m.world, m.system)
+    poly = _quintic(m.start, m.goal)
+    f = _share(m, poly, _TIMES)
+    report = _check(m, volume, poly, _TIMES, f)
+    pos = poly.evaluate(_TIMES)
+    every = volume.check_trajectory(_TIMES, pos, level_reference(_TIMES, 0.0).rotations,
+                                    f / np.linalg.norm(f, axis=2)[..., None])
+    np.testing.assert_allclose(m.world.clearance(pos[[0, -1]]), [2.5, 2.8])  # the centre: nearest at the start
+    assert report.min_clearance == pytest.approx(every.min_distance, abs=1e-9) and report.min_clearance_exact
+    assert every.min_distance_time > _T / 2 and every.min_distance < 1.7  # the system: nearest at the end
+
+
 def test_dense_check_clearance(mission: Mission, volume: SystemVolume) -> None:
     """System clearance below clearance_margin is reported as kind "clearance" with the part and distance that fail."""
     # the level payload descends onto the box until its bottom face, the system's nearest part, is 0.3 m above the top
