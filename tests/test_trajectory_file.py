@@ -170,3 +170,25 @@ def test_a_file_with_one_sample_gives_that_sample_everywhere() -> None:
         sp = Trajectory(good.poly, one, {}).sample(t)
         np.testing.assert_array_equal(sp.cable_forces, one["cable_forces"][0])
         np.testing.assert_array_equal(sp.angular_velocity, one["angular_velocity"][0])
+
+
+def test_load_for_mission_returns_a_matching_file_and_refuses_other_cables_or_missions(tmp_path,
+                                                                                      quick_mission) -> None:
+    """load_for_mission gives the trajectory of a file planned for this mission (its cables and name), and refuses
+    one planned for another cable count or another mission with a UserError that names the fix; saving into a
+    directory that does not exist yet creates it."""
+    from cable_lift_common.errors import UserError
+    from cable_lift_common.trajectory_file import load_for_mission
+
+    traj = _trajectory()
+    traj.header.update(cables=quick_mission.system.n, mission=quick_mission.name)
+    good = traj.save(tmp_path / "new" / "dir" / "trajectory.npz")
+    loaded = load_for_mission(good, quick_mission)
+    np.testing.assert_array_equal(loaded.poly.coefficients, traj.poly.coefficients)
+    two_cables = {**traj.samples, "cable_forces": traj.samples["cable_forces"][:, :2]}
+    for samples, header, words in ((two_cables, {"cables": 2}, "plans 2 cables"),
+                                   (traj.samples, {"mission": "other"}, "planned for mission 'other'")):
+        other = Trajectory(traj.poly, samples, {**traj.header, **header}).save(tmp_path / f"{words[:5]}.npz")
+        with pytest.raises(UserError, match=words) as refused:
+            load_for_mission(other, quick_mission)
+        assert "plan it again for this mission" in str(refused.value)
