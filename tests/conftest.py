@@ -14,6 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 MISSIONS = REPO / "missions"
 DATA = REPO / "tests" / "data"
 SHORT = DATA / "quick_short.toml"  # quick_small with a nearer goal: the SITL tests' 10.8 s trajectory
+SHORT_PATH = DATA / "quick_short_path.json"  # its stored Stage I path: the first 14 waypoints of quick_small's
 
 
 @pytest.fixture(scope="session")
@@ -39,7 +40,7 @@ def smoothed(mission: Path, path: Path, out: Path) -> Path:
 @pytest.fixture(scope="session")
 def trajectory(tmp_path_factory) -> Path:
     """SHORT's trajectory (10.8 s) on its stored path, the first 14 waypoints of quick_small's; once per worker."""
-    return smoothed(SHORT, DATA / "quick_short_path.json", tmp_path_factory.mktemp("traj"))
+    return smoothed(SHORT, SHORT_PATH, tmp_path_factory.mktemp("traj"))
 
 
 @pytest.fixture(scope="session")

@@ -17,7 +17,6 @@ from test_sitl import LONG, QUICK, fly
 
 from cable_lift_common.errors import EXIT_FAILSAFE, EXIT_RUNTIME
 from cable_lift_common.flight.mcap_reader import read_messages
-from cable_lift_common.mission import load_mission
 from cable_lift_common.trajectory_file import Trajectory
 from cable_lift_common.wire.messages import decode
 from onboard.sequence import BRAKE_SHARE
@@ -152,7 +151,7 @@ def test_a_lossy_duplicating_link_flies_the_same_in_every_lockstep_run(trajector
 
 
 def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returning_one_resumes_it(
-        long_trajectory, tmp_path):
+        long_trajectory, quick_mission, tmp_path):
     """On the 24 s trajectory: a cut at 6 s (up to 4.4 s late on a loaded machine) plus the 5 s lead must end
     before the trajectory does, so the flight pauses."""
     trajectory = long_trajectory
@@ -181,7 +180,7 @@ def test_a_lost_ground_station_pauses_the_flight_at_the_buffer_end_and_a_returni
     # the whole flight is in the log, pause and all: the clock stood from the brake's start to the resumption's end
     # but for half of each ramp, so the pause adds (resumed - paused) + (T_up - T_down) / 2 of simulated time,
     # T_down at most v_max / (BRAKE_SHARE a_max) (onboard/sequence.py)
-    limits = load_mission(LONG).limits
+    limits = quick_mission.limits  # LONG's
     longest_brake = limits.v_max / (BRAKE_SHARE * limits.a_max)
     assert report["sim_time_s"] > flown + (resumed - paused) - 0.5 * longest_brake
     assert "done" in [t.split(" -> ")[-1].split(":")[0] for _, t in texts]

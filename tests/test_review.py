@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-from conftest import DATA, REPO, SHORT
+from conftest import REPO, SHORT, SHORT_PATH
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 from sitl_helpers import free_port_base
@@ -26,7 +26,6 @@ from cable_lift_common.flight.metrics import cable_config_errors, swing_angles_r
 from cable_lift_common.flight.scene_messages import CABLE_EVERY
 
 QUICK = REPO / "missions" / "quick_small.toml"
-SHORT_PATH = DATA / "quick_short_path.json"  # the Stage I path of SHORT's trajectory (conftest.py)
 FIGURES = ("payload_position.png", "payload_attitude.png", "cable_config_errors.png", "uav_config_errors.png",
            "swing_tension.png", "trajectory_views.png")
 
