@@ -622,13 +622,19 @@ def _check_rates(spec: MissionSpec, src: Source) -> None:
                             "give a rate that divides controller.rate_hz, e.g. 10 Hz with 100 Hz")
 
 
+def straight_line_time(distance: float, v_max: float, a_max: float) -> float:
+    """Rest-to-rest time over `distance` at the limits: a trapezoid, or a triangle when the two ramps
+    (v_max^2 / a_max together) do not fit."""
+    if distance >= v_max**2 / a_max:
+        return distance / v_max + v_max / a_max
+    return 2.0 * float(np.sqrt(distance / a_max))
+
+
 def _check_flight_size(spec: MissionSpec, src: Source) -> None:
     """A lower bound on the flight time, and the reference, simulation and Stage II sizes it implies."""
     lim, sm, sim = spec.limits, spec.smoother, spec.simulation
     d = float(np.linalg.norm(np.subtract(spec.goal, spec.start)))
-    ramp = lim.v_max**2 / lim.a_max  # distance of the speed-up and slow-down ramps together
-    t_line = d / lim.v_max + lim.v_max / lim.a_max if d >= ramp else 2.0 * np.sqrt(d / lim.a_max)
-    t_ref = t_line * sm.time_scale  # the straight line flown at the limits: every path takes at least this
+    t_ref = straight_line_time(d, lim.v_max, lim.a_max) * sm.time_scale  # every path takes at least this
     t_flight = t_ref + sim.settle_time_s
     what = (f"the straight line from start to goal ({d:.4g} m) at v_max = {lim.v_max:g} m/s, a_max = "
             f"{lim.a_max:g} m/s^2 takes at least {t_ref:.4g} s")

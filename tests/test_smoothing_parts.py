@@ -6,18 +6,17 @@ import json
 
 import numpy as np
 import pytest
+from conftest import MISSIONS, REPO
 
-from cable_lift_common.mission import load_mission
+from cable_lift_common.mission import load_mission, straight_line_time
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
-from ground_station.smoothing.corridor import assign_balls, build_corridor
-from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, project_to_tilt_cone,
-                                             limit_ratio, segment_time_scales, trapezoid_durations)
 from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
+from ground_station.smoothing.corridor import Corridor, assign_balls, build_corridor
 from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
-
-from conftest import MISSIONS, REPO
+from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, limit_ratio,
+                                             project_to_tilt_cone, segment_time_scales, trapezoid_durations)
 
 DATA = REPO / "tests" / "data"
 
@@ -31,11 +30,12 @@ def test_trapezoid_total_time() -> None:
     assert short.sum() == pytest.approx(2.0 * np.sqrt(3.0 / 1.0))
 
 
-@pytest.mark.parametrize("length", [10.0, 2.0])  # trapezoid (2 m ramps), triangle (v peaks at sqrt(2) m/s)
+@pytest.mark.parametrize("length", [10.0, 2.0])  # trapezoid (2.5 m ramps), triangle (v peaks at sqrt(1.6) m/s)
 def test_trapezoid_times_at_knots_in_every_phase(length: float) -> None:
     """Each knot's time is that of the rest-to-rest profile at its arc length, written out here: sqrt(2 x / a) while
-    speeding up, then cruising at v_peak, then T - sqrt(2 (L - x) / a) while braking (knots in all three)."""
-    v_max, a_max = 2.0, 1.0
+    speeding up, then cruising at v_peak, then T - sqrt(2 (L - x) / a) while braking (knots in all three). a_max is
+    not 1, so a ramp's time v / a and its v * a differ."""
+    v_max, a_max = 2.0, 0.8
     v_peak = min(v_max, np.sqrt(a_max * length))
     ramp = v_peak**2 / (2.0 * a_max)
     total = 2.0 * v_peak / a_max + (length - 2.0 * ramp) / v_peak
@@ -51,6 +51,15 @@ def test_trapezoid_times_at_knots_in_every_phase(length: float) -> None:
 
     expected = np.diff([time_at(s) for s in x])
     np.testing.assert_allclose(trapezoid_durations(path, v_max, a_max), expected, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("length", [0.5, 3.0, 5.0, 12.0, 100.0])  # v^2 / a = 5 m: triangles, the joint, trapezoids
+def test_the_missions_flight_time_bound_is_the_smoothers_trapezoid_on_the_straight_line(length: float) -> None:
+    """mission.straight_line_time, which sizes a flight before it is planned, is the rest-to-rest profile the
+    smoother times a path with, here on a straight two-knot line at v_max = 2 m/s, a_max = 0.8 m/s^2."""
+    knots = np.array([[0.0, 0.0, 0.0], [length, 0.0, 0.0]])
+    assert straight_line_time(length, 2.0, 0.8) == pytest.approx(trapezoid_durations(knots, 2.0, 0.8).sum(),
+                                                                 rel=1e-12)
 
 
 def test_cone_projection() -> None:
@@ -228,6 +237,20 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
         dirs = rng.normal(size=reference.shape)
         inside = (centre + dirs / np.linalg.norm(dirs, axis=1)[:, None] * radius[:, None] * 0.999)[tau > 0]
         assert np.all(m.world.clearance(inside) >= m.r_min - 1e-9)
+
+
+def test_a_tight_ball_keeps_half_the_references_room_as_margin() -> None:
+    """One segment, one tube ball of radius 1 m about the origin. A sample 0.9 m out has 0.1 m of room in it and
+    0.05 m of its own: the tube ball wins, and its radius loses min(margin, half the room), so with a margin of
+    0.2 m it is 0.95 m and with 0.01 m it is 0.99 m. A sample at the centre loses the whole margin."""
+    cor = Corridor(knot_indices=np.array([0, 1]), knots=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+                   centres=(np.zeros((1, 3)),), radii=(np.array([1.0]),))
+    reference = np.array([[0.9, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    room, seg, tau = np.array([0.05, 1.0]), np.zeros(2, dtype=int), np.array([0.5, 0.5])
+    for margin, expected in ((0.2, [0.95, 0.8]), (0.01, [0.99, 0.99])):
+        centre, radius = assign_balls(cor, reference, room, seg, tau, 0.1, margin)
+        np.testing.assert_array_equal(centre, np.zeros((2, 3)))
+        np.testing.assert_allclose(radius, expected, rtol=1e-12)
 
 
 @pytest.mark.parametrize("room_m, pins", [(0.025, False), (0.015, True)])

@@ -22,7 +22,7 @@ from cable_lift_common.trajectory_file import PiecewisePolynomial
 from ground_station.smoothing.attitude import AttitudeReference, level_reference
 from ground_station.smoothing.corridor import build_corridor
 from ground_station.smoothing.pipeline import prepare_inputs
-from ground_station.smoothing.socp import SocpInputs, SocpResult, solve_socp
+from ground_station.smoothing.socp import SocpInputs, SocpResult, _maps, solve_socp
 from ground_station.smoothing.timing import SampleLimits, trapezoid_durations
 from ground_station.smoothing.verify import DenseCheck, dense_check
 
@@ -117,6 +117,19 @@ def test_socp_speed_bound_binds(mission: Mission) -> None:
     """|v_k| <= v_max is enforced: at v_max = 1.65 m/s (loose peak near 1.75, tightest feasible near 1.54) it binds."""
     loose, tight, t = _pair(mission, _HORIZONTAL, v_max=1.65)
     _assert_binds_above(_speed(tight, t).max(), 1.65, _speed(loose, t).max())
+
+
+def test_socp_force_costs_are_the_papers_sums_over_every_sample(mission: Mission) -> None:
+    """The paper's force regularization, J_dF = lambda_f sum_i sum_{k < N_s} |F_k+1,i - F_k,i|^2 and J_F = lambda_T
+    sum_i sum_k |F_k,i|^2: the assembled quadratic form (in z = [u; F / unit], divided by unit^2) at random forces
+    and no trajectory part is each sum written out here, with its weight alone on."""
+    inp, _ = _inputs(mission, _HORIZONTAL, _LOOSE)
+    forces = np.random.default_rng(3).normal(size=(inp.cables, len(inp.segments), 3))  # N: cable by cable
+    off = dataclasses.replace(mission.spec.smoother, lambda_f=0.0, lambda_t=0.0, lambda_share=0.0, lambda_m=0.0)
+    for weight, expected in (("lambda_f", np.sum(np.diff(forces, axis=1) ** 2)), ("lambda_t", np.sum(forces**2))):
+        _, maps = _maps(inp, dataclasses.replace(off, **{weight: 2.5}))
+        z = np.concatenate([np.zeros(maps.n_u), forces.ravel() / maps.unit])
+        assert z @ (maps.cost_p @ z) == pytest.approx(2.5 * expected / maps.unit**2, rel=1e-12), weight
 
 
 @pytest.mark.parametrize("failure", ["raises", "returns"])
@@ -394,17 +407,22 @@ size = [6.0, 4.0, 3.0]
 """
 
 
-def test_dense_check_clearance_finds_the_system_nearest_where_the_centre_is_not(tmp_path) -> None:
+@pytest.fixture(scope="module")
+def overhang(tmp_path_factory) -> tuple[Mission, SystemVolume, PiecewisePolynomial, np.ndarray]:
+    """The overhang world, its fcl geometry, a quintic from start to goal and the forces that carry it."""
+    path = tmp_path_factory.mktemp("overhang") / "overhang.toml"
+    path.write_text(_OVERHANG)
+    m = load_mission(path)
+    poly = _quintic(m.start, m.goal)
+    return m, SystemVolume(m.world, m.system), poly, _share(m, poly, _TIMES)
+
+
+def test_dense_check_clearance_finds_the_system_nearest_where_the_centre_is_not(overhang) -> None:
     """The fcl sweep visits samples by a lower bound from the payload centre's clearance (clearance - r_sys) and
     stops when no bound can beat the best distance found. Here the centre is nearest beside a wall at the start
     (2.5 m) but the system is nearest at the end, its UAVs under an overhang 2.8 m above the centre: the reported
     minimum is the one a check of every sample finds, and it is at the end."""
-    path = tmp_path / "overhang.toml"
-    path.write_text(_OVERHANG)
-    m = load_mission(path)
-    volume = SystemVolume(m.world, m.system)
-    poly = _quintic(m.start, m.goal)
-    f = _share(m, poly, _TIMES)
+    m, volume, poly, f = overhang
     report = _check(m, volume, poly, _TIMES, f)
     pos = poly.evaluate(_TIMES)
     every = volume.check_trajectory(_TIMES, pos, level_reference(_TIMES, 0.0).rotations,
@@ -412,6 +430,23 @@ def test_dense_check_clearance_finds_the_system_nearest_where_the_centre_is_not(
     np.testing.assert_allclose(m.world.clearance(pos[[0, -1]]), [2.5, 2.8])  # the centre: nearest at the start
     assert report.min_clearance == pytest.approx(every.min_distance, abs=1e-9) and report.min_clearance_exact
     assert every.min_distance_time > _T / 2 and every.min_distance < 1.7  # the system: nearest at the end
+
+
+def test_dense_check_fcl_sweep_stops_when_its_budget_is_spent(overhang) -> None:
+    """Under the overhang every sample is certified by its centre's clearance, and the best-first sweep needs 96
+    checks (three chunks of 32) to make the minimum exact. A budget of 32 or 64 checks stops it after exactly that
+    many, with a lower bound below the true minimum and said not to be exact; a budget of 0 means no budget."""
+    m, volume, poly, f = overhang
+
+    def check(budget: int) -> DenseCheck:
+        return dense_check(m, volume, poly, _TIMES, f, lambda t: level_reference(t, 0.0), _TIMES, budget)
+
+    full = check(0)
+    assert full.min_clearance_exact and full.fcl_checks == 96
+    for budget in (32, 64):
+        cut = check(budget)
+        assert cut.fcl_checks == budget and not cut.min_clearance_exact, (budget, cut.fcl_checks)
+        assert cut.min_clearance < full.min_clearance and cut.ok
 
 
 def test_dense_check_clearance(mission: Mission, volume: SystemVolume) -> None:

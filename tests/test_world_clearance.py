@@ -134,6 +134,11 @@ def test_segment_clearance_is_the_minimum_along_the_segment(seed):
         step = np.linalg.norm(b - a) / 20000
         assert exact <= sampled + 1e-9
         assert exact >= sampled - step  # clearance is 1-Lipschitz
+        # the ends lie on the segment: never above either end's value, not even by the line search's tolerance
+        for p, q in ((a, b), (b, a)):
+            ends = np.stack([p, q])
+            at_ends = min(world.boundary_clearance(ends).min(), world.obstacle_distances(ends).min())
+            assert world.segment_clearance(p, q) <= at_ends
 
 
 def test_forest_is_deterministic_and_respects_keep_out():
