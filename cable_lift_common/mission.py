@@ -304,12 +304,13 @@ def read_mission_text(path: str | Path) -> str:
 
 
 def _file_kind(mode: int) -> str:
+    """What a non-regular file is, for the error that refuses it."""
     for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
                        (stat.S_ISSOCK, "a socket")):
         if test(mode):
             return name
-    return "not a regular file"
+    return f"a file of type {stat.S_IFMT(mode):#o}"
 
 
 def load_mission(path: str | Path) -> Mission:

@@ -87,6 +87,30 @@ def test_projection_removes_the_drift_and_moves_nothing_else(quick_mission):
     np.testing.assert_allclose(y, expected, rtol=0.0, atol=1e-12)
 
 
+def test_projection_puts_drifted_rotations_back_on_so3_at_their_polar_factor(quick_mission):
+    """The payload's and every UAV's rotation, drifted off SO(3) by a generic 1e-5 (what many RK4 steps leave),
+    come back orthonormal with determinant 1, at the nearest rotation (the polar factor of the drifted matrix)."""
+    from scipy.linalg import polar
+
+    from cable_lift_common.so3 import exp_so3
+    from sim_bridge.dynamics.integrator import project
+
+    n = quick_mission.system.n
+    s = tumbling_state(n, seed=5)
+    rng = np.random.default_rng(5)
+    drifted = []
+    for rot in (s.payload_rotation, *s.uav_rotations):
+        rot[:] = exp_so3(rng.normal(size=3)) + 1e-5 * rng.normal(size=(3, 3))
+        drifted.append(rot.copy())
+    y = s.y.copy()
+    project(y)
+    s.y[:] = y
+    for rot, before in zip((s.payload_rotation, *s.uav_rotations), drifted):
+        np.testing.assert_allclose(rot.T @ rot, np.eye(3), atol=1e-13)
+        assert np.linalg.det(rot) == pytest.approx(1.0, abs=1e-13)
+        np.testing.assert_allclose(rot, polar(before)[0], atol=1e-12)
+
+
 class _DirtyNumpy:
     """numpy whose np.empty hands out memory full of 1e9 (what a reused buffer may hold), for one module."""
 

@@ -8,8 +8,10 @@ runs the real module in a subprocess (all of them at once, so the file stays fas
 from __future__ import annotations
 
 import os
+import stat
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -82,6 +84,24 @@ def test_fifo_directory_and_device_are_refused_without_reading(tmp_path, capsys)
         err = refused(path)
         assert "not a regular file" in err.rule and kind in err.rule and err.key == ""
     assert "not a regular file" in check_in_process(tmp_path, capsys)
+
+
+def test_every_kind_of_file_that_is_not_regular_is_named() -> None:
+    """The refusal says what the path is: each kind stat knows, and the type bits of any other."""
+    from cable_lift_common.mission import _file_kind
+
+    names = {stat.S_IFDIR: "a directory", stat.S_IFIFO: "a FIFO (named pipe)", stat.S_IFCHR: "a character device",
+             stat.S_IFBLK: "a block device", stat.S_IFSOCK: "a socket", 0o130000: "a file of type 0o130000"}
+    assert {kind: _file_kind(kind | 0o644) for kind in names} == names
+
+
+def test_a_toml_error_without_a_position_keeps_its_message() -> None:
+    """tomllib puts the line and column in the message; one without them is passed on whole, with no line."""
+    from cable_lift_common.mission import _syntax_position
+
+    assert _syntax_position(tomllib.TOMLDecodeError("Invalid value"), "a =\n") == ("Invalid value", None, None)
+    assert _syntax_position(tomllib.TOMLDecodeError("Invalid value (at line 2, column 5)"), "") == (
+        "Invalid value", 2, 5)
 
 
 CLOSED_STDIN_THEN_REFUSED = """

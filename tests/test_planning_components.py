@@ -200,6 +200,9 @@ def test_turn_energy_and_edge_cost_hand_values() -> None:
     assert model.edge_cost(pp, p, x, np.array([False]))[0] == pytest.approx(2.0 / 2.3)  # root edge: no turn
     straight = np.array([[3.0, 0, 0]])
     assert model.turn_energy(pp, p, straight, np.array([True]))[0] == pytest.approx(0.0)
+    # a zero-length edge (a repeated point) has no direction, so it makes no turn: exactly no turning energy
+    assert model.turn_energy(pp, p, p, np.array([True]))[0] == 0.0
+    assert model.turn_energy(p, p, x, np.array([True]))[0] == 0.0
 
 
 def test_edge_cost_at_generic_points_matches_the_formula() -> None:

@@ -44,6 +44,7 @@ _LOOSE = SampleLimits(v_max=100.0, a_max=100.0, tension_min=0.0, tension_max=100
 _BIND = 0.01  # "binds": the largest sampled value is within 1 % of its bound
 _SOLVER_TOL = 1e-6  # relative: how far past a bound the solver's answer may lie
 _EDGE = 1e-6  # relative: how far the dense-check cases lie outside / inside a bound
+_CHECK_TOL = 1e-9  # absolute: the rounding the dense check allows past a bound (verify.py)
 
 # 10 m along x, and straight up, in four segments (one rest-to-rest segment of degree 2 r - 1 has no freedom left)
 _HORIZONTAL = np.array([5.0, 5.0, 5.0]) + np.linspace(0.0, 10.0, 5)[:, None] * np.array([1.0, 0.0, 0.0])
@@ -156,6 +157,32 @@ def test_a_clarabel_failure_is_retried_with_scs_and_said(mission: Mission, monke
     assert sol.solver == cp.SCS and sol.status == "optimal", (sol.solver, sol.status)
     assert "retried with SCS" in sol.note and ("injected" in sol.note) is (failure == "raises")
     np.testing.assert_allclose(sol.poly.evaluate(times), reference.poly.evaluate(times), atol=1e-3)
+
+
+@pytest.mark.parametrize("status, solved", [("optimal_inaccurate", True), ("infeasible_inaccurate", False)])
+def test_an_inaccurate_clarabel_answer_is_taken_as_it_says(mission: Mission, monkeypatch: pytest.MonkeyPatch,
+                                                          status: str, solved: bool) -> None:
+    """Clarabel's inaccurate statuses are answers, not failures: an inaccurate optimum is returned with its
+    trajectory, an inaccurate infeasibility as infeasible (the pipeline's hint then says so); neither is retried
+    with SCS."""
+    import cvxpy as cp
+
+    from ground_station.smoothing.pipeline import _relax_hint
+
+    inp, _ = _inputs(mission, _HORIZONTAL, _LOOSE)
+    solve = cp.Problem.solve
+
+    def inaccurate(problem: cp.Problem, *args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        assert kwargs.get("solver") == cp.CLARABEL, "retried with another solver"
+        value = solve(problem, *args, **kwargs)
+        problem._status = status
+        return value
+
+    monkeypatch.setattr(cp.Problem, "solve", inaccurate)
+    sol = solve_socp(inp, mission.spec.smoother)
+    assert (sol.solver, sol.status, sol.note) == (cp.CLARABEL, status, "")
+    assert (sol.poly is not None) is solved and (sol.forces is not None) is solved
+    assert _relax_hint(set(), status).startswith("no trajectory fits") is not solved
 
 
 def test_socp_accel_bound_binds(mission: Mission) -> None:
@@ -294,6 +321,9 @@ def _assert_edges(check: Callable[[float], DenseCheck], value: float, kind: str,
     assert good.ok and not good.kinds, good.violations
     at = check(value)  # on the bound (to rounding): allowed, the check's tolerance lies outside the bound
     assert at.ok and not at.kinds, at.violations
+    for factor, held in ((1.25, False), (0.75, True)):  # that tolerance is 1e-9 (absolute), and no more
+        crossed = value - factor * _CHECK_TOL if upper else value + factor * _CHECK_TOL
+        assert check(crossed).ok is held, (factor, check(crossed).violations)
 
 
 def test_dense_check_speed(mission: Mission, volume: SystemVolume) -> None:

@@ -192,3 +192,21 @@ def test_load_for_mission_returns_a_matching_file_and_refuses_other_cables_or_mi
         with pytest.raises(UserError, match=words) as refused:
             load_for_mission(other, quick_mission)
         assert "plan it again for this mission" in str(refused.value)
+
+
+def test_load_for_mission_refuses_an_archive_that_lacks_a_part(tmp_path, quick_mission) -> None:
+    """An .npz without the header, or with a header but no coefficients (numpy raises KeyError for a missing
+    member), is refused as not a Stage II trajectory file; the path may be a str, as the CLI hands it."""
+    from cable_lift_common.errors import UserError
+    from cable_lift_common.trajectory_file import load_for_mission
+
+    traj = _trajectory()
+    traj.header.update(cables=quick_mission.system.n, mission=quick_mission.name)
+    good = traj.save(tmp_path / "good.npz")
+    assert load_for_mission(str(good), quick_mission).duration == traj.duration
+    for name, parts in (("no_header", {"durations": traj.poly.durations}),
+                        ("no_coefficients", {"header": np.array(json.dumps(traj.header))})):
+        path = tmp_path / f"{name}.npz"
+        np.savez(path, **parts)
+        with pytest.raises(UserError, match="is not a Stage II trajectory file"):
+            load_for_mission(str(path), quick_mission)
