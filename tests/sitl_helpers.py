@@ -18,6 +18,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink import mavutil  # noqa: E402
 
+from cable_lift_common.wire import mavlink as mav  # noqa: E402
 from cable_lift_common.wire.ports import HIGHEST_OFFSET, PortMap  # noqa: E402
 
 
@@ -90,6 +91,12 @@ class Gcs:
             self.messages.append(msg)
             if msg.get_type() == "HEARTBEAT":
                 self.heartbeats.setdefault(msg.get_srcSystem(), []).append((msg.base_mode, msg.custom_mode))
+
+    def flying(self, sysids: tuple[int, ...] = (1, 2, 3)) -> bool:
+        """Every vehicle's newest HEARTBEAT says armed in OFFBOARD."""
+        offboard = mav.px4_custom_mode(mav.MODE_OFFBOARD)
+        newest = [self.heartbeats[s][-1] for s in sysids if self.heartbeats.get(s)]
+        return len(newest) == len(sysids) and all(custom == offboard and base & 128 for base, custom in newest)
 
     def send(self, msg) -> None:
         """Send one pymavlink message to every vehicle the GCS has heard (pymavlink's udpin behaviour)."""

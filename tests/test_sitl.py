@@ -202,21 +202,38 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
 
 
 def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
-    """In real time (the flight takes 14 s), so the kill 3 s after the recording starts lands in the flight."""
+    """In real time (the flight takes 14 s): the onboard is killed once a GCS hears every vehicle armed in
+    OFFBOARD, so the kill lands in the flight; fly names it and the vehicles' failsafes."""
     base = free_port_base()
-    with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
-        wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
-        wait_for(lambda: (tmp_path / "run" / "flight.mcap").exists(), 60, "the recording")
-        time.sleep(3.0)  # into the flight
-        pid = int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0])
-        os.kill(pid, signal.SIGKILL)
-        _, err = gs.communicate(timeout=30)
+    gcs = Gcs(PortMap(base).gcs)
+    try:
+        with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
+            wait_for(gcs.flying, 60, "every vehicle armed in OFFBOARD")
+            pid = int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0])
+            os.kill(pid, signal.SIGKILL)
+            _, err = gs.communicate(timeout=30)
+    finally:
+        gcs.close()
     assert gs.returncode == 5, err
-    assert "onboard" in err and "Traceback" not in err
+    assert "onboard was killed by SIGKILL" in err and "Traceback" not in err
+    assert "every vehicle entered its failsafe (HOLD)" in err.replace("\n", " ")
     assert len(err.strip().splitlines()) <= 2, err  # one paragraph
     assert (tmp_path / "run" / "check.json").is_file()
     stream = read_messages(tmp_path / "run" / "flight.mcap")  # a run that ends in an error still finishes its file
     assert sum(1 for _ in stream) > 0 and not stream.truncated
+    assert not processes_with(f"--port-base {base}")
+
+
+def test_an_onboard_killed_before_the_flight_is_reported_at_once(trajectory, tmp_path):
+    """Killed as soon as it starts, before any vehicle flies: fly says so and waits for no failsafe (it waited
+    15 s for reports that could not come)."""
+    base = free_port_base()
+    with fly_in_background(trajectory, tmp_path / "run", base) as gs:
+        wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
+        os.kill(int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0]), signal.SIGKILL)
+        _, err = gs.communicate(timeout=30)
+    assert gs.returncode == 5 and "onboard was killed by SIGKILL" in err, err
+    assert "no vehicle had started flying" in err.replace("\n", " ") and "failsafe within" not in err, err
     assert not processes_with(f"--port-base {base}")
 
 

@@ -288,8 +288,13 @@ class SitlFlight:
                                  "(an overloaded machine, or code compiled in the middle of the flight)")
 
     def _vehicle_failsafes(self) -> str:
-        """Wait for every vehicle's failsafe after the onboard was lost; what the vehicles did, in words."""
+        """Wait for every vehicle's failsafe after the onboard was lost; what the vehicles did, in words. Before the
+        bridge released the physics no vehicle was flying, so none owes a failsafe and none is waited for."""
         n = self.mission.system.n
+        with self.watch.lock:
+            released = any(e.kind == "released" for e in self.watch.events)
+        if not released:
+            return "; no vehicle had started flying (the physics was not yet released), so none needed its failsafe"
         deadline = time.monotonic() + FAILSAFE_REPORT_S
         while True:
             with self.watch.lock:
