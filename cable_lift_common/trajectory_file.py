@@ -162,7 +162,7 @@ class Trajectory:
             raise ValueError(f"{path}: a single array, not a {FORMAT} archive")
         with data:
             header = json.loads(str(data["header"]))
-            if header.get("format") != FORMAT or header.get("version") != VERSION:
+            if not isinstance(header, dict) or header.get("format") != FORMAT or header.get("version") != VERSION:
                 raise ValueError(f"{path}: not a {FORMAT} version {VERSION} file")
             poly = PiecewisePolynomial(np.array(data["coefficients"]), np.array(data["durations"]))
             return cls(poly, {k: np.array(data[k]) for k in SAMPLED_KEYS}, header)

@@ -88,10 +88,12 @@ class Case(PayloadCase):
     est: SystemEstimate
 
 
-def _generic_case(mission: Mission, feedforward: bool = True) -> Case:
+def _generic_case(mission: Mission, feedforward: bool = True, cable_off_deg: tuple[float, float] = (4.0, 7.0),
+                  jerk_scale: float = 1.0) -> Case:
     """Payload tilted 25 deg and yawed 65 deg, spinning off-axis; reference rotating about another axis with
-    nonzero Omega_ref and dOmega_ref; cables 4 to 7 deg off their desired directions and swinging. With
-    `feedforward` the reference also has jerk and snap (the cable feed-forward of step 3)."""
+    nonzero Omega_ref and dOmega_ref; cables 4 to 7 deg (`cable_off_deg`) off their desired directions and
+    swinging. With `feedforward` the reference also has jerk and snap (times `jerk_scale`), the cable feed-forward
+    of step 3."""
     sysp = mission.system
     n = sysp.n
     rng = np.random.default_rng(20240611)
@@ -106,8 +108,8 @@ def _generic_case(mission: Mission, feedforward: bool = True) -> Case:
     p_ref = x0 + np.array([0.08, -0.05, 0.04])
     v0, v_ref = np.array([0.3, -0.2, 0.1]), np.array([0.4, -0.1, 0.05])
     a_ref = np.array([0.3, 0.5, -0.2])
-    jerk = np.array([0.8, -0.6, 0.5]) if feedforward else np.zeros(3)
-    snap = np.array([-1.5, 1.0, 2.0]) if feedforward else np.zeros(3)
+    jerk = jerk_scale * np.array([0.8, -0.6, 0.5]) if feedforward else np.zeros(3)
+    snap = jerk_scale * np.array([-1.5, 1.0, 2.0]) if feedforward else np.zeros(3)
     # planned forces: a generic squeeze around the weight share, expressed in the reference body frame
     body_planned = np.array([[0.0, 0.0, 1.0]] * n) * (sysp.payload_mass * GRAVITY / n) + rng.normal(size=(n, 3))
     planned_world = body_planned @ r_ref.T
@@ -121,7 +123,7 @@ def _generic_case(mission: Mission, feedforward: bool = True) -> Case:
     for i in range(n):
         qd = _unit(mu[i])
         axis = _unit(np.cross(qd, rng.normal(size=3)))
-        qi = _rot(np.deg2rad(rng.uniform(4.0, 7.0)) * axis) @ qd
+        qi = _rot(np.deg2rad(rng.uniform(*cable_off_deg)) * axis) @ qd
         wi = 0.4 * rng.normal(size=3)
         q[i], w[i] = qi, wi - (wi @ qi) * qi
     rho, lengths = sysp.attach_points, sysp.cable_lengths
@@ -193,8 +195,9 @@ def _desired_direction_derivatives(mission: Mission, c: Case, mu: np.ndarray) ->
 
 def _thrust_vectors(mission: Mission, c: Case) -> tuple[np.ndarray, np.ndarray]:
     """(u_i, alpha_i) of step 4 (Lee's S^2 law, docs/design.md): alpha_i = -k_q e_q - k_w e_w
-    - (q_i . omega_id) dq_id - hat(q_i)^2 domega_id, u_i = (q_i . mu_i - m_i l_i |omega_i|^2) q_i
-    + m_i (g e3 + a_att,i) - m_i l_i q_i x alpha_i."""
+    - (q_i . omega_id) dq_id - hat(q_i)^2 domega_id, made tangent at q_i (alpha_i as returned), then scaled down to
+    cable_accel_max if longer; u_i = (q_i . mu_i - m_i l_i |omega_i|^2) q_i + m_i (g e3 + a_att,i)
+    - m_i l_i q_i x alpha_i."""
     k = mission.spec.controller
     sysp = mission.system
     f_d, m_d, a_c, dw_c = _payload_wrench(mission, c)
@@ -208,11 +211,11 @@ def _thrust_vectors(mission: Mission, c: Case) -> tuple[np.ndarray, np.ndarray]:
         e_w = wi + hq2 @ wd[i]
         alpha = -k.k_q * e_q - k.k_w * e_w - (qi @ wd[i]) * dqd[i] - hq2 @ dwd[i]
         alpha = alpha - (qi @ alpha) * qi
-        assert np.linalg.norm(alpha) < k.cable_accel_max  # below the saturation
+        alphas[i] = alpha
+        alpha = alpha * min(1.0, k.cable_accel_max / np.linalg.norm(alpha))
         a_att = a_c + c.r0 @ (np.cross(dw_c, rho) + np.cross(c.w0, np.cross(c.w0, rho)))
         u[i] = ((qi @ mu[i] - m * length * (wi @ wi)) * qi + m * (GRAVITY * E3 + a_att)
                 - m * length * np.cross(qi, alpha))
-        alphas[i] = alpha
     return u, alphas
 
 
@@ -283,7 +286,8 @@ def test_uav_commands_follow_the_cable_law_at_a_generic_state(quick_mission):
     out = CentralizedController(quick_mission.system, quick_mission.spec.controller).step(c.est, c.sp)
     np.testing.assert_allclose(out.cable_directions, c.q, atol=1e-12)
     assert out.body_rates.shape == (quick_mission.system.n, 3) and not out.body_rates.any()  # no rate feed-forward
-    u, _ = _thrust_vectors(quick_mission, c)
+    u, alphas = _thrust_vectors(quick_mission, c)
+    assert np.linalg.norm(alphas, axis=1).max() < quick_mission.spec.controller.cable_accel_max  # the linear law
     np.testing.assert_allclose(out.thrusts, np.linalg.norm(u, axis=1), rtol=0, atol=1e-9)
     np.testing.assert_allclose(out.rotations, np.array([_attitude_of_thrust(ui) for ui in u]), rtol=0, atol=1e-10)
 
@@ -293,11 +297,27 @@ def test_cable_feedforward_of_a_rotating_reference_with_jerk_and_snap(quick_miss
     with the law's sign, -hat(q_i)^2 domega_id (the code had +hat(q_i)^2 domega_id until this test found it)."""
     c = _generic_case(quick_mission, feedforward=True)
     out = CentralizedController(quick_mission.system, quick_mission.spec.controller).step(c.est, c.sp)
-    u, _ = _thrust_vectors(quick_mission, c)
+    u, alphas = _thrust_vectors(quick_mission, c)
+    assert np.linalg.norm(alphas, axis=1).max() < quick_mission.spec.controller.cable_accel_max  # the linear law
     off = _thrust_vectors(quick_mission, _generic_case(quick_mission, feedforward=False))[0]
     assert np.min(np.linalg.norm(u - off, axis=1)) > 0.05  # the feed-forward matters at this state
     np.testing.assert_allclose(np.array([r[:, 2] * f for r, f in zip(out.rotations, out.thrusts)]), u,
                                rtol=0, atol=1e-6)  # finite differences of q_d: about 1e-8 here
+
+
+def test_a_saturated_cable_acceleration_is_scaled_after_it_is_made_tangent(quick_mission):
+    """With cable_accel_max at half the smallest |alpha_i|, each alpha_i is first made tangent at q_i, then scaled
+    to the limit. Its part along q_i, -(q_i . omega_id)(q_i . dq_id), needs cables far off q_id and a fast
+    feed-forward to matter: 60 to 80 deg and 3 times the jerk and snap, where skipping the projection moves u_i by
+    1.7e-5 N, 17 times the tolerance."""
+    c = _generic_case(quick_mission, feedforward=True, cable_off_deg=(60.0, 80.0), jerk_scale=3.0)
+    _, alphas = _thrust_vectors(quick_mission, c)
+    k = dataclasses.replace(quick_mission.spec.controller, cable_accel_max=0.5 * np.linalg.norm(alphas, axis=1).min())
+    mission = dataclasses.replace(quick_mission, spec=dataclasses.replace(quick_mission.spec, controller=k))
+    out = CentralizedController(mission.system, k).step(c.est, c.sp)
+    u, _ = _thrust_vectors(mission, c)
+    np.testing.assert_allclose(np.array([r[:, 2] * f for r, f in zip(out.rotations, out.thrusts)]), u,
+                               rtol=0, atol=1e-6)
 
 
 def test_cable_feedforward_off_leaves_out_the_jerk_and_snap_terms(quick_mission):

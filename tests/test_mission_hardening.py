@@ -130,7 +130,9 @@ def test_a_refused_file_is_closed_even_as_descriptor_0(tmp_path):
 
 
 def test_a_mission_of_exactly_the_size_limit_loads_whole(tmp_path):
-    """MAX_MISSION_BYTES is allowed: all of it is read (its last byte closes the workspace's upper corner)."""
+    """MAX_MISSION_BYTES is allowed: all of it is read (its last byte closes the workspace's upper corner). It is
+    the 1 MiB the refusal's hint names."""
+    assert MAX_MISSION_BYTES == 1_048_576
     head, workspace = BASE.split("[workspace]")
     text = head + "#" * (MAX_MISSION_BYTES - len(BASE)) + "\n[workspace]" + workspace.rstrip("\n")
     path = tmp_path / "exact.toml"
@@ -351,3 +353,18 @@ def test_a_box_quaternion_that_is_not_unit_is_normalized_with_a_warning(tmp_path
 def test_a_tension_rule_names_the_key_the_mission_moved(tmp_path, extra, key):
     err = refused(mission(tmp_path, "tension", extra))
     assert err.key == key and "hover tension" in err.rule
+
+
+def test_a_linear_algebra_failure_while_building_the_model_is_one_clear_error(tmp_path, monkeypatch):
+    """numpy's LinAlgError from the model's equations (as its FloatingPointError) becomes the mission's
+    "degenerate model" error, naming the file, not a traceback."""
+    import numpy as np
+
+    import cable_lift_common.mission as mission_module
+
+    def singular(_system):  # noqa: ANN001, ANN202 - hover_equilibrium's own signature
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    monkeypatch.setattr(mission_module, "hover_equilibrium", singular)
+    err = refused(mission(tmp_path, "singular"))
+    assert "degenerate model (Singular matrix)" in err.rule and "singular" in str(err)

@@ -153,11 +153,15 @@ def _field(a: float, b: float) -> Superquadric:
 
 def test_total_force_at_a_generic_point_matches_eq_total_force() -> None:
     """F_tot = k_att (goal - x) - k_rep grad U + F_line, F_line = -k_line (v - (v.l) l), v = x - parent, at a point
-    with every coordinate distinct (eq:total_force); no line term without a parent."""
+    with every coordinate distinct (eq:total_force), near the boxes, where every component of the repulsion counts
+    (far from them, at the first point tried, grad U was 1e-17 and a flipped repulsion passed); no line term
+    without a parent. Far away the potential itself is nothing: U = A exp(-eta C) / C -> 0."""
     p = ExtensionParams(eps0=1.0, tau=0.5, beta=2.0, softmin_alpha=5.0, d0=3.0, p_e=0.1, k_rep=0.8, k_att=1.7,
                         k_line=0.6, f0=1.0, k_lambda=1.0, s_lambda_max=2.0)
     sq = _field(2.0, 2.0)
-    x, goal, parent = np.array([3.1, -1.7, 4.3]), np.array([9.0, 6.5, -2.2]), np.array([1.2, -3.4, 2.8])
+    assert sq.potential(np.array([3.1, -1.7, 4.3])) < 1e-15  # C = 53.9 there
+    x, goal, parent = np.array([-2.28, 1.11, 2.44]), np.array([9.0, 6.5, -2.2]), np.array([1.2, -3.4, 2.8])
+    assert np.abs(p.k_rep * sq.gradient(x)).min() > 0.1
     ell = (x - parent) / np.linalg.norm(x - parent) + np.array([0.1, -0.2, 0.3])
     ell = tuple(ell / np.linalg.norm(ell))
     base = p.k_att * (goal - x) - p.k_rep * sq.gradient(x)

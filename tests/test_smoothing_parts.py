@@ -9,6 +9,7 @@ import pytest
 from conftest import MISSIONS, REPO
 
 from cable_lift_common.mission import load_mission, straight_line_time
+from cable_lift_common.system_model import E3, GRAVITY
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
 from ground_station.smoothing.basis import segment_samples
@@ -97,6 +98,26 @@ def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:
     assert np.all(cone_contains(share, loose))  # holds at its samples, to 1 % on another grid
     faster = min_derivative_trajectory(knots, durations * 0.95, 9, 5)
     assert segment_time_scales(faster, lim, 5.0, 3, 60).max() > 1.0
+
+
+def test_segment_time_scales_put_every_sample_in_the_cone_with_no_slack() -> None:
+    """With speed and acceleration loose, each segment's scale is where its worst sample's share r_k / n_C meets
+    the cone: every sample of the segment lies inside at alpha_s, and one lies outside 1e-6 below it."""
+    knots = np.array([[0.0, 0, 5], [5.0, 3, 6], [10.0, 0, 5], [15.0, 4, 5], [30.0, 4, 5]])
+    lim = SampleLimits(v_max=100.0, a_max=100.0, tension_min=1.0, tension_max=17.0, tilt_max_rad=np.deg2rad(3.0))
+    shape = min_derivative_trajectory(knots, np.full(4, 3.0), 9, 5)
+    scales = segment_time_scales(shape, lim, 5.0, 3, 40)
+    seg, _, t = segment_samples(shape.durations, 40)
+    acc = shape.evaluate(t, 2)
+
+    def inside(alpha: np.ndarray) -> np.ndarray:
+        return cone_contains(5.0 * (acc / alpha[seg, None] ** 2 + GRAVITY * E3) / 3, lim)
+
+    assert np.all(inside(scales))
+    for s in range(len(scales)):
+        below = scales.copy()
+        below[s] *= 1.0 - 1e-6
+        assert not np.all(inside(below)[seg == s]), s
 
 
 def test_time_allocation_never_worse_than_uniform() -> None:
@@ -218,6 +239,12 @@ def test_corridor_balls_are_safe(paper_mission) -> None:
     np.testing.assert_array_equal(cor.knots, w[cor.knot_indices])  # no chord longer than max_length (inf)
     for c, r in zip(cor.centres, cor.radii):
         np.testing.assert_allclose(m.world.clearance(c) - m.r_min, r)
+    for c, a, b in zip(cor.centres, cor.knot_indices[:-1], cor.knot_indices[1:]):  # each segment's own chord:
+        chord = c[:len(c) - (b - a + 1)]  # its points, then the tube waypoints a..b it spans
+        np.testing.assert_array_equal(c[len(chord):], w[a:b + 1])
+        u = (chord - w[a]) @ (w[b] - w[a]) / np.sum((w[b] - w[a]) ** 2)
+        assert len(chord) >= 2 and np.all((u > -1e-12) & (u < 1.0 + 1e-12))
+        np.testing.assert_allclose(chord, w[a] + u[:, None] * (w[b] - w[a]), atol=1e-9)
     # the reference lies in its (margin-reduced) ball, and any point inside an assigned ball keeps clearance
     # >= r_min, for the stop-at-every-knot reference and for one that moves through the knots
     rng = np.random.default_rng(2)

@@ -185,6 +185,28 @@ def test_an_inaccurate_clarabel_answer_is_taken_as_it_says(mission: Mission, mon
     assert _relax_hint(set(), status).startswith("no trajectory fits") is not solved
 
 
+def test_the_reported_compile_time_is_the_build_plus_cvxpys_compilation(mission: Mission,
+                                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """compile_time_s adds the sparse maps' build (timed here around build_problem) to cvxpy's own compilation."""
+    import time
+
+    import ground_station.smoothing.socp as socp
+
+    inp, _ = _inputs(mission, _HORIZONTAL, _LOOSE)
+    build, seen = socp.build_problem, {}
+
+    def timed(*args):  # noqa: ANN002, ANN202 - build_problem's own arguments
+        t0 = time.perf_counter()
+        out = build(*args)
+        seen["build_s"], seen["problem"] = time.perf_counter() - t0, out[0]
+        return out
+
+    monkeypatch.setattr(socp, "build_problem", timed)
+    sol = _solve(mission, inp)
+    compilation = float(seen["problem"].compilation_time)
+    assert compilation > 0.0 and sol.compile_time_s >= seen["build_s"] + compilation
+
+
 def test_socp_accel_bound_binds(mission: Mission) -> None:
     """|a_k| <= a_max is enforced: at a_max = 1.05 m/s^2 (loose peak near 1.2, tightest feasible near 0.94) it binds."""
     loose, tight, t = _pair(mission, _HORIZONTAL, a_max=1.05)

@@ -194,9 +194,11 @@ def test_load_for_mission_returns_a_matching_file_and_refuses_other_cables_or_mi
         assert "plan it again for this mission" in str(refused.value)
 
 
-def test_load_for_mission_refuses_an_archive_that_lacks_a_part(tmp_path, quick_mission) -> None:
+def test_load_for_mission_refuses_an_archive_that_lacks_a_part_or_holds_the_wrong_kind(tmp_path,
+                                                                                      quick_mission) -> None:
     """An .npz without the header, or with a header but no coefficients (numpy raises KeyError for a missing
-    member), is refused as not a Stage II trajectory file; the path may be a str, as the CLI hands it."""
+    member), with a header that is not a JSON object, or with text for coefficients (numpy's TypeError), is refused
+    as not a Stage II trajectory file; the path may be a str, as the CLI hands it."""
     from cable_lift_common.errors import UserError
     from cable_lift_common.trajectory_file import load_for_mission
 
@@ -204,8 +206,11 @@ def test_load_for_mission_refuses_an_archive_that_lacks_a_part(tmp_path, quick_m
     traj.header.update(cables=quick_mission.system.n, mission=quick_mission.name)
     good = traj.save(tmp_path / "good.npz")
     assert load_for_mission(str(good), quick_mission).duration == traj.duration
+    whole = dict(np.load(good))
     for name, parts in (("no_header", {"durations": traj.poly.durations}),
-                        ("no_coefficients", {"header": np.array(json.dumps(traj.header))})):
+                        ("no_coefficients", {"header": np.array(json.dumps(traj.header))}),
+                        ("header_a_list", {**whole, "header": np.array("[1, 2]")}),
+                        ("text_coefficients", {**whole, "coefficients": np.full(whole["coefficients"].shape, "a")})):
         path = tmp_path / f"{name}.npz"
         np.savez(path, **parts)
         with pytest.raises(UserError, match="is not a Stage II trajectory file"):

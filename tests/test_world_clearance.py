@@ -150,6 +150,10 @@ def test_forest_is_deterministic_and_respects_keep_out():
     assert all(np.array_equal(x.center, y.center) and np.array_equal(x.rotation, y.rotation) for x, y in zip(a, b))
     world = World([0, 0, 0], [20, 20, 10], a)
     assert world.obstacle_clearance(np.array(keep)).min() >= 2.0
+    # floating cubes (not on_ground) lie between floor and ceiling, and the draw spans that height
+    signs = np.array(list(np.ndindex(2, 2, 2))) * 2.0 - 1.0  # a unit cube's eight corners
+    heights = np.array([(c.center + (signs * c.size / 2.0) @ c.rotation.T)[:, 2] for c in a])
+    assert heights.min() >= 0.0 and 9.0 < heights.max() <= 10.0
     other = generate_forest(ForestSpec(count=60, seed=43, size_min=1.0, size_max=3.0, keep_out=2.0),
                             np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
     assert not np.array_equal(a[0].center, other[0].center)
