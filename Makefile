@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 MISSION ?= missions/paper_dense_cubes.toml
 
-.PHONY: fly test test-slow mutation clean
+.PHONY: fly test test-slow fuzz mutation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
+
+fuzz: $(STAMP)
+	FUZZ_FULL=1 $(BIN)/python -m pytest -q -n 2 tests/test_fuzz_parsers.py
 
 mutation: $(STAMP)
 	$(BIN)/python -m tests.mutation $(MUTATION_ARGS)

@@ -6,7 +6,8 @@ truncated, extended and bit-flipped frames of the module's own packers; valid fr
 commands) through what the sim bridge (attitude_target_to_enu, VehicleModes, the Plant) and the onboard
 (TickAssembler, estimate_from, VehicleLinkState) do with them; the setpoint-chunk decoder and SetpointBuffer;
 and the mission loader (TOML documents mutated from missions/quick_small.toml, random text, `ground-station
-check`). Deterministic: every test is derandomized, so CI runs the same inputs each time.
+check`). Deterministic: every test is derandomized, so CI runs the same inputs each time. The default suite
+runs a third of the inputs each test names; `make fuzz` runs them all.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import os
 import subprocess
 import sys
 import tomllib
@@ -55,9 +57,14 @@ MAX_THRUST = 60.0
 PERIOD_US = 10_000  # a controller period at 100 Hz
 
 
+# The default suite generates a third of each fuzzer's inputs, to stay within its time (issue 15); `make fuzz`
+# (FUZZ_FULL=1) generates them all.
+DEPTH = 1 if os.environ.get("FUZZ_FULL") else 3
+
+
 def fuzz(examples: int) -> settings:
-    """The file's settings with this many generated inputs."""
-    return settings(FUZZ, max_examples=examples)
+    """The file's settings with this many generated inputs (a third of them in the default suite)."""
+    return settings(FUZZ, max_examples=max(1, examples // DEPTH))
 
 
 # ------------------------------------------------------------------ 1. MAVLink frames as bytes
