@@ -355,16 +355,19 @@ def test_a_tension_rule_names_the_key_the_mission_moved(tmp_path, extra, key):
     assert err.key == key and "hover tension" in err.rule
 
 
-def test_a_linear_algebra_failure_while_building_the_model_is_one_clear_error(tmp_path, monkeypatch):
-    """numpy's LinAlgError from the model's equations (as its FloatingPointError) becomes the mission's
-    "degenerate model" error, naming the file, not a traceback."""
+@pytest.mark.parametrize("error", ["LinAlgError", "FloatingPointError"])
+def test_a_numerical_failure_while_building_the_model_is_one_clear_error(tmp_path, monkeypatch, error):
+    """numpy's LinAlgError or FloatingPointError from the model's equations becomes the mission's "degenerate
+    model" error, naming the file, not a traceback."""
     import numpy as np
 
     import cable_lift_common.mission as mission_module
 
-    def singular(_system):  # noqa: ANN001, ANN202 - hover_equilibrium's own signature
-        raise np.linalg.LinAlgError("Singular matrix")
+    kind = {"LinAlgError": np.linalg.LinAlgError, "FloatingPointError": FloatingPointError}[error]
 
-    monkeypatch.setattr(mission_module, "hover_equilibrium", singular)
+    def failing(_system):  # noqa: ANN001, ANN202 - hover_equilibrium's own signature
+        raise kind("Singular matrix")
+
+    monkeypatch.setattr(mission_module, "hover_equilibrium", failing)
     err = refused(mission(tmp_path, "singular"))
     assert "degenerate model (Singular matrix)" in err.rule and "singular" in str(err)
