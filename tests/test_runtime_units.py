@@ -242,3 +242,30 @@ def test_exit_without_teardown_keeps_the_code_and_every_buffered_line(code: int)
     proc = subprocess.run([sys.executable, "-c", script], cwd=REPO, env=env, capture_output=True, text=True,
                           timeout=60)
     assert (proc.returncode, proc.stdout, proc.stderr) == (code, "last line and the atexit handler", "last error")
+
+
+def test_each_unanswered_chunk_try_waits_out_its_timeout(chunks, monkeypatch):
+    """A zenoh get that no queryable serves returns at once (a frozen onboard's queryable goes with its lease).
+    Each try still lasts ACK_TIMEOUT_S, so the tries span MAX_TRIES x ACK_TIMEOUT_S and the checks between them
+    see a frozen onboard before the upload gives up (they once burnt out in milliseconds, first under load)."""
+    import time
+
+    import ground_station.runtime.uploader as uploader_module
+    from cable_lift_common.errors import RuntimeFailure
+    from cable_lift_common.wire.zenoh_session import open_session
+    from sitl_helpers import free_port_base
+
+    monkeypatch.setattr(uploader_module, "MAX_TRIES", 4)
+    monkeypatch.setattr(uploader_module, "ACK_TIMEOUT_S", 0.1)
+    session = open_session(listen=[f"tcp/127.0.0.1:{free_port_base()}"])  # nobody answers on it
+    checks: list[float] = []
+    try:
+        up = uploader_module.SetpointUploader(session, chunks[1], 100.0, 1.0,
+                                              between_tries=lambda: checks.append(time.monotonic()))
+        t0 = time.monotonic()
+        with pytest.raises(RuntimeFailure, match="not acknowledged after 4 tries"):
+            up.upload_until(0.5)
+        spent = time.monotonic() - t0
+    finally:
+        session.close()
+    assert len(checks) == 3 and spent >= 4 * 0.1 - 0.01

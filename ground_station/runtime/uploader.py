@@ -10,6 +10,7 @@ stream `setpoint_lead_s` of mission time ahead of the onboard's mission clock (d
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -90,12 +91,15 @@ class SetpointUploader:
                 self.counters.resent += 1
                 if self.between_tries is not None:
                     self.between_tries()
+            asked = time.monotonic()
             replies = self.session.get(topics.SETPOINT_UPLOAD, payload=data, timeout=ACK_TIMEOUT_S)
+            damaged = False
             for reply in replies:
                 if reply.ok is None:
                     continue
                 ack = decode("ChunkAck", reply.ok.payload.to_bytes())
                 if not ack.accepted and ack.retry:
+                    damaged = True
                     break  # damaged in transit: send it again
                 if not ack.accepted:
                     raise ChunkRefused(f"the onboard refused setpoint chunk {index} of {len(self.chunks)}: "
@@ -104,5 +108,8 @@ class SetpointUploader:
                 if self.on_chunk is not None:
                     self.on_chunk(data)
                 return
+            if not damaged:  # unanswered: a get that no queryable serves returns at once, so each try waits out
+                # its timeout, and the tries span MAX_TRIES x ACK_TIMEOUT_S (a frozen onboard is seen within them)
+                time.sleep(max(0.0, asked + ACK_TIMEOUT_S - time.monotonic()))
         raise RuntimeFailure(f"setpoint chunk {index} was not acknowledged after {MAX_TRIES} tries of "
                              f"{ACK_TIMEOUT_S} s: is the onboard process running and connected to zenoh?")
