@@ -201,6 +201,12 @@ def test_attach_with_a_lost_setpoint_chunk_resends_it_and_flies_the_same(traject
     assert not processes_with(f"--port-base {base}")
 
 
+def kill_onboard(base: int) -> None:
+    """SIGKILL the onboard child of the flight on `base`, once it has started."""
+    wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
+    os.kill(int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0]), signal.SIGKILL)
+
+
 def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
     """In real time (the flight takes 14 s): the onboard is killed once a GCS hears every vehicle armed in
     OFFBOARD, so the kill lands in the flight; fly names it and the vehicles' failsafes."""
@@ -209,8 +215,7 @@ def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orp
     try:
         with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
             wait_for(gcs.flying, 60, "every vehicle armed in OFFBOARD")
-            pid = int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0])
-            os.kill(pid, signal.SIGKILL)
+            kill_onboard(base)
             _, err = gs.communicate(timeout=30)
     finally:
         gcs.close()
@@ -229,8 +234,7 @@ def test_an_onboard_killed_before_the_flight_is_reported_at_once(trajectory, tmp
     15 s for reports that could not come)."""
     base = free_port_base()
     with fly_in_background(trajectory, tmp_path / "run", base) as gs:
-        wait_for(lambda: processes_with(f"onboard {QUICK} --port-base {base}"), 60, "the onboard process")
-        os.kill(int(processes_with(f"onboard {QUICK} --port-base {base}")[0].split()[0]), signal.SIGKILL)
+        kill_onboard(base)
         _, err = gs.communicate(timeout=30)
     assert gs.returncode == 5 and "onboard was killed by SIGKILL" in err, err
     assert "no vehicle had started flying" in err.replace("\n", " ") and "failsafe within" not in err, err
