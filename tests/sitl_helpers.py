@@ -21,16 +21,32 @@ from pymavlink import mavutil  # noqa: E402
 from cable_lift_common.wire import mavlink as mav  # noqa: E402
 from cable_lift_common.wire.ports import HIGHEST_OFFSET, PortMap  # noqa: E402
 
+LOWEST_BASE = 10000  # above the well-known and most registered services' ports
+BASE_STEP = 50  # the PortMap offsets never overlap between two bases this far apart
+WORKER_LANES = 8  # pytest-xdist workers gw0..gw7 draw from disjoint bases
+
 
 def free_port_base(vehicles: int = 3) -> int:
-    """A port base whose every UDP and TCP port is free now (random, so parallel tests do not meet)."""
+    """A port base whose every UDP and TCP port is free now: random (parallel suites rarely meet), in this xdist
+    worker's own lane (its parallel tests never meet) and below the kernel's ephemeral range, where a socket
+    bound to port 0 anywhere on the host may take a port between this check and the run's own bind."""
+    top = _ephemeral_low() - HIGHEST_OFFSET - 1
+    lane = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0) % WORKER_LANES
+    bases = range(LOWEST_BASE + lane * BASE_STEP, top, WORKER_LANES * BASE_STEP)
     rng = random.Random()
     for _ in range(200):
-        base = rng.randrange(20000, 65535 - HIGHEST_OFFSET - 1, 50)
-        ports = PortMap(base).all_ports(vehicles)
-        if all(_free(p) for p in ports):
+        base = rng.choice(bases)
+        if all(_free(p) for p in PortMap(base).all_ports(vehicles)):
             return base
-    raise RuntimeError("no free port base found")
+    raise RuntimeError(f"no free port base in {bases}")
+
+
+def _ephemeral_low(path: Path = Path("/proc/sys/net/ipv4/ip_local_port_range")) -> int:
+    """The lowest port the kernel hands to sockets bound to port 0 (Linux's default 32768 where unreadable)."""
+    try:
+        return int(path.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
 
 
 def _free(port: int) -> bool:
