@@ -104,6 +104,22 @@ def test_thrust_off_makes_cable_slack_and_is_reported(system):
     assert dyn.slack_events == 1  # still slack: not a new event
 
 
+
+def test_a_tension_at_the_slack_threshold_counts_as_slack(system):
+    """slack is T_min <= slack_threshold: a threshold set to exactly a step's smallest tension flags that cable, the
+    next float below it does not (the same step from the same state, so the tensions are bit for bit the same)."""
+    f = hover_equilibrium(system).thrusts * np.array([0.9, 1.0, 1.1])
+
+    def step(threshold: float):
+        dyn = CascadedDynamics(system, hover_state(system, np.zeros(3)), 0.001, slack_threshold=threshold)
+        return dyn.step(f, np.zeros((system.n, 3)), steps=3)
+
+    t_min = step(-np.inf).min_tensions
+    assert np.all(t_min > 0.0) and len(set(t_min)) == system.n
+    at = step(t_min[1])
+    assert at.slack.tolist() == [bool(t <= t_min[1]) for t in t_min] and at.slack[1]
+    assert not step(np.nextafter(t_min[1], -np.inf)).slack[1]
+
 def test_thrust_saturates_at_max_thrust(system):
     f_max = np.array([u.max_thrust for u in system.uavs])
     a, b = hover_state(system, np.zeros(3)), hover_state(system, np.zeros(3))

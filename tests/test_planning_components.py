@@ -111,6 +111,20 @@ def test_density_is_the_blocked_fraction_of_each_region() -> None:
     np.testing.assert_allclose(rho, [0.0, 0.5], atol=0.03)
 
 
+def test_density_draws_independent_points_in_every_region() -> None:
+    """Each region gets its own k x samples uniform draws (not one set of offsets shared by every cell): the points
+    handed to `blocked` lie in their cells, and no two cells see the same offsets within them."""
+    regions = Regions(np.zeros(3), np.array([10.0, 4.0, 2.0]), (2, 2, 1))
+    seen: list[np.ndarray] = []
+    regions.estimate_density(lambda p: seen.append(p.copy()) or np.zeros(len(p), bool), 300, np.random.default_rng(2))
+    pts = np.concatenate(seen).reshape(regions.k, 300, 3)
+    offsets = pts - regions.cell_lower[:, None, :]
+    assert np.all(offsets >= 0.0) and np.all(offsets <= regions.cell)
+    for a in range(regions.k):
+        for b in range(a):
+            assert not np.allclose(offsets[a], offsets[b])
+
+
 def test_edge_cost_from_a_node_takes_its_parent_edge_for_the_turn() -> None:
     """tree.edge_cost_from(i, x): eq:total_cost_taes for the edge node i -> x, turning against i's parent edge, and
     no turning term from the root."""
@@ -185,12 +199,14 @@ def test_superquadric_gradient_matches_finite_differences(a: float, b: float) ->
     rng = np.random.default_rng(4)
     checked = 0
     for x in rng.uniform(-6.0, 6.0, size=(200, 3)):
-        c, _ = sq.implicit(x)
+        c, grad_c = sq.implicit(x)
         if c.min() < 0.05:  # the analytic gradient is exact where C is above the floor
             continue
         h = 1e-6
         fd = np.array([(sq.potential(x + h * e) - sq.potential(x - h * e)) / (2 * h) for e in np.eye(3)])
         np.testing.assert_allclose(sq.gradient(x), fd, rtol=1e-5, atol=1e-8)
+        fd_c = np.array([(sq.implicit(x + h * e)[0] - sq.implicit(x - h * e)[0]) / (2 * h) for e in np.eye(3)]).T
+        np.testing.assert_allclose(grad_c, fd_c, rtol=1e-5, atol=1e-7 * np.abs(fd_c).max())  # each box, each axis
         checked += 1
     assert checked > 50
 

@@ -122,6 +122,23 @@ def test_nearest_obstacle_closest_point_is_on_the_surface():
             assert np.isclose(np.linalg.norm(near.closest_point - p), near.signed_distance)
 
 
+
+def test_nearest_obstacle_pushes_an_inside_point_out_through_its_nearest_face():
+    """From inside a box the closest surface point lies on the nearest face, on the point's own side of the centre:
+    for each axis and side, a point 0.1 m within that face of a rotated 2 x 4 x 6 m box."""
+    r = exp_so3(np.array([0.3, -0.5, 0.7]))
+    box = Box(np.array([10.0, 10.0, 10.0]), np.array([2.0, 4.0, 6.0]), r)
+    world = World([0, 0, 0], [20, 20, 20], [box])
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            local = np.zeros(3)
+            local[axis] = side * (box.size[axis] / 2 - 0.1)
+            near = world.nearest_obstacle(box.center + r @ local)
+            expected = local.copy()
+            expected[axis] = side * box.size[axis] / 2
+            assert near.signed_distance == pytest.approx(-0.1)
+            np.testing.assert_allclose(near.closest_point, box.center + r @ expected, atol=1e-12)
+
 @pytest.mark.parametrize("seed", range(5))
 def test_segment_clearance_is_the_minimum_along_the_segment(seed):
     world = random_world(seed)

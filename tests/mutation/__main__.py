@@ -75,6 +75,13 @@ def equivalent_keys(clone: Path) -> dict[tuple[str, str], str]:
     return {(r["module"], r["mutant"]): r["reason"] for r in rows}
 
 
+def stale_entries(clone: Path, targets: list[Target], equivalent: dict[tuple[str, str], str]) -> set[tuple[str, str]]:
+    """Entries of equivalent.toml that match no mutant of the code now (an edit moved or removed their line)."""
+    names = {t.module for t in targets}
+    live = {(t.module, m.description) for t in targets for m in mutants_of(t.module, (clone / t.module).read_text())}
+    return {key for key in equivalent if key[0] in names and key not in live}
+
+
 def sample(clone: Path, target: Target, per_module: int, seed: int, equivalent: dict[tuple[str, str], str],
            shard: tuple[int, int]) -> tuple[list[Mutant], int]:
     """This shard's part of a seeded sample of the module's non-equivalent mutants, and how many it has in all."""
@@ -177,6 +184,8 @@ def main() -> int:
             chosen, totals[target.module] = sample(clones[0], target, args.per_module, args.seed, equivalent,
                                                    (index, count))
             work.extend((target, m) for m in chosen)
+        stale = stale_entries(clones[0], targets, equivalent)
+        equivalent = {key: why for key, why in equivalent.items() if key not in stale}
         console.print(f"{len(work)} mutants of {len(targets)} modules (seed {args.seed}, shard {args.shard}), "
                       f"{args.workers} workers, on the committed HEAD")
         baseline, failing = run_baselines(clones, targets, console)
@@ -208,12 +217,12 @@ def main() -> int:
                 t.start()
             for t in threads:
                 t.join()
-    return report(console, targets, outcomes, totals, equivalent, args)
+    return report(console, targets, outcomes, totals, equivalent, stale, args)
 
 
 def report(console: Console, targets: list[Target], outcomes: list[Outcome], totals: dict[str, int],
-           equivalent: dict[tuple[str, str], str], args: argparse.Namespace) -> int:
-    """Print the score per module and the survivors; write the JSON report."""
+           equivalent: dict[tuple[str, str], str], stale: set[tuple[str, str]], args: argparse.Namespace) -> int:
+    """Print the score per module, the survivors and the stale equivalent entries; write the JSON report."""
     table = Table(title=f"Mutation score (seed {args.seed}, {args.per_module or 'all'} per module, shard {args.shard})")
     for c in ("module", "points", "equivalent", "sampled", "killed", "survived", "score"):
         table.add_column(c, justify="right" if c != "module" else "left")
@@ -229,6 +238,9 @@ def report(console: Console, targets: list[Target], outcomes: list[Outcome], tot
     for o in survivors:
         console.print(f"survived  {o.module}:{o.description}  [{o.operator}]", markup=False, highlight=False,
                       emoji=False)
+    for module, description in sorted(stale):
+        console.print(f"stale in equivalent.toml (no such mutant now): {module}:{description}", markup=False,
+                      highlight=False, emoji=False)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"mutation-seed{args.seed}-{time.strftime('%Y%m%d-%H%M%S')}.json"
