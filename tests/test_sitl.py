@@ -51,8 +51,8 @@ def quick_with_errors(tmp_path_factory) -> Path:
     must start its controller anew when tracking starts (no integral from the hover) to match the in-process
     loop."""
     path = tmp_path_factory.mktemp("mission") / "quick_small_errors.toml"
-    path.write_text(QUICK.read_text() + "\n[simulation]\ninitial_position_error = [0.04, -0.03, 0.02]\n"
-                    "initial_cable_error_deg = 3.0\n")
+    errors = "[simulation]\ninitial_position_error = [0.04, -0.03, 0.02]\ninitial_cable_error_deg = 3.0\n"
+    path.write_text(QUICK.read_text().replace("[simulation]\n", errors))  # into QUICK's own table
     return path
 
 
@@ -208,7 +208,7 @@ def kill_onboard(base: int) -> None:
 
 
 def test_killing_the_onboard_mid_flight_ends_fly_with_a_clear_message_and_no_orphans(trajectory, tmp_path):
-    """In real time (the flight takes 14 s): the onboard is killed once a GCS hears every vehicle armed in
+    """In real time (the flight takes 12 s): the onboard is killed once a GCS hears every vehicle armed in
     OFFBOARD, so the kill lands in the flight; fly names it and the vehicles' failsafes."""
     base = free_port_base()
     gcs = Gcs(PortMap(base).gcs)
@@ -355,15 +355,18 @@ def test_offboard_rules_failsafe_and_gcs_commands_on_a_realtime_bridge(tmp_path)
 
 
 def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(trajectory, tmp_path):
-    """Ctrl-C 2 s after the onboard starts: in real time (the flight takes 14 s), so the signal always lands in the
-    flight; a lockstep flight can be over by then and exit 0."""
+    """Ctrl-C once a GCS hears every vehicle armed in OFFBOARD: in real time (the flight takes 12 s), so the signal
+    lands in the flight, after the onboard's status has been recorded (a fixed 2 s after the onboard's first line
+    was sometimes before its first status on a loaded machine); a lockstep flight can be over by then."""
     base = free_port_base()
-    with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
-        wait_for(lambda: (tmp_path / "run" / "onboard.log").exists()
-                 and (tmp_path / "run" / "onboard.log").read_text().strip(), 60, "the onboard to start")
-        time.sleep(2.0)
-        gs.send_signal(signal.SIGINT)
-        _, err = gs.communicate(timeout=30)
+    gcs = Gcs(PortMap(base).gcs)
+    try:
+        with fly_in_background(trajectory, tmp_path / "run", base, "--realtime") as gs:
+            wait_for(gcs.flying, 60, "every vehicle armed in OFFBOARD")
+            gs.send_signal(signal.SIGINT)
+            _, err = gs.communicate(timeout=30)
+    finally:
+        gcs.close()
     assert gs.returncode == 130 and "interrupted" in err and "Traceback" not in err
     log = read_messages(tmp_path / "run" / "flight.mcap")
     topics = {m.topic for m in log}
