@@ -11,7 +11,10 @@ wins. Caches live in `.numba_cache/` at the repository root (git-ignored), else 
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
+import importlib.util
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -49,6 +52,38 @@ def _configure_cache() -> None:
 
 
 _configure_cache()
+
+BLAS_MODULE = "scipy.linalg.cython_blas"
+
+
+def _load_blas_alone() -> None:
+    """Load scipy's cython_blas extension by itself, before numba needs it.
+
+    numba's first compile or cache load in a process checks for BLAS with `import scipy.linalg.cython_blas`,
+    which runs all of scipy.linalg's package init first: about 0.3 s of every process start, for an extension
+    that needs none of it (docs/design.md, "Start and end of a process"). Loaded here from its file, it is
+    already in sys.modules when numba asks, and numba takes BLAS from the same module as before. Anything
+    unexpected (no scipy, another layout) leaves numba's import to happen as it always did.
+    """
+    if BLAS_MODULE in sys.modules:
+        return
+    scipy_spec = importlib.util.find_spec("scipy")
+    if scipy_spec is None or not scipy_spec.submodule_search_locations:
+        return
+    folder = os.path.join(list(scipy_spec.submodule_search_locations)[0], "linalg")
+    loader = (importlib.machinery.ExtensionFileLoader, importlib.machinery.EXTENSION_SUFFIXES)
+    spec = importlib.machinery.FileFinder(folder, loader).find_spec(BLAS_MODULE)
+    if spec is None:
+        return
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[BLAS_MODULE] = module
+    try:
+        spec.loader.exec_module(module)
+    except Exception:  # noqa: BLE001 - any failure: numba imports it the usual way
+        del sys.modules[BLAS_MODULE]
+
+
+_load_blas_alone()
 
 
 def njit_no_arrays(fn):  # noqa: ANN001, ANN201 - a decorator

@@ -88,6 +88,30 @@ def test_the_tick_kernels_loaded_at_a_process_start_are_all_a_flight_calls() -> 
     assert out.stdout.strip().splitlines()[-1] == "[]", out.stdout[-2000:]
 
 
+BLAS_AFTER_A_MISSION = """
+import sys
+import numpy as np
+from numba import njit
+from cable_lift_common.mission import load_mission
+load_mission(sys.argv[1])  # its check loads a compiled kernel: numba's target, BLAS check included, is set up
+print("scipy.linalg" in sys.modules)
+product = njit(lambda a, b: a @ b)  # numba's matrix product calls BLAS through cython_blas
+a = np.arange(9.0).reshape(3, 3)
+print(bool(np.array_equal(product(a, a.T), a @ a.T)))
+from scipy.linalg import cython_blas, inv
+print(cython_blas is sys.modules["scipy.linalg.cython_blas"], bool(np.allclose(inv(a + np.eye(3)) @ (a + np.eye(3)),
+                                                                                  np.eye(3))))
+"""
+
+
+def test_numbas_blas_check_does_not_import_all_of_scipy_linalg() -> None:
+    """compiled.py loads scipy's cython_blas by itself, so a process whose first kernel loads does not import
+    scipy.linalg (0.3 s of every process start); BLAS still works in a kernel, and scipy.linalg imported later
+    works and holds the same cython_blas."""
+    out = subprocess.run([sys.executable, "-c", BLAS_AFTER_A_MISSION, str(MISSIONS / "quick_small.toml")],
+                         capture_output=True, text=True, check=True, cwd=REPO, timeout=120)
+    assert out.stdout.split() == ["False", "True", "True", "True"], out.stdout + out.stderr
+
 def _compiled_functions() -> list[tuple[str, object]]:
     """(module.name, dispatcher) of every compiled function defined in the packages that use njit."""
     import importlib
