@@ -120,6 +120,17 @@ def test_a_tension_at_the_slack_threshold_counts_as_slack(system):
     assert at.slack.tolist() == [bool(t <= t_min[1]) for t in t_min] and at.slack[1]
     assert not step(np.nextafter(t_min[1], -np.inf)).slack[1]
 
+
+def test_a_ticks_largest_tension_is_taken_over_every_physics_step(system):
+    """max_tensions is the largest tension at any physics step of the tick, not only at its end: with UAV 1's
+    thrust halved its cable's tension falls through the tick (7.4615 to 7.4612 N), so its largest is the first
+    step's, to the bit."""
+    dyn = CascadedDynamics(system, hover_state(system, np.zeros(3)), 0.001)
+    f = hover_equilibrium(system).thrusts * np.array([0.5, 1.0, 1.0])
+    first = dyn.tensions(f, np.zeros((system.n, 3)))
+    rep = dyn.step(f, np.zeros((system.n, 3)), steps=5)
+    assert rep.max_tensions[0] == first[0] and rep.tensions[0] < first[0] - 1e-4
+
 def test_thrust_saturates_at_max_thrust(system):
     f_max = np.array([u.max_thrust for u in system.uavs])
     a, b = hover_state(system, np.zeros(3)), hover_state(system, np.zeros(3))

@@ -218,6 +218,13 @@ def test_the_reference_size_limit_is_inclusive(tmp_path):
     assert refused(mission(tmp_path, "over_the_limit", rate, LONG.format(goal=199.01))).key == "smoother.output_rate_hz"
 
 
+def test_the_flight_size_limits_count_the_smoothers_time_scale(tmp_path):
+    """smoother.time_scale stretches every duration, so it stretches the lower bound the size checks use: the
+    reference exactly at its limit at time_scale 1 (above) is over it at 1.001."""
+    slower = "[smoother]\noutput_rate_hz = 10000\ntime_scale = 1.001\n"
+    assert refused(mission(tmp_path, "slower", slower, LONG.format(goal=199.0))).key == "smoother.output_rate_hz"
+
+
 @pytest.mark.parametrize("name,extra,key,words", CEILINGS, ids=[c[0] for c in CEILINGS])
 def test_sizes_have_a_ceiling(tmp_path, capsys, name, extra, key, words):
     path = mission(tmp_path, name, extra)

@@ -125,6 +125,23 @@ def test_density_draws_independent_points_in_every_region() -> None:
             assert not np.allclose(offsets[a], offsets[b])
 
 
+def test_reserve_grows_the_tree_to_at_least_the_room_asked_for() -> None:
+    """Tree.reserve doubles its capacity, or grows to size + room when that is more, keeping the nodes it holds
+    and growing the node grid alike."""
+    from ground_station.planning.tree import Tree
+
+    model = CostModel(w_l=1.0, w_a=1.0, d_ref=2.3, v_ref=1.0, dt=0.01)
+    tree = Tree(np.array([1.0, 2.0, 3.0]), 0.5, 0.5, model, np.zeros(3), np.full(3, 10.0), 1.0, capacity=4)
+    capacity = lambda: len(tree.arrays.radius)  # noqa: E731
+    tree.reserve(3)  # 1 + 3 fits in 4
+    assert capacity() == 4
+    tree.reserve(4)
+    assert capacity() == 8  # doubled
+    tree.reserve(20)
+    assert capacity() == 21  # 1 + 20 is more than doubling
+    assert tree.size == 1 and np.array_equal(tree.pos[0], [1.0, 2.0, 3.0])
+    assert len(tree.grid.next) == capacity()  # the grid links every node slot
+
 def test_edge_cost_from_a_node_takes_its_parent_edge_for_the_turn() -> None:
     """tree.edge_cost_from(i, x): eq:total_cost_taes for the edge node i -> x, turning against i's parent edge, and
     no turning term from the root."""
@@ -248,6 +265,8 @@ def test_path_metrics() -> None:
     assert turning_angle_sum(pts[:2]) == 0.0 and path_length(pts[:2]) == pytest.approx(1.0)
     bent = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1 - 0.5**0.5, 1 + 0.5**0.5, 0]])  # turns of 90 and 45 deg
     assert turning_angle_sum(bent) == pytest.approx(0.75 * math.pi)  # each turn between its own two segments
+    straight = np.array([[0.0, 0, 0], [0.1, 0.3, 0.9], [0.2, 0.6, 1.8]])  # its unit segments' dot is 1 + 2e-16
+    assert turning_angle_sum(straight) == 0.0  # clipped to 1, not arccos's nan
 
 
 def test_superquadric_axis_aligned_shortcut_matches_the_general_frames() -> None:

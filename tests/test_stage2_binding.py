@@ -10,6 +10,7 @@ much (verified).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Callable
 
 import numpy as np
@@ -176,10 +177,14 @@ def test_an_inaccurate_clarabel_answer_is_taken_as_it_says(mission: Mission, mon
         assert kwargs.get("solver") == cp.CLARABEL, "retried with another solver"
         value = solve(problem, *args, **kwargs)
         problem._status = status
+        warnings.warn("Solution may be inaccurate.", UserWarning)  # as cvxpy warns on such a status
         return value
 
     monkeypatch.setattr(cp.Problem, "solve", inaccurate)
-    sol = solve_socp(inp, mission.spec.smoother)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sol = solve_socp(inp, mission.spec.smoother)
+    assert not [w for w in caught if issubclass(w.category, UserWarning)]  # the status says it, not a warning
     assert (sol.solver, sol.status, sol.note) == (cp.CLARABEL, status, "")
     assert (sol.poly is not None) is solved and (sol.forces is not None) is solved
     assert _relax_hint(set(), status).startswith("no trajectory fits") is not solved

@@ -63,6 +63,10 @@ def test_refuses_other_files(tmp_path) -> None:
         Trajectory.load(bad)
     with pytest.raises(ValueError, match="lacks"):
         Trajectory(_trajectory().poly, {"t": np.zeros(2)}, {})
+    single = tmp_path / "single.npy"  # np.load gives an array, not an archive
+    np.save(single, np.zeros(3))
+    with pytest.raises(ValueError, match="a single array, not a cable-lift-trajectory archive"):
+        Trajectory.load(single)
 
 
 def test_reader_does_not_import_ground_station() -> None:
@@ -89,7 +93,7 @@ def test_a_one_segment_trajectory_round_trips(tmp_path) -> None:
                "acceleration": poly.evaluate(t, 2), "jerk": poly.evaluate(t, 3), "snap": poly.evaluate(t, 4),
                "rotation": np.tile(np.eye(3), (len(t), 1, 1)), "angular_velocity": np.zeros((len(t), 3)),
                "angular_acceleration": np.zeros((len(t), 3)), "cable_forces": np.full((len(t), 3, 3), 16.0)}
-    back = Trajectory.load(Trajectory(poly, samples, {"mission": "hop"}).save(tmp_path / "hop.npz"))
+    back = Trajectory.load(Trajectory(poly, samples, {"mission": "hop"}).save(str(tmp_path / "hop.npz")))  # a str
     np.testing.assert_array_equal(back.poly.coefficients, poly.coefficients)
     np.testing.assert_allclose(back.sample(1.3).position, poly.evaluate(1.3)[0], rtol=1e-12)
 
@@ -153,13 +157,16 @@ def test_sampling_past_the_last_stored_sample_holds_it() -> None:
 
 
 def test_polynomial_arrays_that_do_not_form_one_trajectory_are_refused() -> None:
-    """Coefficients must be (S, n+1, 3) with durations (S,), every duration positive (zero included)."""
+    """Coefficients must be (S, n+1, 3) with n >= 1 and durations (S,), every duration positive (zero included); a
+    straight line per segment (n = 1) is the least that forms one."""
     good = _trajectory()
     c, d = good.poly.coefficients, good.poly.durations
     for coefficients, durations, words in ((c[..., :2], d, "do not form"), (c, d[:-1], "do not form"),
+                                           (c[:, :1], d, "do not form"),
                                            (c, np.array([1.5, 0.0, 0.5]), "durations positive")):
         with pytest.raises(ValueError, match=words):
             Trajectory(PiecewisePolynomial(coefficients, durations), good.samples, {})
+    assert Trajectory(PiecewisePolynomial(c[:, :2], d), good.samples, {}).header["degree"] == 1
 
 
 def test_a_file_with_one_sample_gives_that_sample_everywhere() -> None:

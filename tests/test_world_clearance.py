@@ -139,6 +139,15 @@ def test_nearest_obstacle_pushes_an_inside_point_out_through_its_nearest_face():
             assert near.signed_distance == pytest.approx(-0.1)
             np.testing.assert_allclose(near.closest_point, box.center + r @ expected, atol=1e-12)
 
+
+def test_a_segment_through_the_only_box_of_a_world_goes_inside_it():
+    """One box is a world with obstacles: a segment through its centre reaches minus its half size, not the walls'
+    clearance of its ends (a world without boxes takes that shortcut)."""
+    box = Box(np.array([10.0, 10.0, 10.0]), np.array([2.0, 4.0, 6.0]), np.eye(3))
+    world = World([0, 0, 0], [20, 20, 20], [box])
+    a, b = np.array([5.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0])
+    assert world.segment_clearance(a, b) == pytest.approx(-1.0, abs=1e-9)  # the centre: 1 m inside the x faces
+
 @pytest.mark.parametrize("seed", range(5))
 def test_segment_clearance_is_the_minimum_along_the_segment(seed):
     world = random_world(seed)
