@@ -87,10 +87,10 @@ def read_run(path: str | Path, topics: list[str] | None = None) -> RunRecord:
 
 
 def flight_log_from_mcap(path: str | Path, duration_s: float | None, rate_hz: float,
-                         wall_time_s: float = 0.0) -> FlightLog:
-    """The tracked window (mission time 0 .. duration_s; None: up to the last tick logged) of a run's MCAP as a
-    FlightLog."""
-    return flight_log(read_run(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]), duration_s, rate_hz, wall_time_s, path)
+                         wall_time_s: float = 0.0, until_t: float | None = None) -> FlightLog:
+    """The tracked window (see flight_log) of a run's MCAP as a FlightLog."""
+    return flight_log(read_run(path, topics=[TRUTH_TOPIC, CONTROL_TOPIC]), duration_s, rate_hz, wall_time_s, path,
+                      until_t)
 
 
 def tracking_release(run: RunRecord, rate_hz: float, path: str | Path = "") -> int:
@@ -103,13 +103,18 @@ def tracking_release(run: RunRecord, rate_hz: float, path: str | Path = "") -> i
 
 
 def flight_log(run: RunRecord, duration_s: float | None, rate_hz: float, wall_time_s: float = 0.0,
-               path: str | Path = "") -> FlightLog:
-    """The tracked window (mission time 0 .. duration_s; None: up to the last tick with truth and control, as
-    for a flight a failsafe ended) of a read run as a FlightLog."""
+               path: str | Path = "", until_t: float | None = None) -> FlightLog:
+    """The tracked window of a read run as a FlightLog: mission time 0 .. duration_s; with duration_s None (a flight
+    a failsafe ended or a lost link paused), up to simulated time until_t (where its ground station saw it end), or
+    without it up to the last tick with truth and control. Every tick of the window must be in the log."""
     truth, control = run.truth, run.control
     release = tracking_release(run, rate_hz, path)
-    ticks = int(round(duration_s * rate_hz)) if duration_s is not None else \
-        max(k for k in truth if k in control) - release
+    if duration_s is not None:
+        ticks = int(round(duration_s * rate_hz))
+    elif until_t is not None:
+        ticks = int(round(until_t * rate_hz)) - release
+    else:
+        ticks = max(k for k in truth if k in control) - release
     window = range(release, release + ticks + 1)
     missing = [k for k in window if k not in truth or k not in control]
     if missing:

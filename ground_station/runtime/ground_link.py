@@ -85,9 +85,13 @@ class GroundLink:
                             f"commands) until t = {fault.end_s:g} s ([[faults.ground_link]] {i})")
                 return
 
+    def cut_open(self) -> bool:
+        """A window is being played: the session is closed."""
+        return self._cut is not None
+
     def restore(self) -> bool:
         """Open again if a window is still being played (for the commands that end the run): whether it was."""
-        if self._cut is None:
+        if not self.cut_open():
             return False
         self.cuts.append((self._cut[1], None))
         self._cut = None

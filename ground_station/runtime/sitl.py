@@ -65,6 +65,7 @@ TLS_DIR = "zenoh_tls"  # the run's zenoh certificates, in the run directory
 REAP_WAIT_S = 0.5  # wall: how long a child whose token went may take to show its exit code
 FROZEN_S = 1.0  # wall a child of ours may stay stopped (SIGSTOP) before it counts as lost: the zenoh lease
 FAILSAFE_END_S = 30.0  # simulated: a failsafe hold that has not landed after this long ends the run
+LOG_CATCH_UP_S = 5.0  # wall: how long the end of a flight may take to reach the log before the link reopens
 
 
 @dataclass
@@ -166,6 +167,7 @@ class SitlFlight:
         self.link: GroundLink | None = None
         self.tls_dir: Path | None = None  # the certificates the run's processes use
         self._tracked_s = 0.0  # simulated time from TRACK to the end (the flight plus any pause)
+        self._end_t = 0.0  # simulated time of the status that ended the flight (done, landed or the failsafe's end)
 
     # ------------------------------------------------------------------ zenoh
     def _subscribe(self, session: zenoh.Session) -> list:
@@ -360,6 +362,8 @@ class SitlFlight:
             with self.console.status(f"starting sim-bridge and onboard (zenoh {escape(self.endpoint)})"):
                 self._wait_alive()
             wall, uploader = self._run(recorder)
+            if self.link.cut_open():
+                self._let_the_log_catch_up()
             if self.link.restore() and not self.link.wait_ready(STOP_TIMEOUT_S):
                 raise RuntimeFailure(f"the children did not connect to the reopened zenoh link {self.endpoint} "
                                      f"within {STOP_TIMEOUT_S:.0f} s")
@@ -377,8 +381,8 @@ class SitlFlight:
             if recorder is None:
                 return SitlResult(None, self._runtime(uploader, wall), None, self.flight_s, wall, self.failsafe)
             recorder.close()
-            whole = self.failsafe or self.link.cuts  # the mission clock stopped or paused: every tick logged
-            log = flight_log_from_mcap(mcap, None if whole else self.flight_s, self.rate, wall)
+            whole = self.failsafe or self.link.cuts  # the mission clock stopped or paused: up to the flight's end
+            log = flight_log_from_mcap(mcap, None if whole else self.flight_s, self.rate, wall, until_t=self._end_t)
             return SitlResult(log, self._runtime(uploader, wall), mcap, float(log.t[-1]), wall, self.failsafe)
         finally:
             self.children.stop_all()
@@ -458,6 +462,7 @@ class SitlFlight:
                         break
                 time.sleep(0.02)
         self._tracked_s = st.t - track_t0 if track_t0 is not None else 0.0
+        self._end_t = st.t
         return (done_wall - track_wall0) if track_wall0 is not None else 0.0, uploader
 
     def _keep_ahead(self, uploader: SetpointUploader, tau: float) -> None:
@@ -470,6 +475,22 @@ class SitlFlight:
             ok, reason = self._command(topics.ONBOARD_COMMAND, "failsafe", reason=str(exc))
             if not ok:
                 raise RuntimeFailure(f"{exc}; the onboard refused the failsafe: {reason}") from None
+
+    def _let_the_log_catch_up(self) -> None:
+        """Before a cut link reopens at the end of the flight: wait (at most LOG_CATCH_UP_S) until the onboard's status
+        is a batch of ticks past the end, so the truth and control batches holding the end have reached the log.
+        Under a heavy load some seconds of log data were lost while the children reconnected (a failsafe flight
+        under the cold full suite lost 12 s of simulated time right after it landed); the flight's window must not
+        depend on them."""
+        past = self._end_t + (topics.BATCH_TICKS + 1) / self.rate
+        deadline = time.monotonic() + LOG_CATCH_UP_S
+        while time.monotonic() < deadline:
+            self._check_failures()
+            with self.watch.lock:
+                st = self.watch.status
+            if st is not None and st.t >= past:
+                return
+            time.sleep(0.02)
 
     def _failsafe_over(self, st: Any) -> bool:
         """A failsafe flight has ended: landed, or still holding FAILSAFE_END_S after the failsafe was seen."""
