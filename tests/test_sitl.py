@@ -128,7 +128,9 @@ def test_lockstep_flight_equals_in_process_is_deterministic_and_visible_to_a_gcs
     sitl = report["tracking"]
     assert abs(sitl["pos_rms_m"] - ref["pos_rms_m"]) < 1e-6  # float32 on the wire: about 1e-8 m apart
     assert (sitl["slack_events"], sitl["collision_free"]) == (ref["slack_events"], ref["collision_free"])
-    assert report["runtime"]["lockstep_resends"] == 0
+    ticks_flown = report["sim_time_s"] * load_mission(QUICK).spec.controller.rate_hz
+    assert report["runtime"]["lockstep_resends"] * 100 < ticks_flown  # under 1 %: a resend comes only from a tick
+    # answered later than lockstep_resend_s of wall time, which a loaded machine makes now and then
     assert report["files"]["plots"] == [] and not list((tmp_path / "a").glob("*.png"))  # --no-plots
 
     offboard = mav.px4_custom_mode(mav.MODE_OFFBOARD)
