@@ -291,6 +291,13 @@ def test_start_equal_to_goal_is_refused(tmp_path):
     assert err.key == "goal" and "is the start" in err.rule and err.line == 3
 
 
+def test_a_goal_within_a_millimetre_of_the_start_is_refused_and_beyond_it_loads(tmp_path):
+    """MIN_GOAL_DISTANCE is the 1 mm the message names: 0.9 mm away is the start, 1.1 mm is a mission."""
+    near = refused(mission(tmp_path, "near", base=BASE.replace("[17.0, 17.0, 5.0]", "[3.0009, 3.0, 5.0]")))
+    assert near.key == "goal" and "closer than 0.001 m" in near.rule
+    assert load_mission(mission(tmp_path, "far", base=BASE.replace("[17.0, 17.0, 5.0]", "[3.0011, 3.0, 5.0]")))
+
+
 def test_shipped_rates_and_cables_still_load():
     for path in sorted(MISSIONS.glob("*.toml")):
         load_mission(path)

@@ -89,7 +89,7 @@ def test_uniform_and_region_samples_stay_in_their_boxes_off_the_origin() -> None
 
 def test_mixture_uniform_and_goal_samples_do_not_update() -> None:
     regions = Regions(np.zeros(3), np.ones(3), (1, 1, 1))
-    goal = np.array([0.5, 0.5, 0.5])
+    goal = np.array([0.2, 0.5, 0.7])  # distinct coordinates: the goal sample copies each to its own axis
     all_goal = ActiveSampler(regions, goal, epsilon_u=0.0, p_goal=1.0, kappa_p=1.0, stream=new_stream(1))
     s = all_goal.sample()
     assert s.region is None and np.array_equal(s.point, goal)

@@ -59,6 +59,7 @@ def test_paper_mission_verified(paper_mission, paper_result) -> None:
                             "max_speed_mps", "max_accel_mps2", "min_tension_n", "max_tension_n", "max_tilt_deg",
                             "min_clearance_m"]
     assert s["status"] == cp.OPTIMAL and s["verified"] and s["solver"] == cp.CLARABEL
+    assert s["solve_time_s"] > 0.0 and s["compile_time_s"] > 0.0  # Clarabel's own solve time, reported
     assert res.check.ok and s["min_clearance_m"] >= paper_mission.limits.clearance_margin
     np.testing.assert_allclose(res.poly.evaluate(res.poly.knots), res.knots, atol=1e-8)  # knots hit
     np.testing.assert_allclose(res.knots[[0, -1]], [paper_mission.start, paper_mission.goal], atol=1e-9)

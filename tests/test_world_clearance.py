@@ -315,3 +315,5 @@ def test_occupied_volume_fraction_of_a_known_world():
     world = World([0, 0, 0], [10, 10, 10], [Box(np.array([2.5, 2.5, 2.5]), np.array([5.0, 5.0, 5.0]))])
     frac = world.occupied_volume_fraction(samples=40_000, seed=3)
     assert abs(frac - 0.125) < 4 * np.sqrt(0.125 * 0.875 / 40_000)
+    full = World([0, 0, 0], [10, 10, 10], [Box(np.array([5.0, 5.0, 5.0]), np.array([12.0, 12.0, 12.0]))])
+    assert [full.occupied_volume_fraction(samples=n) for n in (1, 3, 20_001)] == [1.0, 1.0, 1.0]  # every sample
