@@ -112,6 +112,7 @@ def test_numbas_blas_check_does_not_import_all_of_scipy_linalg() -> None:
                          capture_output=True, text=True, check=True, cwd=REPO, timeout=120)
     assert out.stdout.split() == ["False", "True", "True", "True"], out.stdout + out.stderr
 
+
 def _compiled_functions() -> list[tuple[str, object]]:
     """(module.name, dispatcher) of every compiled function defined in the packages that use njit."""
     import importlib

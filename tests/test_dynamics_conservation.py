@@ -104,7 +104,6 @@ def test_thrust_off_makes_cable_slack_and_is_reported(system):
     assert dyn.slack_events == 1  # still slack: not a new event
 
 
-
 def test_a_tension_at_the_slack_threshold_counts_as_slack(system):
     """slack is T_min <= slack_threshold: a threshold set to exactly a step's smallest tension flags that cable, the
     next float below it does not (the same step from the same state, so the tensions are bit for bit the same)."""
@@ -130,6 +129,7 @@ def test_a_ticks_largest_tension_is_taken_over_every_physics_step(system):
     first = dyn.tensions(f, np.zeros((system.n, 3)))
     rep = dyn.step(f, np.zeros((system.n, 3)), steps=5)
     assert rep.max_tensions[0] == first[0] and rep.tensions[0] < first[0] - 1e-4
+
 
 def test_thrust_saturates_at_max_thrust(system):
     f_max = np.array([u.max_thrust for u in system.uavs])

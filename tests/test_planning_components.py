@@ -142,6 +142,7 @@ def test_reserve_grows_the_tree_to_at_least_the_room_asked_for() -> None:
     assert tree.size == 1 and np.array_equal(tree.pos[0], [1.0, 2.0, 3.0])
     assert len(tree.grid.next) == capacity()  # the grid links every node slot
 
+
 def test_edge_cost_from_a_node_takes_its_parent_edge_for_the_turn() -> None:
     """tree.edge_cost_from(i, x): eq:total_cost_taes for the edge node i -> x, turning against i's parent edge, and
     no turning term from the root."""

@@ -135,7 +135,6 @@ def test_a_log_cut_short_is_reviewed_as_far_as_it_goes_with_a_warning(flight, tm
     assert (tmp_path / "figures" / "payload_position.png").is_file()
 
 
-
 def test_a_flights_window_ends_where_its_ground_station_saw_it_end(flight):
     """flight_log without a duration (a failsafe or a paused flight) ends at until_t: ticks lost from the log after
     it (the hold until the stop command) do not matter; ticks lost inside it are refused; without until_t the
@@ -155,6 +154,7 @@ def test_a_flights_window_ends_where_its_ground_station_saw_it_end(flight):
         flight_log(run, None, rate)  # up to the last tick logged: the gap is inside
     with pytest.raises(FlightLogError, match="lack truth or control"):
         flight_log(run, None, rate, until_t=(end + 30) / rate)
+
 
 def test_a_recorder_killed_with_sigkill_loses_at_most_its_open_chunk(tmp_path):
     out = tmp_path / "killed.mcap"

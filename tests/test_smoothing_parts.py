@@ -412,7 +412,6 @@ def test_stop_and_go_durations_put_the_peak_speed_exactly_at_v_max(quick_mission
     np.testing.assert_allclose(lengths * np.abs(rate).max() / durations, v_max, rtol=1e-9)
 
 
-
 def test_stop_and_go_durations_put_the_peak_acceleration_at_a_max(quick_mission) -> None:
     """A chord whose acceleration bound binds (v_max large) is flown with its peak acceleration a_max: the time
     grows with the square root of the length, T = sqrt(g2 L / a_max). The peak lies between the 201 grid points
@@ -427,6 +426,7 @@ def test_stop_and_go_durations_put_the_peak_acceleration_at_a_max(quick_mission)
     durations = stop_and_go_durations(lengths, 100.0, a_max, degree, r)
     curve = derivative_rows(np.linspace(0.0, 1.0, 100_001), degree, 2) @ hermite_columns(degree, r)[1][:, 0]
     np.testing.assert_allclose(lengths * np.abs(curve).max() / durations**2, a_max, rtol=1e-4)
+
 
 def test_project_to_tilt_cone_treats_every_leading_axis_alike() -> None:
     """Forces of shape (N, n_C, 3) project as each (n_C, 3) row alone does: the cone acts on the last axis."""

@@ -122,7 +122,6 @@ def test_nearest_obstacle_closest_point_is_on_the_surface():
             assert np.isclose(np.linalg.norm(near.closest_point - p), near.signed_distance)
 
 
-
 def test_nearest_obstacle_pushes_an_inside_point_out_through_its_nearest_face():
     """From inside a box the closest surface point lies on the nearest face, on the point's own side of the centre:
     for each axis and side, a point 0.1 m within that face of a rotated 2 x 4 x 6 m box."""
@@ -147,6 +146,7 @@ def test_a_segment_through_the_only_box_of_a_world_goes_inside_it():
     world = World([0, 0, 0], [20, 20, 20], [box])
     a, b = np.array([5.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0])
     assert world.segment_clearance(a, b) == pytest.approx(-1.0, abs=1e-9)  # the centre: 1 m inside the x faces
+
 
 @pytest.mark.parametrize("seed", range(5))
 def test_segment_clearance_is_the_minimum_along_the_segment(seed):

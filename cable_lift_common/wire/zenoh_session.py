@@ -20,6 +20,8 @@ from .topics import Topic
 from .zenoh_security import TlsIdentity, access_control
 
 RETRY_MS = {"period_init_ms": 100, "period_max_ms": 200, "period_increase_factor": 2}  # a lost link is back within 0.2 s
+LEASE_MS = 1000  # what a session announces: its peers drop it after this long without a word from it
+LOG_LEASE_MS = 10_000  # the ground station's log session: nothing needs its loss seen fast (docs/design.md)
 
 
 @dataclass(frozen=True)
@@ -44,15 +46,15 @@ PLAIN = ZenohAccess()
 
 
 def session_config(*, listen: list[str] | None = None, connect: list[str] | None = None,
-                   access: ZenohAccess = PLAIN, router: bool = False) -> zenoh.Config:
+                   access: ZenohAccess = PLAIN, router: bool = False, lease_ms: int = LEASE_MS) -> zenoh.Config:
     """The JSON5 configuration of docs/design.md ("Runtime", "Security"), as a zenoh.Config; `router`: the
-    router's own session (it routes between its clients)."""
+    router's own session (it routes between its clients); `lease_ms`: the lease it announces."""
     mode = "router" if router else "peer"
     if access.router is not None and not router:
         mode, listen, connect = "client", [], [access.router]
     listen, connect = listen or [], connect or []
     access.check(listen + connect)
-    link: dict = {"tx": {"lease": 1000, "keep_alive": 4}}
+    link: dict = {"tx": {"lease": lease_ms, "keep_alive": 4}}
     cfg = {
         "mode": mode,
         "listen": {"endpoints": listen},
@@ -68,9 +70,9 @@ def session_config(*, listen: list[str] | None = None, connect: list[str] | None
 
 
 def open_session(*, listen: list[str] | None = None, connect: list[str] | None = None,
-                 access: ZenohAccess = PLAIN, router: bool = False) -> zenoh.Session:
+                 access: ZenohAccess = PLAIN, router: bool = False, lease_ms: int = LEASE_MS) -> zenoh.Session:
     """A session, or a UserError naming the endpoint when it cannot listen (port taken, bad syntax)."""
-    config = session_config(listen=listen, connect=connect, access=access, router=router)
+    config = session_config(listen=listen, connect=connect, access=access, router=router, lease_ms=lease_ms)
     try:
         return zenoh.open(config)
     except zenoh.ZError as exc:

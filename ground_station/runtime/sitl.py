@@ -43,7 +43,7 @@ from cable_lift_common.wire.mavlink_signing import KEY_FILE, create_key_file
 from cable_lift_common.wire.messages import decode, encode
 from cable_lift_common.wire.ports import log_endpoint, run_ports
 from cable_lift_common.wire.zenoh_security import TlsIdentity, create_pki
-from cable_lift_common.wire.zenoh_session import ZenohAccess, open_session
+from cable_lift_common.wire.zenoh_session import LOG_LEASE_MS, ZenohAccess, open_session
 
 from .children import Child, Children, process_state
 from .chunk_faults import corrupt_chunk
@@ -350,7 +350,7 @@ class SitlFlight:
         mcap.unlink(missing_ok=True)
         sys.setswitchinterval(SWITCH_INTERVAL_S)
         access = self._zenoh_access()
-        session = open_session(listen=[log_endpoint(self.endpoint)], access=access)
+        session = open_session(listen=[log_endpoint(self.endpoint)], access=access, lease_ms=LOG_LEASE_MS)
         recorder = None
         try:
             self.link = GroundLink(self.endpoint, session, PROCESSES, access)
