@@ -75,19 +75,17 @@ def equivalent_keys(clone: Path) -> dict[tuple[str, str], str]:
     return {(r["module"], r["mutant"]): r["reason"] for r in rows}
 
 
-def stale_entries(clone: Path, targets: list[Target], equivalent: dict[tuple[str, str], str]) -> set[tuple[str, str]]:
+def stale_entries(mutants: dict[str, list[Mutant]], equivalent: dict[tuple[str, str], str]) -> set[tuple[str, str]]:
     """Entries of equivalent.toml that match no mutant of the code now (an edit moved or removed their line)."""
-    names = {t.module for t in targets}
-    live = {(t.module, m.description) for t in targets for m in mutants_of(t.module, (clone / t.module).read_text())}
-    return {key for key in equivalent if key[0] in names and key not in live}
+    live = {(module, m.description) for module, points in mutants.items() for m in points}
+    return {key for key in equivalent if key[0] in mutants and key not in live}
 
 
-def sample(clone: Path, target: Target, per_module: int, seed: int, equivalent: dict[tuple[str, str], str],
+def sample(module: str, mutants: list[Mutant], per_module: int, seed: int, equivalent: dict[tuple[str, str], str],
            shard: tuple[int, int]) -> tuple[list[Mutant], int]:
     """This shard's part of a seeded sample of the module's non-equivalent mutants, and how many it has in all."""
-    source = (clone / target.module).read_text()
-    points = [m for m in mutants_of(target.module, source) if (target.module, m.description) not in equivalent]
-    rng = random.Random(f"{seed}:{target.module}")
+    points = [m for m in mutants if (module, m.description) not in equivalent]
+    rng = random.Random(f"{seed}:{module}")
     chosen = sorted(rng.sample(points, min(per_module, len(points))), key=lambda m: m.start) if per_module else points
     index, count = shard
     return [m for k, m in enumerate(chosen) if k % count == index], len(points)
@@ -178,13 +176,14 @@ def main() -> int:
         clones = [make_clone(Path(tmp), f"w{k}") for k in range(args.workers)]
         equivalent = equivalent_keys(clones[0])
         targets = load_targets(clones[0], args.modules)
+        mutants = {t.module: mutants_of(t.module, (clones[0] / t.module).read_text()) for t in targets}
         work: list[tuple[Target, Mutant]] = []
         totals: dict[str, int] = {}
         for target in targets:
-            chosen, totals[target.module] = sample(clones[0], target, args.per_module, args.seed, equivalent,
-                                                   (index, count))
+            chosen, totals[target.module] = sample(target.module, mutants[target.module], args.per_module, args.seed,
+                                                   equivalent, (index, count))
             work.extend((target, m) for m in chosen)
-        stale = stale_entries(clones[0], targets, equivalent)
+        stale = stale_entries(mutants, equivalent)
         equivalent = {key: why for key, why in equivalent.items() if key not in stale}
         console.print(f"{len(work)} mutants of {len(targets)} modules (seed {args.seed}, shard {args.shard}), "
                       f"{args.workers} workers, on the committed HEAD")
