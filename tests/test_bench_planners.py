@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
+import threading
 from pathlib import Path
 
 import pytest
-
 from conftest import MISSIONS
+
+from ground_station.benchmark import study
 from ground_station.benchmark.report import penalized_median, summarize
 from ground_station.cli import main
 
@@ -56,3 +60,62 @@ def test_short_bench_run_end_to_end(tmp_path: Path) -> None:
     assert ratio == pytest.approx(doc["planners"]["enhanced"]["t_first_median_s"] / rrt)
     assert f"enhanced {ratio:.2f} x" in table
     assert (out / "box_plots.png").stat().st_size > 10_000 and (out / "top_views.png").stat().st_size > 10_000
+
+
+# ------------------------------------------------------------------ the study's workers
+def _study_in_thread(monkeypatch: pytest.MonkeyPatch, fake_seed, seeds: int) -> BaseException | None:
+    """run_study over a fake seed body (the workers are forked, so they run it), at most 60 s; what it raised."""
+    monkeypatch.setattr(study, "warm_up", lambda: None)
+    monkeypatch.setattr(study, "run_seed", fake_seed)
+    raised: list[BaseException] = []
+
+    def body() -> None:
+        try:
+            study.run_study(study.StudySpec(MISSIONS / "quick_small.toml", seeds=seeds, workers=2))
+        except BaseException as exc:  # handed to the test
+            raised.append(exc)
+
+    thread = threading.Thread(target=body, daemon=True)
+    thread.start()
+    thread.join(60)
+    stuck = thread.is_alive()
+    for child in multiprocessing.active_children():  # only if the study left one behind
+        child.kill()
+    assert not stuck, "the study did not return"
+    assert not multiprocessing.active_children()
+    return raised[0] if raised else None
+
+
+def _block_seed_0_and_fail_seed_1(spec: study.StudySpec, seed: int) -> list:
+    if seed == 1:
+        raise ValueError("planted failure in seed 1")
+    threading.Event().wait()  # seed 0 never ends: only a kill ends its worker
+    return []
+
+
+def test_a_failed_seed_stops_the_study_with_its_traceback_and_kills_the_other_worker(monkeypatch) -> None:
+    exc = _study_in_thread(monkeypatch, _block_seed_0_and_fail_seed_1, seeds=4)
+    assert isinstance(exc, RuntimeError) and "seed 1 failed" in str(exc)
+    assert "ValueError: planted failure in seed 1" in str(exc) and "Traceback" in str(exc)
+
+
+def _die_in_seed_2(spec: study.StudySpec, seed: int) -> list:
+    if seed == 2:
+        os._exit(3)
+    return [{"planner": "enhanced", "seed": seed}]
+
+
+def test_a_worker_that_dies_is_reported_with_its_exit_code(monkeypatch) -> None:
+    exc = _study_in_thread(monkeypatch, _die_in_seed_2, seeds=5)
+    assert isinstance(exc, RuntimeError) and str(exc) == "the worker of seed 2 ended (exit code 3) without a result"
+
+
+def test_every_seed_runs_once_in_a_process_of_its_own(monkeypatch) -> None:
+    advanced: list[int] = []
+    monkeypatch.setattr(study, "warm_up", lambda: None)
+    monkeypatch.setattr(study, "run_seed", lambda spec, seed: [{"planner": "enhanced", "seed": seed,
+                                                                "pid": os.getpid()}])
+    runs = study.run_study(study.StudySpec(MISSIONS / "quick_small.toml", seeds=7, workers=3),
+                           progress=advanced.append)
+    assert [r["seed"] for r in runs] == list(range(7)) and advanced == [1] * 7  # sorted by seed
+    assert len({r["pid"] for r in runs} | {os.getpid()}) == 8

@@ -369,7 +369,7 @@ def test_ctrl_c_of_the_ground_station_reaps_the_children_and_finishes_the_log(tr
             _, err = gs.communicate(timeout=30)
     finally:
         gcs.close()
-    assert gs.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert gs.returncode == 130 and "interrupted" in err and "Traceback" not in err, (gs.returncode, err[-3000:])
     log = read_messages(tmp_path / "run" / "flight.mcap")
     topics = {m.topic for m in log}
     assert not log.truncated and "/onboard/status" in topics  # a finished, valid file with what was recorded

@@ -1,18 +1,23 @@
 """The study: for each seed, the four variants and the OMPL peers, in worker processes (one per seed).
 
-Each task is one seed in a fresh worker process (`maxtasksperchild=1`), because OMPL
-seeds once per process. Our planners stop at the first solution (like the OMPL peers)
-unless `anytime` is set, under the same time cap. Before timing, each worker runs every
-variant briefly once, so no planner pays the process's first-call costs for the others
-(measured: 1 to 1.4 ms for whichever ran first) and the run order does not rank them.
+Each seed runs in a fresh worker process, because OMPL seeds once per process. Our planners
+stop at the first solution (like the OMPL peers) unless `anytime` is set, under the same
+time cap. Before timing, each worker runs every variant briefly once, so no planner pays
+the process's first-call costs for the others (measured: 1 to 1.4 ms for whichever ran
+first) and the run order does not rank them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import multiprocessing as mp
+import os
 import signal
+import traceback
 from dataclasses import dataclass
+from multiprocessing.connection import Connection, wait
+from multiprocessing.context import BaseContext
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 from typing import Any, Callable
 
@@ -61,34 +66,83 @@ def run_seed(spec: StudySpec, seed: int) -> list[dict[str, Any]]:
     return runs
 
 
-def _task(args: tuple[StudySpec, int]) -> list[dict[str, Any]]:
-    return run_seed(*args)
+STUDY_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
-def _worker_signals() -> None:
-    """Pool worker initializer: Ctrl-C (sent to the whole process group) is the parent's to handle, and the
-    parent's pool then ends its workers with SIGTERM, which must kill them outright (not raise
-    KeyboardInterrupt through the inherited handler of cli.py): no worker prints a traceback of its own."""
+def _seed_process(spec: StudySpec, seed: int, out: Connection) -> None:
+    """One seed in a forked worker. Ctrl-C (sent to the whole process group) is the parent's to handle, and the
+    parent ends a worker with SIGKILL; both signals were blocked across the fork, so the parent's handlers never
+    run here. The result goes back on the worker's own pipe, then the process ends at once: it prints nothing, and
+    a lock another thread of the parent held at the fork (a console's) must not be waited on at exit."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STUDY_SIGNALS)
+    try:
+        result: tuple[bool, Any] = (True, run_seed(spec, seed))
+    except Exception:
+        result = (False, traceback.format_exc())
+    out.send(result)
+    out.close()
+    os._exit(0)
+
+
+def _start_seed(ctx: BaseContext, spec: StudySpec, seed: int) -> tuple[Connection, BaseProcess]:
+    """Fork the worker of one seed with SIGINT and SIGTERM blocked (it sets its own handlers first): its pipe's
+    reading end and the process."""
+    reader, writer = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_seed_process, args=(spec, seed, writer), daemon=True)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STUDY_SIGNALS)
+    try:
+        proc.start()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        writer.close()  # the worker holds the only writing end: its death is the reader's end of file
+    return reader, proc
+
+
+def _collect_seed(reader: Connection, proc: BaseProcess, seed: int) -> list[dict[str, Any]]:
+    """A finished worker's runs; a worker that failed or died is a bug, reported with what it said."""
+    try:
+        ok, payload = reader.recv()
+    except EOFError:
+        proc.join()
+        raise RuntimeError(f"the worker of seed {seed} ended (exit code {proc.exitcode}) without a result") from None
+    finally:
+        reader.close()
+    proc.join()
+    if not ok:
+        raise RuntimeError(f"seed {seed} failed in its worker:\n{payload}")
+    return payload
 
 
 def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
-    """All seeds on `spec.workers` processes (fork, one fresh process per seed); runs sorted by seed.
+    """All seeds, at most `spec.workers` at a time, each in a fresh forked process; runs sorted by seed.
 
-    OMPL is imported only inside the workers, so each forked worker seeds a pristine OMPL.
+    OMPL is imported only inside the workers, so each forked worker seeds a pristine OMPL. Each worker has its own
+    pipe and nothing else shared: multiprocessing's Pool hung twice on its shared queue's locks when its workers
+    were ended early (Ctrl-C) or replaced after their one task. On any exit (done, Ctrl-C, a failed seed) the
+    workers still running are killed and reaped.
     """
     warm_up()  # compile or load the search kernel once; the forked workers inherit it
     ctx = mp.get_context("fork")
+    waiting = list(range(spec.seeds))[::-1]
+    running: dict[Connection, tuple[int, BaseProcess]] = {}
     runs: list[dict[str, Any]] = []
-    with ctx.Pool(spec.workers, initializer=_worker_signals, maxtasksperchild=1) as pool:
-        for seed_runs in pool.imap_unordered(_task, [(spec, s) for s in range(spec.seeds)]):
-            runs.extend(seed_runs)
-            if progress is not None:
-                progress(1)
-        # let the workers exit on their own: the exit's terminate() can race the pool's refilling of a worker
-        # after its one task, and the new worker then waits forever on a queue lock its killed peer held
-        pool.close()
-        pool.join()
+    try:
+        while waiting or running:
+            while waiting and len(running) < spec.workers:
+                seed = waiting.pop()
+                reader, proc = _start_seed(ctx, spec, seed)
+                running[reader] = (seed, proc)
+            for reader in wait(list(running)):
+                seed, proc = running.pop(reader)
+                runs.extend(_collect_seed(reader, proc, seed))
+                if progress is not None:
+                    progress(1)
+    finally:
+        for reader, (_, proc) in running.items():
+            proc.kill()
+            proc.join()
+            reader.close()
     order = {name: i for i, name in enumerate(spec.variants + spec.peers)}
     return sorted(runs, key=lambda r: (order[r["planner"]], r["seed"]))
