@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,14 @@ MISSIONS = REPO / "missions"
 DATA = REPO / "tests" / "data"
 SHORT = DATA / "quick_short.toml"  # quick_small with a nearer goal: the SITL tests' 10.8 s trajectory
 SHORT_PATH = DATA / "quick_short_path.json"  # its stored Stage I path: the first 14 waypoints of quick_small's
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Undo an inherited SIGINT ignore. A background job of a non-interactive shell (`make test &` in a script)
+    starts with SIGINT and SIGQUIT ignored, and so would every process a test starts: Python installs no Ctrl-C
+    handler where SIGINT is ignored, so the Ctrl-C tests' ground station and study would carry on (seen: both
+    failed in every backgrounded full run, never in a foreground one)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
