@@ -119,9 +119,9 @@ def run_study(spec: StudySpec, progress: Callable[[int], None] | None = None) ->
     """All seeds, at most `spec.workers` at a time, each in a fresh forked process; runs sorted by seed.
 
     OMPL is imported only inside the workers, so each forked worker seeds a pristine OMPL. Each worker has its own
-    pipe and nothing else shared: multiprocessing's Pool hung twice on its shared queue's locks when its workers
-    were ended early (Ctrl-C) or replaced after their one task. On any exit (done, Ctrl-C, a failed seed) the
-    workers still running are killed and reaped.
+    pipe and nothing else shared: multiprocessing's Pool, whose terminate() can race its refilling of a worker
+    after its one task (the new worker then waits forever on a queue lock), was only safe on the normal path. On
+    any exit (done, Ctrl-C, a failed seed) the workers still running are killed and reaped.
     """
     warm_up()  # compile or load the search kernel once; the forked workers inherit it
     ctx = mp.get_context("fork")
