@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import MISSIONS, REPO
+from conftest import MISSIONS, REPO, SHORT
 
 from cable_lift_common.analytic_reference import AnalyticReference, Arc, straight_toward
 from cable_lift_common.flight.metrics import (
@@ -75,9 +75,8 @@ CLOSED_LOOP_PLOTS = {"cable_config_errors.png", "payload_attitude.png", "payload
 @pytest.mark.parametrize("source", [[], ["--analytic"]], ids=["planned", "analytic"])
 def test_cli_writes_the_issue_json_keys(tmp_path, source):
     out, js = tmp_path / "plots", tmp_path / "m.json"
-    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(MISSIONS / "quick_small.toml"),
-                           *source, "--json", str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True,
-                          timeout=300)
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "simulate", str(SHORT), *source, "--json",
+                           str(js), "--out", str(out)], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr  # a normal flight: exit 0, no failure (tests/test_failed_flights.py)
     data = json.loads(js.read_text(), parse_constant=lambda token: pytest.fail(f"the JSON holds {token}"))
     assert set(data) == {"tracking", "sim_time_s", "wall_time_s", "real_time_factor"}

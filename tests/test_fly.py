@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import MISSIONS, REPO
+from conftest import MISSIONS, REPO, SHORT
 from sitl_helpers import free_port_base
 
 from cable_lift_common.mission import load_mission
@@ -16,7 +16,7 @@ from cable_lift_common.mission import load_mission
 
 def test_fly_runs_every_stage_into_one_directory(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(MISSIONS / "quick_small.toml"),
+    proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(SHORT),
                            "--out", str(out), "--port-base", str(free_port_base()), "--json",
                            str(tmp_path / "report.json")], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
@@ -30,7 +30,7 @@ def test_fly_runs_every_stage_into_one_directory(tmp_path):
     assert tracking["collision_free"] is True and tracking["slack_events"] == 0
     assert tracking["pos_rms_m"] <= 0.05 and tracking["final_pos_err_m"] < 0.1
     # it flew the planned trajectory (not the analytic one): as long as Stage II's plus the settle time
-    settle = load_mission(MISSIONS / "quick_small.toml").spec.simulation.settle_time_s
+    settle = load_mission(SHORT).spec.simulation.settle_time_s
     assert report["sim_time_s"] == pytest.approx(report["stage2"]["duration_s"] + settle, abs=0.02)
     runtime = report["runtime"]
     assert runtime["mode"] == "lockstep" and runtime["real_time_factor"] > 1.0
@@ -46,7 +46,7 @@ def test_fly_runs_every_stage_into_one_directory(tmp_path):
     for name in ("check.json", "path.json", "metrics.json", "top_view.png", "trajectory.npz", "flight.mcap",
                  "payload_position.png", "sim_bridge.log", "onboard.log"):
         assert (out / name).is_file(), name
-    assert "fly quick_small: done" in proc.stdout
+    assert "fly quick_short: done" in proc.stdout
 
 
 def test_fly_stops_at_the_failing_stage_with_its_exit_code(tmp_path):
