@@ -583,7 +583,6 @@ def _check_mission(m: Mission, src: Source) -> None:
                             f"{r_min - c:.3f} m, or raise obstacles.forest.keep_out")
 
 
-
 def _check_spec(spec: MissionSpec, src: Source) -> None:
     """Rules across keys that need no world or system: checked before either is built (forests take time)."""
     _check_obstacle_count(spec, src)
@@ -599,26 +598,30 @@ def _check_spec(spec: MissionSpec, src: Source) -> None:
     _check_flight_size(spec, src)
 
 
-def _whole_ratio(long: float, short: float) -> int | None:
-    """long / short as a positive integer, None when the periods do not nest (the SITL's rule, same tolerance)."""
+NEST_TOLERANCE = 1e-9  # a whole number of short periods may miss the long one by this fraction of it
+
+
+def whole_ratio(long: float, short: float) -> int | None:
+    """long / short as a positive integer, None when the periods do not nest: the loader's rule, and the SITL
+    plant's and bridge's when they count physics steps and ticks."""
     k = int(round(long / short))
-    return k if k >= 1 and abs(k * short - long) <= 1e-9 * long else None
+    return k if k >= 1 and abs(k * short - long) <= NEST_TOLERANCE * long else None
 
 
 def _check_rates(spec: MissionSpec, src: Source) -> None:
     """Physics step | attitude period | controller period | telemetry periods, each a whole multiple."""
     sim, ctl, rt = spec.simulation, spec.controller, spec.runtime
-    k_att = _whole_ratio(1.0 / sim.attitude_rate_hz, sim.physics_dt)
+    k_att = whole_ratio(1.0 / sim.attitude_rate_hz, sim.physics_dt)
     if k_att is None:
         raise src.error("simulation.attitude_rate_hz", f"the attitude period 1/{sim.attitude_rate_hz:g} s is not "
                         f"a whole number of physics steps (physics_dt = {sim.physics_dt:g} s)",
                         "make 1 / attitude_rate_hz a multiple of simulation.physics_dt, e.g. 500 Hz with 0.001 s")
-    if _whole_ratio(1.0 / ctl.rate_hz, k_att * sim.physics_dt) is None:
+    if whole_ratio(1.0 / ctl.rate_hz, k_att * sim.physics_dt) is None:
         raise src.error("controller.rate_hz", f"the controller period 1/{ctl.rate_hz:g} s is not a whole number "
                         f"of attitude periods (simulation.attitude_rate_hz = {sim.attitude_rate_hz:g})",
                         "make attitude_rate_hz a multiple of controller.rate_hz, e.g. 100 Hz with 500 Hz")
     for key, rate in (("runtime.gcs_rate_hz", rt.gcs_rate_hz), ("runtime.telemetry_rate_hz", rt.telemetry_rate_hz)):
-        if rate is not None and _whole_ratio(1.0 / rate, 1.0 / ctl.rate_hz) is None:
+        if rate is not None and whole_ratio(1.0 / rate, 1.0 / ctl.rate_hz) is None:
             raise src.error(key, f"{rate:g} Hz does not divide the controller rate {ctl.rate_hz:g} Hz",
                             "give a rate that divides controller.rate_hz, e.g. 10 Hz with 100 Hz")
 

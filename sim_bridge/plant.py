@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cable_lift_common.compiled import njit
-from cable_lift_common.mission import Mission
+from cable_lift_common.mission import Mission, whole_ratio
 from cable_lift_common.so3 import Array
 
 from .autopilot import AttitudeAutopilot, attitude_moments
@@ -23,9 +23,10 @@ from .dynamics.layout import CABLE_SIZE, OM, PAYLOAD_SIZE, R
 
 
 def nested_ratio(a: float, b: float, what: str) -> int:
-    """a / b as a positive integer, or ValueError when the periods do not nest."""
-    k = int(round(a / b))
-    if k < 1 or abs(k * b - a) > 1e-9 * a:
+    """a / b as a positive integer (the mission loader's `whole_ratio`), or ValueError when the periods do not
+    nest."""
+    k = whole_ratio(a, b)
+    if k is None:
         raise ValueError(f"{what}: {a} is not an integer multiple of {b}")
     return k
 

@@ -17,9 +17,10 @@ from pathlib import Path
 import pytest
 from conftest import MISSIONS, REPO
 
-from cable_lift_common.mission import MAX_MISSION_BYTES, MAX_REFERENCE_SAMPLES, load_mission
+from cable_lift_common.mission import MAX_MISSION_BYTES, MAX_REFERENCE_SAMPLES, load_mission, whole_ratio
 from cable_lift_common.schema import MissionError
 from ground_station.cli import main
+from sim_bridge.plant import nested_ratio
 
 BASE = """\
 name = "hardening"
@@ -284,6 +285,16 @@ def test_rules_are_checked_at_load(tmp_path, capsys, name, extra, key, words):
     assert err.key == key and words in err.rule, str(err)
     assert err.line is not None
     assert f"line {err.line}" in check_in_process(path, capsys)
+
+
+def test_periods_nest_within_a_billionth_of_the_longer_one_for_the_loader_and_the_plant():
+    """whole_ratio is the loader's rule and, through nested_ratio, the SITL plant's: four physics steps that miss
+    the attitude period by 0.9e-9 of it nest, by 1.1e-9 they do not; a period under half a step is no multiple."""
+    step = 0.0025
+    assert whole_ratio(4 * step * (1 + 0.9e-9), step) == 4 == nested_ratio(4 * step * (1 + 0.9e-9), step, "p")
+    assert whole_ratio(4 * step * (1 + 1.1e-9), step) is None and whole_ratio(0.4 * step, step) is None
+    with pytest.raises(ValueError, match=r"^attitude / step: 0\.01000000001\d* is not an integer multiple of 0\.0025$"):
+        nested_ratio(4 * step * (1 + 1.1e-9), step, "attitude / step")
 
 
 def test_start_equal_to_goal_is_refused(tmp_path):

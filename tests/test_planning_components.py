@@ -380,6 +380,17 @@ def test_is_ancestor_walks_the_root_path() -> None:
     assert not is_ancestor(t, b, a11) and not is_ancestor(t, a1, a) and not is_ancestor(t, a11, root)
 
 
+def test_the_edge_rule_joins_balls_at_exactly_the_distance_it_allows() -> None:
+    """|q - p| <= min(c_p, r_max) + min(c_q, r_max) - 2 r_min (binary fractions, so the sums are exact): at equality
+    the balls are joined, a hair beyond they are not, and r_max caps each clearance."""
+    from ground_station.planning.certify import _overlap
+
+    p, q = np.zeros(3), np.array([0.0, 1.5, 0.0])
+    assert _overlap(p, 1.25, q, 1.25, 0.5, 4.0)  # 1.5 = 1.25 + 1.25 - 1
+    assert not _overlap(p, 1.25, q * (1.0 + 2.0**-40), 1.25, 0.5, 4.0)
+    assert _overlap(p, 3.0, q, 5.0, 0.5, 1.25) and not _overlap(p, 3.0, q * 1.01, 5.0, 0.5, 1.25)  # capped at 1.25
+
+
 def test_chain_balls_bisects_and_reuses_the_known_midpoint(quick_mission) -> None:
     """Two balls too far apart for the edge rule are bridged by their midpoint (one bisection); a midpoint whose
     fraction is in known_t is taken from the known points with its clearance, not queried again."""

@@ -7,7 +7,7 @@ import pytest
 
 from cable_lift_common.compiled import njit
 from ground_station.planning.pcg64 import _EXP_R, _NOR_R, exponential, load, new_stream, normal, random, store, uniform
-from ground_station.planning.sampling import _standard_gamma, tsang_constants
+from ground_station.planning.sampling import ActiveSampler, Regions, _standard_gamma, _thompson, tsang_constants
 
 
 @njit(cache=True)
@@ -35,6 +35,14 @@ def _betas(stream, a, b, n, out):  # noqa: ANN001, ANN202
     store(stream, r)
 
 
+@njit(cache=True)
+def _thompson_choices(state, stream, out):  # noqa: ANN001, ANN202
+    r = load(stream)
+    for i in range(out.shape[0]):
+        out[i], r = _thompson(state, r)
+    store(stream, r)
+
+
 @pytest.mark.parametrize("seed", [0, 7, 2**40 + 3])
 def test_interleaved_draws_equal_numpys_generator(seed: int) -> None:
     """200 000 draws of mixed kinds (the ziggurat tails included: ~1 % of normals) equal default_rng's, and the
@@ -59,3 +67,17 @@ def test_beta_draws_equal_numpys_beta(a: float, b: float) -> None:
     out = np.empty(20_000)
     _betas(stream, a, b, out.size, out)
     assert np.array_equal(out, ref.beta(a, b, size=out.size))
+
+
+def test_a_thompson_choice_is_the_argmax_of_each_regions_numpy_beta_draw() -> None:
+    """eq:beta_sample and eq:best_region: region by region, theta_k is Generator.beta(alpha_k, beta_k) drawn from
+    the same stream (each region's own cached Marsaglia-Tsang constants), and the choice is the largest theta_k."""
+    regions = Regions(np.zeros(3), np.full(3, 2.0), (2, 2, 1))
+    regions.density = np.array([0.3, 0.0, 0.6, 0.1])
+    state = ActiveSampler(regions, np.ones(3), 0.0, 0.0, 10.0, new_stream(0)).state  # alpha 8 11 5 10, beta 4 1 7 2
+    stream, ref = new_stream(3), np.random.default_rng(3)
+    out = np.empty(300, np.int64)
+    _thompson_choices(state, stream, out)
+    expected = [np.argmax([ref.beta(a, b) for a, b in zip(state.alpha, state.beta)]) for _ in range(out.size)]
+    np.testing.assert_array_equal(out, expected)
+    assert len(set(out)) == 3  # three regions win somewhere: the test sees more than one argmax

@@ -245,6 +245,11 @@ def test_the_obstacle_densities_are_the_worlds_drawn_once_and_each_seed_stays_re
                                          np.random.default_rng(DENSITY_SEED))
     assert np.array_equal(world_densities(world, wider, params.density_samples), wider_fresh)  # its own, not cached
     assert not np.array_equal(wider_fresh, first)
+    higher = Regions(world.lower + np.array([0.0, 0.0, 2.0]), world.upper, params.regions)  # same counts and upper
+    higher_fresh = higher.estimate_density(lambda x: world.clearance(x) <= 0.0, params.density_samples,
+                                           np.random.default_rng(DENSITY_SEED))
+    assert np.array_equal(world_densities(world, higher, params.density_samples), higher_fresh)
+    assert not np.array_equal(higher_fresh, first)
 
 
 def test_a_study_seed_gives_each_planner_the_same_result_in_any_run_order():

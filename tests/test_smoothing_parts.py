@@ -16,8 +16,9 @@ from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
 from ground_station.smoothing.corridor import Corridor, assign_balls, build_corridor
 from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
-from ground_station.smoothing.timing import (SampleLimits, allocate_durations, cone_contains, limit_ratio,
-                                             project_to_tilt_cone, segment_time_scales, trapezoid_durations)
+from ground_station.smoothing.timing import (SampleLimits, allocate_durations, block_max, blocks, cone_contains,
+                                             limit_ratio, project_to_tilt_cone, segment_time_scales,
+                                             trapezoid_durations)
 
 DATA = REPO / "tests" / "data"
 
@@ -278,6 +279,25 @@ def test_a_tight_ball_keeps_half_the_references_room_as_margin() -> None:
         centre, radius = assign_balls(cor, reference, room, seg, tau, 0.1, margin)
         np.testing.assert_array_equal(centre, np.zeros((2, 3)))
         np.testing.assert_allclose(radius, expected, rtol=1e-12)
+
+
+def test_a_knot_sample_keeps_its_knot_as_centre_and_at_least_min_room() -> None:
+    """A sample at a knot (tau = 0) is pinned there by the parameterization: its ball is centred on it and at least
+    min_room wide, so its constraint is vacuous, even where the only ball holding it is its own 1 cm one."""
+    cor = Corridor(knot_indices=np.array([0, 1]), knots=np.array([[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]]),
+                   centres=(np.zeros((1, 3)),), radii=(np.array([1.0]),))
+    reference = np.array([[3.0, 0.0, 0.0], [3.0, 0.0, 0.0]])  # 2 m outside the tube ball
+    room, seg, tau = np.array([0.01, 0.01]), np.zeros(2, dtype=int), np.array([0.0, 0.5])
+    centre, radius = assign_balls(cor, reference, room, seg, tau, 0.1, 0.05)
+    np.testing.assert_array_equal(centre, reference)  # both in their own ball
+    np.testing.assert_allclose(radius, [0.1, 0.005], rtol=1e-12)  # the knot's min_room; the other's half room
+
+
+def test_blocks_start_at_every_interior_pinned_knot() -> None:
+    """Segments between pinned knots form a block (the ends never start one); block_max is each block's largest."""
+    assert blocks(4, {0: 0.0, 1: 0.0, 4: 0.0}).tolist() == [0, 1, 1, 1]
+    assert blocks(4, [2, 3]).tolist() == [0, 0, 1, 2] and blocks(4, []).tolist() == [0, 0, 0, 0]
+    np.testing.assert_array_equal(block_max(np.array([1.0, 3.0, 2.0, 5.0]), np.array([0, 1, 1, 2])), [1, 3, 3, 5])
 
 
 @pytest.mark.parametrize("room_m, pins", [(0.025, False), (0.015, True)])
