@@ -297,6 +297,14 @@ def test_periods_nest_within_a_billionth_of_the_longer_one_for_the_loader_and_th
         nested_ratio(4 * step * (1 + 1.1e-9), step, "attitude / step")
 
 
+def test_a_start_on_a_box_face_lies_inside_the_box(tmp_path):
+    """Touching counts as inside: a start exactly on a box's face (signed distance 0.0) is refused as in the
+    obstacle, not only for its clearance."""
+    box = "[[obstacles.box]]\ncenter = [6.0, 3.0, 5.0]\nsize = [6.0, 2.0, 2.0]\n"  # its x = 3 face holds the start
+    err = refused(mission(tmp_path, "on_face", box))
+    assert err.key == "start" and "lies inside obstacle 0" in err.rule, str(err)
+
+
 def test_start_equal_to_goal_is_refused(tmp_path):
     err = refused(mission(tmp_path, "same", base=BASE.replace("[17.0, 17.0, 5.0]", "[3.0, 3.0, 5.0]")))
     assert err.key == "goal" and "is the start" in err.rule and err.line == 3

@@ -211,6 +211,16 @@ def test_superquadric_implicit_hand_values() -> None:
     assert sq12.implicit(np.array([2.0, 2.0, 0.0]))[0][0] == pytest.approx(math.sqrt(2.0) - 1.0)
 
 
+@pytest.mark.parametrize("a,b", [(1.0, 2.0), (3.0, 1.5)])
+def test_superquadric_gradient_has_no_component_across_a_boxs_symmetry_plane(a: float, b: float) -> None:
+    """On a box's own x = 0 or y = 0 plane the general shape's gradient has no component across it (the sign
+    factor is 0 there, and |l|^(2b - 1) sign(l) is smooth through 0), and the rest is finite."""
+    sq = Superquadric.of(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 1.0, a, b, 1e-3)
+    for x, across in ((np.array([0.0, 3.0, 1.0]), 0), (np.array([2.5, 0.0, -1.0]), 1)):
+        _, grad = sq.implicit(x)
+        assert grad[0, across] == 0.0 and np.all(np.isfinite(grad)) and np.abs(grad).max() > 0.1, grad
+
+
 @pytest.mark.parametrize("a,b", [(2.0, 2.0), (1.0, 2.0), (3.0, 1.5)])
 def test_superquadric_gradient_matches_finite_differences(a: float, b: float) -> None:
     sq = _field(a, b)

@@ -32,6 +32,15 @@ def test_trapezoid_total_time() -> None:
     assert short.sum() == pytest.approx(2.0 * np.sqrt(3.0 / 1.0))
 
 
+@pytest.mark.parametrize("v_max, a_max", [(1.0, 2.5), (1.3, 0.35)])
+def test_trapezoid_total_is_the_closed_form_to_the_last_bits(v_max: float, a_max: float) -> None:
+    """The last knot's time is 2 v / a + (L - v^2 / a) / v, set, not read off the braking branch, whose square root
+    of a difference that rounds to a few 1e-16 put 5e-9 to 4e-8 s of error there for these limits."""
+    knots = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
+    d = trapezoid_durations(knots, v_max=v_max, a_max=a_max)
+    assert abs(d.sum() - (2.0 * v_max / a_max + (10.0 - v_max**2 / a_max) / v_max)) < 1e-12
+
+
 @pytest.mark.parametrize("length", [10.0, 2.0])  # trapezoid (2.5 m ramps), triangle (v peaks at sqrt(1.6) m/s)
 def test_trapezoid_times_at_knots_in_every_phase(length: float) -> None:
     """Each knot's time is that of the rest-to-rest profile at its arc length, written out here: sqrt(2 x / a) while
