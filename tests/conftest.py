@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -19,11 +20,40 @@ SHORT_PATH = DATA / "quick_short_path.json"  # its stored Stage I path: the firs
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Undo an inherited SIGINT ignore. A background job of a non-interactive shell (`make test &` in a script)
-    starts with SIGINT and SIGQUIT ignored, and so would every process a test starts: Python installs no Ctrl-C
-    handler where SIGINT is ignored, so the Ctrl-C tests' ground station and study would carry on (seen: both
-    failed in every backgrounded full run, never in a foreground one)."""
+    """Undo an inherited SIGINT ignore; in the controller of a parallel run, fill a cold kernel cache first.
+
+    A background job of a non-interactive shell (`make test &` in a script) starts with SIGINT and SIGQUIT
+    ignored, and so would every process a test starts: Python installs no Ctrl-C handler where SIGINT is ignored,
+    so the Ctrl-C tests' ground station and study would carry on (seen: both failed in every backgrounded full
+    run, never in a foreground one)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
+        warm_kernel_cache()
+
+
+def warm_kernel_cache() -> None:
+    """Fly SHORT once, before the xdist workers start, when numba's cache for this code is empty (a fresh clone,
+    CI, any edit of compiled code). Otherwise every process of the suite's first minutes compiles the same
+    kernels at once. A failure here only costs the time: the tests then compile, and report, as they would."""
+    import numba
+
+    import cable_lift_common.compiled  # noqa: F401 - sets numba's cache directory for this code
+    from sitl_helpers import free_port_base
+
+    cache = Path(numba.config.CACHE_DIR)
+    if cache.is_dir() and any(cache.iterdir()):
+        return
+    print(f"\nfilling numba's cache {cache} (this code's first run: about half a minute)", file=sys.stderr)
+    with tempfile.TemporaryDirectory(prefix="warm-kernels-") as out:
+        try:
+            proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(SHORT), "--no-plots",
+                                   "--out", out, "--port-base", str(free_port_base())], cwd=REPO,
+                                  capture_output=True, text=True, timeout=300)
+            failed = proc.returncode != 0 and f"exit {proc.returncode}: {proc.stderr.strip()[-300:]}"
+        except subprocess.TimeoutExpired:
+            failed = "timed out after 300 s"
+    if failed:
+        print(f"warning: the warm-up flight failed ({failed}); the tests compile their kernels", file=sys.stderr)
 
 
 @pytest.fixture(scope="session")
