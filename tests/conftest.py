@@ -17,6 +17,7 @@ MISSIONS = REPO / "missions"
 DATA = REPO / "tests" / "data"
 SHORT = DATA / "quick_short.toml"  # quick_small with a nearer goal: the SITL tests' 10.8 s trajectory
 SHORT_PATH = DATA / "quick_short_path.json"  # its stored Stage I path: the first 14 waypoints of quick_small's
+WARM_STAMP = "flown-by-the-suite"  # in numba's cache directory: the suite's warm-up flight ran on this cache
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -32,18 +33,21 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def warm_kernel_cache() -> None:
-    """Fly SHORT once, before the xdist workers start, when numba's cache for this code is empty (a fresh clone,
-    CI, any edit of compiled code). Otherwise every process of the suite's first minutes compiles the same
-    kernels at once. A failure here only costs the time: the tests then compile, and report, as they would."""
+    """Fly SHORT once, before the xdist workers start, unless it was flown on this code's numba cache (a fresh
+    clone, CI, any edit of compiled code: a new cache). Otherwise every process of the suite's first minutes
+    compiles the same kernels at once. A stamp in the cache says it was flown (importing the project already
+    writes some kernels there, so an empty directory is no sign). A failure only costs the time: the tests then
+    compile, and report, as they would."""
     import numba
 
     import cable_lift_common.compiled  # noqa: F401 - sets numba's cache directory for this code
     from sitl_helpers import free_port_base
 
-    cache = Path(numba.config.CACHE_DIR)
-    if cache.is_dir() and any(cache.iterdir()):
+    stamp = Path(numba.config.CACHE_DIR) / WARM_STAMP
+    if stamp.exists():
         return
-    print(f"\nfilling numba's cache {cache} (this code's first run: about half a minute)", file=sys.stderr)
+    print(f"filling numba's cache {stamp.parent} (a flight of {SHORT.name}: about half a minute the first time)",
+          file=sys.__stderr__)
     with tempfile.TemporaryDirectory(prefix="warm-kernels-") as out:
         try:
             proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(SHORT), "--no-plots",
@@ -53,7 +57,9 @@ def warm_kernel_cache() -> None:
         except subprocess.TimeoutExpired:
             failed = "timed out after 300 s"
     if failed:
-        print(f"warning: the warm-up flight failed ({failed}); the tests compile their kernels", file=sys.stderr)
+        print(f"warning: the warm-up flight failed ({failed}); the tests compile their kernels", file=sys.__stderr__)
+    else:
+        stamp.touch()
 
 
 @pytest.fixture(scope="session")
