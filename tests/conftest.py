@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import pytest
@@ -17,49 +16,14 @@ MISSIONS = REPO / "missions"
 DATA = REPO / "tests" / "data"
 SHORT = DATA / "quick_short.toml"  # quick_small with a nearer goal: the SITL tests' 10.8 s trajectory
 SHORT_PATH = DATA / "quick_short_path.json"  # its stored Stage I path: the first 14 waypoints of quick_small's
-WARM_STAMP = "flown-by-the-suite"  # in numba's cache directory: the suite's warm-up flight ran on this cache
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """Undo an inherited SIGINT ignore; in the controller of a parallel run, fill a cold kernel cache first.
-
-    A background job of a non-interactive shell (`make test &` in a script) starts with SIGINT and SIGQUIT
-    ignored, and so would every process a test starts: Python installs no Ctrl-C handler where SIGINT is ignored,
-    so the Ctrl-C tests' ground station and study would carry on (seen: both failed in every backgrounded full
-    run, never in a foreground one)."""
+    """Undo an inherited SIGINT ignore. A background job of a non-interactive shell (`make test &` in a script)
+    starts with SIGINT and SIGQUIT ignored, and so would every process a test starts: Python installs no Ctrl-C
+    handler where SIGINT is ignored, so the Ctrl-C tests' ground station and study would carry on (seen: both
+    failed in every backgrounded full run, never in a foreground one)."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    if getattr(config.option, "numprocesses", None) and not hasattr(config, "workerinput"):
-        warm_kernel_cache()
-
-
-def warm_kernel_cache() -> None:
-    """Fly SHORT once, before the xdist workers start, unless it was flown on this code's numba cache (a fresh
-    clone, CI, any edit of compiled code: a new cache). Otherwise every process of the suite's first minutes
-    compiles the same kernels at once. A stamp in the cache says it was flown (importing the project already
-    writes some kernels there, so an empty directory is no sign). A failure only costs the time: the tests then
-    compile, and report, as they would."""
-    import numba
-
-    import cable_lift_common.compiled  # noqa: F401 - sets numba's cache directory for this code
-    from sitl_helpers import free_port_base
-
-    stamp = Path(numba.config.CACHE_DIR) / WARM_STAMP
-    if stamp.exists():
-        return
-    print(f"filling numba's cache {stamp.parent} (a flight of {SHORT.name}: about half a minute the first time)",
-          file=sys.__stderr__)
-    with tempfile.TemporaryDirectory(prefix="warm-kernels-") as out:
-        try:
-            proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "fly", str(SHORT), "--no-plots",
-                                   "--out", out, "--port-base", str(free_port_base())], cwd=REPO,
-                                  capture_output=True, text=True, timeout=300)
-            failed = proc.returncode != 0 and f"exit {proc.returncode}: {proc.stderr.strip()[-300:]}"
-        except subprocess.TimeoutExpired:
-            failed = "timed out after 300 s"
-    if failed:
-        print(f"warning: the warm-up flight failed ({failed}); the tests compile their kernels", file=sys.__stderr__)
-    else:
-        stamp.touch()
 
 
 @pytest.fixture(scope="session")
