@@ -93,7 +93,8 @@ def test_cli_writes_the_issue_json_keys(tmp_path, source):
 
 
 @pytest.mark.parametrize("command", [["closed_loop"], ["ground_station.cli", "simulate"]])
-@pytest.mark.parametrize("content, message", [(None, "not found"), (b"not an npz", "is not a Stage II trajectory file")])
+@pytest.mark.parametrize("content, message", [(None, "not found"),
+                                              (b"not an npz", "is not a Stage II trajectory file")])
 def test_bad_reference_file_is_refused_clearly(tmp_path, command, content, message):
     ref = tmp_path / "t.npz"
     if content is not None:
