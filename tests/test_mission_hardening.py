@@ -17,7 +17,13 @@ from pathlib import Path
 import pytest
 from conftest import MISSIONS, REPO
 
-from cable_lift_common.mission import MAX_MISSION_BYTES, MAX_REFERENCE_SAMPLES, load_mission, whole_ratio
+from cable_lift_common.mission import (
+    MAX_MISSION_BYTES,
+    MAX_REFERENCE_SAMPLES,
+    MAX_SMOOTHER_SAMPLES,
+    load_mission,
+    whole_ratio,
+)
 from cable_lift_common.schema import MissionError
 from ground_station.cli import main
 from sim_bridge.plant import nested_ratio
@@ -217,6 +223,16 @@ def test_the_reference_size_limit_is_inclusive(tmp_path):
     assert MAX_REFERENCE_SAMPLES == 1_000_000
     load_mission(mission(tmp_path, "at_the_limit", rate, LONG.format(goal=199.0)))
     assert refused(mission(tmp_path, "over_the_limit", rate, LONG.format(goal=199.01))).key == "smoother.output_rate_hz"
+
+
+def test_the_smoother_sample_limit_is_inclusive(tmp_path):
+    """Exactly MAX_SMOOTHER_SAMPLES load: 156.25 m at a spacing of 2^-6 m is 10 000 samples (binary fractions, so
+    the quotient is exact). A millimetre more is refused."""
+    spacing = "[smoother]\nsample_spacing = 0.015625\n"
+    assert MAX_SMOOTHER_SAMPLES == 10_000
+    load_mission(mission(tmp_path, "at_the_limit", spacing, LONG.format(goal=159.25)))
+    assert refused(mission(tmp_path, "over_the_limit", spacing, LONG.format(goal=159.251))).key == \
+        "smoother.sample_spacing"
 
 
 def test_the_flight_size_limits_count_the_smoothers_time_scale(tmp_path):
