@@ -359,21 +359,24 @@ def test_merged_chords_keep_their_room_and_long_ones_are_cut(paper_mission) -> N
     assert start == len(cor.knots) - 1
 
 
-def test_a_tight_tube_merges_when_checked_densely(tmp_path) -> None:
-    """Waypoints 0.12 m above r_min beside a long wall: the 0.25 m check step's allowance (0.125 m) alone would
-    forbid merging them; the step shrinks to the room (0.06 m), so the straight run is one chord."""
+@pytest.mark.parametrize("above", [0.12, 0.012])
+def test_a_tight_tube_merges_when_checked_densely(tmp_path, above: float) -> None:
+    """Waypoints `above` r_min beside a long wall. At 0.12 m the 0.25 m check step's allowance (0.125 m) alone would
+    forbid merging them; the step shrinks to the room (0.06 m), so the straight run is one chord. At 0.012 m the
+    room is 0.006 m and the step stops at its 0.01 m floor: 0.006 + 0.005 <= 0.012 still merges (a 0.015 m floor
+    would ask for 0.0135)."""
     mission = tmp_path / "wall.toml"
     mission.write_text('name = "wall"\nstart = [20.0, 10.0, 5.0]\ngoal = [40.0, 10.0, 5.0]\n[workspace]\n'
                        'lower = [0.0, 0.0, 0.0]\nupper = [60.0, 20.0, 10.0]\n[[obstacles.box]]\n'
                        'center = [30.0, 3.0, 5.0]\nsize = [50.0, 2.0, 10.0]\n')
     m = load_mission(mission)
-    y = 4.0 + m.r_min + 0.12
+    y = 4.0 + m.r_min + above
     w = np.array([[x, y, 5.0] for x in np.linspace(20.0, 40.0, 9)])
-    np.testing.assert_allclose(m.world.clearance(w) - m.r_min, 0.12, atol=1e-9)
+    np.testing.assert_allclose(m.world.clearance(w) - m.r_min, above, atol=1e-9)
     corridor = build_corridor(m.world, w, m.r_min, 0.3)
     assert corridor.knot_indices.tolist() == [0, 8]
     # its candidate balls are the chord at the default 0.25 m spacing (81 points over 20 m, ends included), not
-    # at the check's 0.06 m step, then the tube's waypoints
+    # at the check's step, then the tube's waypoints
     chord = w[0] + np.linspace(0.0, 1.0, 81)[:, None] * (w[8] - w[0])
     np.testing.assert_allclose(corridor.centres[0], np.vstack([chord, w]), atol=1e-12)
     np.testing.assert_allclose(corridor.radii[0], m.world.clearance(np.vstack([chord, w])) - m.r_min, atol=1e-12)
@@ -455,6 +458,19 @@ def test_stop_and_go_durations_put_the_peak_acceleration_at_a_max(quick_mission)
     durations = stop_and_go_durations(lengths, 100.0, a_max, degree, r)
     curve = derivative_rows(np.linspace(0.0, 1.0, 100_001), degree, 2) @ hermite_columns(degree, r)[1][:, 0]
     np.testing.assert_allclose(lengths * np.abs(curve).max() / durations**2, a_max, rtol=1e-4)
+
+
+def test_a_force_on_the_tilt_cones_surface_is_its_own_projection_to_the_bit() -> None:
+    """The cone is closed: a force exactly at tilt_max (horizontal part fz tan(tilt_max), to the bit) comes back
+    unchanged, as one inside it does; projecting it as if outside rounds about half of these by an ulp."""
+    rng = np.random.default_rng(3)
+    for tilt in np.deg2rad(np.linspace(5.0, 40.0, 8)):
+        fz = rng.uniform(1.0, 20.0, 30)
+        edge = fz * np.tan(tilt)
+        zero = np.zeros_like(fz)
+        f = np.concatenate([np.stack([edge, zero, fz], axis=1), np.stack([zero, -edge, fz], axis=1)])
+        assert np.all(np.linalg.norm(f[:, :2], axis=1) == f[:, 2] * np.tan(tilt))  # on the surface exactly
+        np.testing.assert_array_equal(project_to_tilt_cone(f, tilt), f)
 
 
 def test_project_to_tilt_cone_treats_every_leading_axis_alike() -> None:

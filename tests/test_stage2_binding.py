@@ -351,6 +351,26 @@ def _assert_edges(check: Callable[[float], DenseCheck], value: float, kind: str,
     for factor, held in ((1.25, False), (0.75, True)):  # that tolerance is 1e-9 (absolute), and no more
         crossed = value - factor * _CHECK_TOL if upper else value + factor * _CHECK_TOL
         assert check(crossed).ok is held, (factor, check(crossed).violations)
+    measured = getattr(at, _REPORTED[kind, upper])  # the check's own extreme, to the bit
+    edge = _limit_one_tolerance_away(measured, upper)
+    assert check(edge).ok, check(edge).violations  # the tolerance is inclusive: exactly at it still passes
+
+
+_REPORTED = {("speed", True): "max_speed", ("accel", True): "max_accel", ("tension", True): "max_tension",
+             ("tension", False): "min_vertical", ("tilt", True): "max_tilt_deg",
+             ("payload_tilt", True): "max_payload_tilt_deg"}  # the DenseCheck figure each bound tests
+
+
+def _limit_one_tolerance_away(measured: float, upper: bool) -> float:
+    """A limit whose limit + _CHECK_TOL (limit - _CHECK_TOL for a lower bound) rounds to `measured` exactly."""
+    sign = -1.0 if upper else 1.0
+    limit = measured + sign * _CHECK_TOL
+    for _ in range(16):
+        reach = limit - sign * _CHECK_TOL
+        if reach == measured:
+            return limit
+        limit = np.nextafter(limit, np.inf if reach < measured else -np.inf)
+    raise AssertionError(f"no limit puts {measured!r} exactly one tolerance past it")
 
 
 def test_dense_check_speed(mission: Mission, volume: SystemVolume) -> None:

@@ -167,6 +167,21 @@ def test_segment_clearance_is_the_minimum_along_the_segment(seed):
             assert world.segment_clearance(p, q) <= at_ends
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_segment_clearance_is_the_same_in_a_world_moved_around_the_origin(seed):
+    """Moving the world and the segment together changes no clearance, even where the segment crosses the origin
+    (its length is |b - a|, whatever a + b is): the missions' worlds all lie in positive coordinates."""
+    world = random_world(seed)
+    shift = np.full(3, -10.0)
+    moved = World(world.lower + shift, world.upper + shift,
+                  [Box(box.center + shift, box.size, box.rotation) for box in world.boxes])
+    rng = np.random.default_rng(seed)
+    for _ in range(10):
+        a = rng.uniform(0, 20, 3)
+        b = 20.0 - a + rng.normal(scale=0.1, size=3)  # about the mirror of a: a + b near the moved world's origin
+        assert moved.segment_clearance(a + shift, b + shift) == pytest.approx(world.segment_clearance(a, b), abs=1e-9)
+
+
 def test_forest_is_deterministic_and_respects_keep_out():
     spec = ForestSpec(count=60, seed=42, size_min=1.0, size_max=3.0, keep_out=2.0, random_yaw=True)
     keep = [np.array([2.0, 2.0, 5.0]), np.array([18.0, 18.0, 5.0])]
