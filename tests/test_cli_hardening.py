@@ -205,7 +205,6 @@ def test_the_runtime_processes_refuse_bad_flags_before_they_start(tmp_path: Path
     assert ("--speed" if program == "sim_bridge" else "--port-base") in proc.stderr
 
 
-
 def test_each_process_console_script_ends_without_the_interpreters_teardown() -> None:
     """`ground-station`, `onboard` and `sim-bridge` (pyproject.toml's scripts) are their package's entry_point, which
     ends the process through exit_without_teardown as `python -m` does (the teardown costs ~0.8 s once numba's
@@ -250,3 +249,16 @@ def test_a_command_imports_only_its_own_module_and_the_help_lists_all(monkeypatc
     proc = subprocess.run([sys.executable, "-m", "ground_station.cli", "flyy"], cwd=REPO, capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2 and all(f"'{name}'" in proc.stderr for name in names)
+
+
+def test_the_parser_of_every_command_imports_none_of_the_work() -> None:
+    """`--help`, a refused flag and a misspelt command build the parser only: every command's module is imported
+    (the full help lists them all) and none of numba, cvxpy, zenoh, rerun, matplotlib or the runtime comes with
+    it, so they answer at once (a command's `run` imports its work)."""
+    heavy = ("numba", "cvxpy", "zenoh", "rerun", "matplotlib", "pymavlink", "fcl", "ground_station.pipeline",
+             "ground_station.runtime", "cable_lift_common.mission")
+    probe = ("import sys; from ground_station import cli; cli.build_parser([]); "
+             f"print(' '.join(m for m in {heavy!r} if m in sys.modules))")
+    proc = subprocess.run([sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == []

@@ -16,20 +16,9 @@ from rich.progress import (
 from rich.table import Table
 
 from cable_lift_common.flag_types import int_range, key_flag, name_list
-from cable_lift_common.mission import load_mission
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 from cable_lift_common.run_output import default_run_dir, run_dir, write_json
 
-from ..benchmark.ompl_peers import PEERS
-from ..benchmark.report import (
-    REFERENCE,
-    markdown_table,
-    runs_json,
-    save_box_plots,
-    save_top_views,
-    summarize,
-)
-from ..benchmark.study import StudySpec, run_study
 from ._arguments import check_outputs, plain, run_dir_label
 
 MAX_WORKERS = 256  # one process per seed at a time; more than this is never more cores
@@ -64,6 +53,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study, print the table, write the files."""
+    from cable_lift_common.mission import load_mission
+
+    from ..benchmark.ompl_peers import PEERS
+    from ..benchmark.report import REFERENCE, markdown_table, runs_json, save_box_plots, save_top_views, summarize
+    from ..benchmark.study import StudySpec, run_study
+
     console = Console()
     check_outputs([args.mission], out_dir=args.out, files={"--json": args.json})
     mission = load_mission(args.mission)

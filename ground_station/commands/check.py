@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from cable_lift_common.mission import Mission, load_mission
 from cable_lift_common.run_output import write_json
 from cable_lift_common.system_model import GRAVITY, hover_equilibrium
 
 from ._arguments import check_outputs, plain
+
+if TYPE_CHECKING:
+    from cable_lift_common.mission import Mission
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +58,8 @@ def summarize(m: Mission) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, print the summary table, optionally write JSON."""
+    from cable_lift_common.mission import load_mission
+
     console = Console()
     check_outputs([args.mission], files={"--json": args.json})
     m = load_mission(args.mission)

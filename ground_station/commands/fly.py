@@ -20,13 +20,10 @@ from rich.table import Table
 from cable_lift_common.errors import EXIT_FLIGHT_FAILED, UserError
 from cable_lift_common.flag_types import float_range, int_range
 from cable_lift_common.flight.live_view import LIVE_HOST
-from cable_lift_common.flight.metrics import finite_part, tracking_metrics
 from cable_lift_common.run_output import write_json
 from cable_lift_common.wire.ports import add_port_arguments
 from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments
 
-from ..pipeline import plan_and_smooth, start_run
-from ..runtime.sitl import SitlFlight, SitlOptions
 from ._arguments import add_run_arguments, plain
 from .check import summarize
 
@@ -83,6 +80,11 @@ def check_live_port(port: int | None, no_record: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Every stage in order; fly.json collects each stage's summary and the flight's figures."""
+    from cable_lift_common.flight.metrics import finite_part, tracking_metrics
+
+    from ..pipeline import plan_and_smooth, start_run
+    from ..runtime.sitl import SitlFlight, SitlOptions
+
     console = Console()
     check_live_port(args.live, args.no_record)
     if args.attach and not (args.zenoh_tls or args.no_zenoh_tls):
@@ -122,8 +124,8 @@ def run(args: argparse.Namespace) -> int:
     drawn = result.log is not None and not args.no_plots
     plots = []
     if drawn:
-        from cable_lift_common.flight.plots import write_plots  # matplotlib: 0.2 s of import a flight with
-        # --no-plots (every SITL test) need not pay
+        from cable_lift_common.flight.plots import write_plots  # matplotlib: a flight with --no-plots (every
+        # SITL test) need not import it
         plots = write_plots(mission, finite_part(result.log), out)
     report["files"] = {"mcap": str(result.mcap) if result.mcap else None, "plots": [str(p) for p in plots]}
     write_json(out / "fly.json", report)

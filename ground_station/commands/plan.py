@@ -10,7 +10,6 @@ from cable_lift_common.flag_types import key_flag
 from cable_lift_common.params.planner import VARIANTS, PlannerParams
 from cable_lift_common.run_output import write_json
 
-from ..pipeline import plan_and_smooth, run_stage1, start_run
 from ._arguments import add_run_arguments
 
 
@@ -34,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the mission, run Stage I and (unless --stage1-only) Stage II."""
+    from ..pipeline import plan_and_smooth, run_stage1, start_run
+
     console = Console()
     mission, out = start_run(args.mission, args.out, args.json)
     options = {"variant": args.planner, "seed": args.seed, "budget": args.budget, "anytime": args.anytime}

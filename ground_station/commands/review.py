@@ -11,25 +11,20 @@ by a crash is reviewed as far as it goes, with a warning.
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import rerun as rr
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
 from cable_lift_common.errors import UserError
-from cable_lift_common.flight.from_mcap import FlightLogError, flight_log
-from cable_lift_common.flight.plots import write_plots
 
-from ..review.load import ReviewedRun, open_run
-from ..review.scene import record_run
-from ..review.summary import LogSummary, summarize
 from ._arguments import check_outputs
 
-APPLICATION_ID = "cable_lift_review"
+if TYPE_CHECKING:
+    from ..review.load import ReviewedRun
+    from ..review.summary import LogSummary
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -45,10 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--spawn", action="store_true", help="open the recording in a rerun viewer")
     p.add_argument("--out", metavar="DIR", help="where --png and the default .rrd go (default: RUN/review/)")
     p.set_defaults(run=run)
-
-
-def _has_display() -> bool:
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _output_dir(args: argparse.Namespace, reviewed: ReviewedRun) -> Path:
@@ -90,6 +81,9 @@ def _print_summary(console: Console, reviewed: ReviewedRun, summary: LogSummary)
 
 
 def _figures(console: Console, reviewed: ReviewedRun, out: Path) -> None:
+    from cable_lift_common.flight.from_mcap import FlightLogError, flight_log
+    from cable_lift_common.flight.plots import write_plots
+
     try:
         duration = reviewed.tracked_duration()
         log = flight_log(reviewed.record, duration, reviewed.rate_hz, path=reviewed.mcap)
@@ -100,42 +94,12 @@ def _figures(console: Console, reviewed: ReviewedRun, out: Path) -> None:
         console.print(f"wrote {escape(str(path))}")
 
 
-def _spawn_viewer(rec: rr.RecordingStream) -> None:
-    """Open a rerun viewer for `rec`: the one installed beside this Python (rerun-sdk ships it), else PATH's."""
-    if not _has_display():
-        raise UserError("review --spawn: no display here (DISPLAY and WAYLAND_DISPLAY are unset) for a viewer; "
-                        "save the recording with --rrd FILE and open it with `rerun FILE` where one runs")
-    beside = Path(sys.executable).with_name("rerun")
-    try:
-        rr.spawn(executable_path=str(beside) if beside.is_file() else None, recording=rec)
-    except RuntimeError as exc:
-        raise UserError(f"review --spawn: cannot start a rerun viewer ({str(exc).splitlines()[0]}); save the "
-                        "recording with --rrd FILE instead") from None
-
-
-def _recording(console: Console, args: argparse.Namespace, reviewed: ReviewedRun, out: Path) -> None:
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=reviewed.mcap.resolve().as_posix())
-    target = Path(args.rrd) if args.rrd else (None if args.spawn or _has_display() else out / "review.rrd")
-    if args.spawn or target is None:
-        _spawn_viewer(rec)
-    if target is not None:
-        if target.is_dir():
-            raise UserError(f"review: --rrd {target} is a directory; give a file name such as review.rrd")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(str(target))
-    try:
-        record_run(rec, reviewed.record, reviewed.mission)
-        rec.flush()
-    except RuntimeError as exc:  # a viewer that died (no window) or never listened
-        raise UserError(f"review: the rerun viewer did not take the recording ({str(exc).splitlines()[0]}); save "
-                        "it with --rrd FILE instead") from None
-    if target is not None:
-        rec.disconnect()
-        console.print(f"wrote {escape(str(target))} (open it with `rerun {escape(str(target))}`)")
-
-
 def run(args: argparse.Namespace) -> int:
     """Summary, then the figures and the recording asked for."""
+    from ..review.load import open_run
+    from ..review.recording import send_recording
+    from ..review.summary import summarize
+
     console = Console()
     check_outputs([args.target], out_dir=args.out, files={"--rrd": args.rrd})
     reviewed = open_run(args.target)
@@ -143,5 +107,5 @@ def run(args: argparse.Namespace) -> int:
     _print_summary(console, reviewed, summarize(reviewed.record))
     if args.png:
         _figures(console, reviewed, out)
-    _recording(console, args, reviewed, out)
+    send_recording(console, reviewed, args.rrd, args.spawn, out)
     return 0

@@ -12,7 +12,6 @@ import argparse
 import time
 
 from cable_lift_common.wire.zenoh_security import add_zenoh_security_arguments, identity_from
-from cable_lift_common.wire.zenoh_session import ZenohAccess, open_session
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open the router session and keep it until interrupted."""
+    from cable_lift_common.wire.zenoh_session import ZenohAccess, open_session
+
     identity = identity_from(args, "router", "ground-station router")
     session = open_session(listen=[args.endpoint], access=ZenohAccess(identity), router=True)
     how = "mutual TLS, access control" if identity is not None else "plain TCP, no access control"

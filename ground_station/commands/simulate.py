@@ -15,7 +15,6 @@ from pathlib import Path
 
 from rich.console import Console
 
-from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
 from ._arguments import add_run_arguments
 
 
@@ -39,6 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate the mission here (clear errors early), get a reference, fly it in a child process."""
+    from ..pipeline import fly_closed_loop, plan_and_smooth, start_run
+
     console = Console()
     mission, out = start_run(args.mission, args.out, args.json, inputs=(args.reference,))
     reference = Path(args.reference) if args.reference else None

@@ -13,7 +13,6 @@ from rich.console import Console
 from cable_lift_common.errors import UserError
 from cable_lift_common.run_output import write_json
 
-from ..pipeline import run_stage2, start_run
 from ._arguments import add_run_arguments, plain
 
 
@@ -53,6 +52,8 @@ def read_path(path: str | Path) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Load mission and path, run Stage II, print the summary, write outputs."""
+    from ..pipeline import run_stage2, start_run
+
     console = Console()
     data = read_path(args.path)
     mission, out = start_run(args.mission, args.out, args.json, inputs=(args.path,))
