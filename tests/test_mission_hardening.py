@@ -420,3 +420,13 @@ def test_a_numerical_failure_while_building_the_model_is_one_clear_error(tmp_pat
     monkeypatch.setattr(mission_module, "hover_equilibrium", failing)
     err = refused(mission(tmp_path, "singular"))
     assert "degenerate model (Singular matrix)" in err.rule and "singular" in str(err)
+
+
+def test_a_flat_plate_inertia_is_no_warning_and_one_past_the_triangle_inequality_is(tmp_path):
+    """A lamina's moments meet the triangle inequality with equality (J_z = J_x + J_y, here exactly in floats): a
+    real body, loaded without a warning; moments past it load with the warning that names the key."""
+    plate = "\n[system.payload]\ninertia = [0.25, 0.5, 0.75]\nsize = [1.0, 1.0, 0.2]\n"
+    flat = load_mission(mission(tmp_path, "plate", plate))
+    assert not any("system.payload.inertia" in w for w in flat.warnings), flat.warnings
+    past = load_mission(mission(tmp_path, "past", plate.replace("0.75]", "0.76]")))
+    assert any("system.payload.inertia" in w and "triangle inequality" in w for w in past.warnings), past.warnings

@@ -134,6 +134,37 @@ def test_socp_force_costs_are_the_papers_sums_over_every_sample(mission: Mission
         assert z @ (maps.cost_p @ z) == pytest.approx(2.5 * expected / maps.unit**2, rel=1e-12), weight
 
 
+def test_socp_trajectory_cost_is_the_papers_integral_of_the_squared_derivative(mission: Mission) -> None:
+    """J_traj = 1/2 sum_s int_0^T_s |p_s^(r)(t)|^2 dt (eq:Jtraj_cn): with every force weight off, the assembled cost
+    (in delta = z - z0, divided by unit^2) changes between two random trajectories by exactly the change of that
+    integral, computed here by Gauss-Legendre quadrature of the polynomials' r-th derivatives."""
+    inp, _ = _inputs(mission, _HORIZONTAL, _LOOSE)
+    smoother = mission.spec.smoother
+    off = dataclasses.replace(smoother, lambda_f=0.0, lambda_t=0.0, lambda_share=0.0, lambda_m=0.0)
+    par, maps = _maps(inp, off)
+    r = smoother.derivative_order
+    nodes, weights = np.polynomial.legendre.leggauss(smoother.poly_degree + 1)  # exact for degree 2 (n - r)
+    tau, weights = (nodes + 1.0) / 2.0, weights / 2.0
+
+    def j_traj(u: np.ndarray) -> float:
+        poly = par.polynomial(u.reshape(-1, 3))
+        total = 0.0
+        for coefficients, duration in zip(poly.coefficients, poly.durations):  # normalized time tau = t / T
+            d = np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyder(coefficients, r))  # (3, Q)
+            total += duration ** (1 - 2 * r) * float(np.sum(weights * np.sum(d**2, axis=0)))
+        return 0.5 * total
+
+    def cost(u: np.ndarray) -> float:
+        delta = np.concatenate([u, maps.origin[maps.n_u:]]) - maps.origin  # the forces at z0's
+        return float(delta @ (maps.cost_p @ delta) + maps.cost_q @ delta)
+
+    rng = np.random.default_rng(4)
+    u1, u2 = (maps.origin[:maps.n_u] + rng.normal(scale=0.5, size=maps.n_u) for _ in range(2))
+    expected = (j_traj(u1) - j_traj(u2)) / maps.unit**2
+    assert abs(expected) > 1e-6 * abs(j_traj(u1)) / maps.unit**2  # the two differ: a real test of the form
+    assert cost(u1) - cost(u2) == pytest.approx(expected, rel=1e-8)
+
+
 @pytest.mark.parametrize("failure", ["raises", "returns"])
 def test_a_clarabel_failure_is_retried_with_scs_and_said(mission: Mission, monkeypatch: pytest.MonkeyPatch,
                                                          failure: str) -> None:

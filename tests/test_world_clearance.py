@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcl
 import numpy as np
 import pytest
+from scipy import stats
 
 from cable_lift_common.mission import ForestSpec, generate_forest
 from cable_lift_common.so3 import exp_so3
@@ -198,6 +199,11 @@ def test_forest_is_deterministic_and_respects_keep_out():
     other = generate_forest(ForestSpec(count=60, seed=43, size_min=1.0, size_max=3.0, keep_out=2.0),
                             np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
     assert not np.array_equal(a[0].center, other[0].center)
+    # random yaws are uniform over a quarter turn, every heading a cube has; without random_yaw, none
+    yaws = np.array([np.arctan2(c.rotation[1, 0], c.rotation[0, 0]) for c in a])
+    assert np.all((yaws >= 0.0) & (yaws < np.pi / 2))
+    assert stats.kstest(yaws, stats.uniform(0.0, np.pi / 2).cdf).pvalue > 0.01
+    assert all(np.array_equal(c.rotation, np.eye(3)) for c in other)
 
 
 @pytest.mark.parametrize("oriented", [False, True])
