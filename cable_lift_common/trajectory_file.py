@@ -91,8 +91,8 @@ class PiecewisePolynomial:
         return np.stack([c for c, _ in factors]), np.stack([p for _, p in factors])
 
     def derivatives_at(self, t: float) -> Array:
-        """(5, 3): position, velocity, acceleration, jerk and snap at one time t (clamped); the fast path."""
-        t = min(max(float(t), 0.0), self.duration)
+        """(5, 3): position, velocity, acceleration, jerk and snap at one time t (clamped to [0, duration] by the
+        segment and tau clamps); the fast path."""
         seg = min(max(bisect_right(self.knots, t) - 1, 0), len(self.durations) - 1)
         T = float(self.durations[seg])
         tau = min(max((t - float(self.knots[seg])) / T, 0.0), 1.0)

@@ -14,6 +14,7 @@ from scipy.integrate import solve_ivp
 
 from cable_lift_common.system_model import hover_equilibrium
 from sim_bridge.dynamics import CascadedDynamics
+from sim_bridge.dynamics.model import _solve_spd6
 
 from dynamics_helpers import rhs, tumbling_state
 
@@ -140,3 +141,16 @@ def test_a_steps_tension_extremes_start_afresh_whatever_their_buffers_held(quick
     np.testing.assert_array_equal(dirty.max_tensions, clean.max_tensions)
     np.testing.assert_array_equal(dirty.min_tensions, clean.min_tensions)
     assert np.all(clean.max_tensions < 1e3)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_6x6_payload_solve_is_numpys_solve(compiled):
+    """_solve_spd6 (the payload's translational and rotational accelerations, a 6 x 6 SPD system) agrees with
+    np.linalg.solve on random SPD matrices, compiled and as plain Python (which also refuses an index past 6)."""
+    solve = _solve_spd6 if compiled else _solve_spd6.py_func
+    rng = np.random.default_rng(6)
+    for _ in range(5):
+        m = rng.normal(size=(6, 6))
+        a, b, out = m @ m.T + 6.0 * np.eye(6), rng.normal(size=6), np.zeros(6)
+        solve(a.copy(), b.copy(), out)
+        np.testing.assert_allclose(out, np.linalg.solve(a, b), rtol=1e-12, atol=1e-12)

@@ -347,6 +347,37 @@ def test_extend_straight_on_takes_the_zero_turn_step() -> None:
     np.testing.assert_allclose(out, near + step * unit, rtol=1e-14)
 
 
+def _zero_turn_step(p: ExtensionParams, rho_mean: float, rho_k: float) -> float:
+    return softmin(turn_step(p.eps0, p.tau, p.beta, 0.0),
+                   density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k), p.softmin_alpha)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_extend_from_the_root_takes_the_zero_turn_step(compiled: bool) -> None:
+    """The root has no parent: no previous direction, so the turn angle is 0 (eq:tree_expand takes the zero-turn
+    soft-min step) toward u_rand, far from obstacles; the same as plain Python, where an unset angle would raise."""
+    run = extend if compiled else extend.py_func
+    p = _extension_params(p_e=0.1)
+    near, rand = np.array([3.1, -1.7, 4.3]), np.array([4.0, 1.5, 7.9])
+    out, probe = np.zeros(3), np.zeros(3)
+    run(p, _field(2.0, 2.0), np.full(3, 9.0), new_stream(0), near, False, near, p.d0 + 1.0, rand, 0.3, 0.45,
+        probe, out)
+    np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.45) * (rand - near) / np.linalg.norm(rand - near),
+                               rtol=1e-14)
+
+
+def test_extend_takes_u_rand_when_the_blend_cancels_to_zero() -> None:
+    """The force direction exactly opposite u_rand with alpha = 1/2 makes eq:adaptive_direction's blend the zero
+    vector: the step goes along u_rand, not nowhere. Here the goal lies behind xi_near on u_rand's line (only the
+    attraction acts, k_rep = 0), d_obs = 0 gives alpha_obs = 1, and f0 = |F| gives alpha_F = 1/2, all exact."""
+    p = _extension_params(p_e=-1.0)._replace(k_rep=0.0)
+    near, rand, goal = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0]), np.array([2.0, 10.0, 10.0])
+    p = p._replace(f0=abs(p.k_att * (goal[0] - (near[0] + p.eps0))))  # |F| at xi_s = xi_near + eps0 (1, 0, 0)
+    out, probe = np.zeros(3), np.zeros(3)
+    extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
+    np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)
+
+
 def test_superquadric_of_takes_plain_lists() -> None:
     """Superquadric.of converts its inputs: a mission's numbers may arrive as lists."""
     sq = Superquadric.of(centers=[[1.0, 2.0, 3.0]], rotations=[np.eye(3).tolist()], scales=[[2, 1, 4]],
