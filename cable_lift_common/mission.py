@@ -690,7 +690,7 @@ def _check_faults(m: Mission, src: Source) -> None:
             raise src.error(f"{key}.vehicle", f"vehicle {f.vehicle} does not exist (the system has {n} UAVs)",
                             f"give a system id 1..{n}, or 0 for every vehicle")
         if f.end_s is not None and f.end_s <= f.start_s:
-            raise src.error(f"{key}.end_s", f"the window ends ({f.end_s} s) before it begins ({f.start_s} s)",
+            raise src.error(f"{key}.end_s", f"the window ends at {f.end_s} s, not after it begins at {f.start_s} s",
                             "make end_s larger than start_s, or leave it out for a fault that never ends")
     for i, f in enumerate(m.spec.faults.process):
         if f.for_s is not None and f.action != "freeze":
@@ -698,8 +698,8 @@ def _check_faults(m: Mission, src: Source) -> None:
                             "remove for_s, or set action = \"freeze\"")
     for i, f in enumerate(m.spec.faults.ground_link):
         if f.end_s <= f.start_s:
-            raise src.error(f"faults.ground_link[{i}].end_s", f"the window ends ({f.end_s} s) before it begins "
-                            f"({f.start_s} s)", "make end_s larger than start_s")
+            raise src.error(f"faults.ground_link[{i}].end_s", f"the window ends at {f.end_s} s, not after it "
+                            f"begins at {f.start_s} s", "make end_s larger than start_s")
 
 
 __all__ = ["Mission", "MissionError", "MissionSpec", "load_mission", "generate_forest", "GRAVITY"]

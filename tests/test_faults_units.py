@@ -262,7 +262,7 @@ def with_faults(text: str) -> str:
 
 @pytest.mark.parametrize("faults, key, words", [
     ("[[faults.link]]\nvehicle = 4\ndrop = 0.1\n", "faults.link[0].vehicle", "does not exist"),
-    ("[[faults.link]]\nstart_s = 5\nend_s = 4\ncut = true\n", "faults.link[0].end_s", "before it begins"),
+    ("[[faults.link]]\nstart_s = 5\nend_s = 4\ncut = true\n", "faults.link[0].end_s", "not after it begins"),
     ("[[faults.link]]\ndrop = 1.5\n", "faults.link[0].drop", "probability"),
     ("[[faults.link]]\ndirection = \"sideways\"\n", "faults.link[0].direction", "must be one of"),
     ("[[faults.process]]\nprocess = \"onboard\"\naction = \"kill\"\nat_s = 3\nfor_s = 1\n",

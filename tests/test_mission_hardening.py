@@ -14,6 +14,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import MISSIONS, REPO
 
@@ -25,6 +26,7 @@ from cable_lift_common.mission import (
     whole_ratio,
 )
 from cable_lift_common.schema import MissionError
+from cable_lift_common.world import Box, World
 from ground_station.cli import main
 from sim_bridge.plant import nested_ratio
 
@@ -430,3 +432,58 @@ def test_a_flat_plate_inertia_is_no_warning_and_one_past_the_triangle_inequality
     assert not any("system.payload.inertia" in w for w in flat.warnings), flat.warnings
     past = load_mission(mission(tmp_path, "past", plate.replace("0.75]", "0.76]")))
     assert any("system.payload.inertia" in w and "triangle inequality" in w for w in past.warnings), past.warnings
+
+
+def test_a_syntax_error_at_the_end_of_a_one_line_file_is_on_line_1(tmp_path):
+    """tomllib says "at end of document" without a line: the message points at the file's last line, line 1 here."""
+    path = tmp_path / "one_line.toml"
+    path.write_text("name = [")
+    err = refused(path)
+    assert err.line == 1 and "at the end of the file" in err.rule, str(err)
+
+
+def _cable_mission(tmp_path: Path, name: str, length: float, attach: str = "") -> Path:
+    """BASE with cable 1 of `length` (the others the default 0.75 m) and optionally the attach points given."""
+    points = f"[system.payload]\nattach_points = {attach}\n" if attach else ""
+    return mission(tmp_path, name, points + f"[system.cables]\nlengths = [{float(length)!r}, 0.75, 0.75]\n")
+
+
+def _shortest_cable(size: np.ndarray, rho: np.ndarray, radius: float) -> float:
+    """The cable length that puts the UAV's bounding sphere, straight above rho, just outside the payload box: the
+    box's own distance function (cable_lift_common.world) solved for `radius` by bisection."""
+    box = World([-9.0] * 3, [9.0] * 3, [Box(np.zeros(3), size)])
+    lo, hi = 0.0, 5.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if box.obstacle_distances((rho + mid * np.array([0.0, 0.0, 1.0]))[None])[0, 0] < radius \
+            else (lo, mid)
+    return hi
+
+
+@pytest.mark.parametrize("beside", [0.0, 0.5])
+def test_a_cable_exactly_long_enough_loads_and_a_micrometre_less_is_refused(tmp_path, beside):
+    """The UAV hovering on its vertical cable must clear the payload box by its bounding radius b: on the top face
+    (beside = 0) the shortest cable is b, with the attach point beside the box by e = beside * b it is
+    sqrt(b^2 - e^2) (the sphere reaches over the edge); both from the box's distance function here."""
+    m = load_mission(mission(tmp_path, "default"))
+    size, rho, b = m.system.payload_size, m.system.attach_points.copy(), m.system.uavs[0].bounding_radius
+    rho[0, 1] = size[1] / 2 + beside * b if beside else rho[0, 1]
+    attach = "[" + ", ".join(f"[{float(x)!r}, {float(y)!r}, {float(z)!r}]" for x, y, z in rho) + "]"
+    need = _shortest_cable(size, rho[0], b)
+    assert need == pytest.approx(np.sqrt(b * b - (beside * b) ** 2), abs=1e-9)
+    ok = load_mission(_cable_mission(tmp_path, "enough", need + 1e-12 if beside else b, attach))
+    assert ok.system.cable_lengths[0] == pytest.approx(need, abs=1e-9)
+    err = refused(_cable_mission(tmp_path, "short", need - 1e-6, attach))
+    assert err.key == "system.cables.lengths" and "cable 1" in err.rule, str(err)
+
+
+def test_an_attach_point_beside_the_box_by_more_than_b_takes_any_cable(tmp_path):
+    """Beside the box by more than the UAV's bounding radius, the UAV above it clears the box whatever the cable: a
+    5 cm cable loads (with the warning that the point lies outside the box), and no arithmetic goes invalid."""
+    m = load_mission(mission(tmp_path, "default"))
+    rho, b = m.system.attach_points.copy(), m.system.uavs[0].bounding_radius
+    rho[0, 1] = m.system.payload_size[1] / 2 + 1.5 * b
+    attach = "[" + ", ".join(f"[{float(x)!r}, {float(y)!r}, {float(z)!r}]" for x, y, z in rho) + "]"
+    far = load_mission(_cable_mission(tmp_path, "far", 0.05, attach))
+    assert far.system.cable_lengths[0] == 0.05
+    assert any("attach_points lie outside the payload box" in w for w in far.warnings)

@@ -219,6 +219,8 @@ def test_superquadric_gradient_has_no_component_across_a_boxs_symmetry_plane(a: 
     for x, across in ((np.array([0.0, 3.0, 1.0]), 0), (np.array([2.5, 0.0, -1.0]), 1)):
         _, grad = sq.implicit(x)
         assert grad[0, across] == 0.0 and np.all(np.isfinite(grad)) and np.abs(grad).max() > 0.1, grad
+    _, grad = sq.implicit(np.array([0.0, 0.0, 3.0]))  # on the box's z axis (s = 0, and 0^(a/b - 1) for a < b)
+    assert grad[0, 0] == grad[0, 1] == 0.0 and np.isfinite(grad[0, 2]) and grad[0, 2] > 0.1, grad
 
 
 @pytest.mark.parametrize("a,b", [(2.0, 2.0), (1.0, 2.0), (3.0, 1.5)])
@@ -373,6 +375,17 @@ def test_extend_takes_u_rand_when_the_blend_cancels_to_zero() -> None:
     p = _extension_params(p_e=-1.0)._replace(k_rep=0.0)
     near, rand, goal = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0]), np.array([2.0, 10.0, 10.0])
     p = p._replace(f0=abs(p.k_att * (goal[0] - (near[0] + p.eps0))))  # |F| at xi_s = xi_near + eps0 (1, 0, 0)
+    out, probe = np.zeros(3), np.zeros(3)
+    extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
+    np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)
+
+
+def test_extend_takes_u_rand_where_the_force_vanishes() -> None:
+    """At a tentative point where F_tot = 0 (the goal there, only the attraction acting) eq:potential_direction
+    has no direction: u_rand stands in for it (and alpha_F = 0 leaves u_rand alone)."""
+    p = _extension_params(p_e=-1.0)._replace(k_rep=0.0)
+    near, rand = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0])
+    goal = near + np.array([p.eps0, 0.0, 0.0])  # xi_s itself
     out, probe = np.zeros(3), np.zeros(3)
     extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
     np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)

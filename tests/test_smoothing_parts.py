@@ -15,9 +15,10 @@ from ground_station.cli import main
 from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
 from ground_station.smoothing.corridor import Corridor, assign_balls, build_corridor
+from ground_station.smoothing import timing as timing_module
 from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
 from ground_station.smoothing.timing import (SampleLimits, allocate_durations, block_max, blocks, cone_contains,
-                                             limit_ratio, project_to_tilt_cone, segment_time_scales,
+                                             limit_ratio, paper_durations, project_to_tilt_cone, segment_time_scales,
                                              trapezoid_durations)
 
 DATA = REPO / "tests" / "data"
@@ -73,10 +74,11 @@ def test_the_missions_flight_time_bound_is_the_smoothers_trapezoid_on_the_straig
                                                                  rel=1e-12)
 
 
-def test_cone_projection() -> None:
+@pytest.mark.parametrize("alpha_deg", [20.0, 60.0])  # narrower and wider than 45 deg: the polar cone's test differs
+def test_cone_projection(alpha_deg: float) -> None:
     rng = np.random.default_rng(5)
     f = rng.normal(size=(2000, 3)) * [10.0, 10.0, 20.0]
-    alpha = np.deg2rad(20.0)
+    alpha = np.deg2rad(alpha_deg)
     p = project_to_tilt_cone(f, alpha)
     loose = SampleLimits(1.0, 1.0, -np.inf, np.inf, alpha + 1e-9)
     assert np.all(cone_contains(p + [0.0, 0.0, 1e-9], loose))
@@ -89,6 +91,25 @@ def test_cone_projection() -> None:
     cone_pts = project_to_tilt_cone(g, alpha) * rng.uniform(0, 40, size=(20000, 1))
     for k in np.flatnonzero(~inside)[:50]:
         assert np.linalg.norm(f[k] - p[k]) <= np.linalg.norm(cone_pts - f[k], axis=1).min() + 1e-9
+
+
+def test_the_papers_allocation_is_each_chord_over_v_ref() -> None:
+    """time_allocation = "paper" (Table I): T_s = |chord_s| / v_ref, at a v_ref other than 1 m/s."""
+    knots = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0], [3.0, 4.0, 2.5]])
+    np.testing.assert_allclose(paper_durations(knots, 2.0), [2.5, 1.25], rtol=1e-15)
+
+
+@pytest.mark.parametrize("iterations", [0, 3])
+def test_the_allocation_takes_as_many_rescaling_passes_as_asked(monkeypatch, iterations: int) -> None:
+    """`iterations` rescaling passes after the first allocation, then one evaluation of the kept one: the segment
+    scales are computed iterations + 2 times (on a path whose rescaling does not diverge)."""
+    knots = np.array([[0.0, 0.0, 5.0], [4.0, 0.0, 5.0], [4.0, 3.0, 6.0], [9.0, 3.0, 6.0]])
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(20.0))
+    calls = []
+    real = timing_module.segment_time_scales
+    monkeypatch.setattr(timing_module, "segment_time_scales", lambda *a, **k: calls.append(1) or real(*a, **k))
+    allocate_durations(knots, lim, 5.0, 3, 20, 9, 5, iterations=iterations, ratio=10.0)
+    assert len(calls) == iterations + 2
 
 
 def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:

@@ -183,6 +183,27 @@ def test_segment_clearance_is_the_same_in_a_world_moved_around_the_origin(seed):
         assert moved.segment_clearance(a + shift, b + shift) == pytest.approx(world.segment_clearance(a, b), abs=1e-9)
 
 
+def test_candidate_grid_is_exact_in_a_sparse_world():
+    """Few small boxes far apart in a large workspace: each point's nearest box is far, so the two-level grid's
+    block and cell radii decide which boxes its lists keep; every clearance is still the brute-force minimum."""
+    rng = np.random.default_rng(8)
+    boxes = [Box(rng.uniform(0.0, 100.0, 3), rng.uniform(0.1, 0.5, 3), exp_so3(rng.normal(size=3)))
+             for _ in range(40)]
+    world = World([0, 0, 0], [100, 100, 100], boxes)
+    assert world.clearance_tables.starts.size > 2  # the candidate grid, not one cell
+    pts = rng.uniform(-5.0, 105.0, (4000, 3))
+    brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
+    np.testing.assert_allclose(world.clearance(pts), brute, atol=1e-12)
+
+
+def test_a_segment_in_a_world_without_boxes_has_the_walls_clearance_of_its_nearer_end():
+    """No obstacles: the walls' clearance is concave along a line, so the segment's minimum is at an end."""
+    world = World([0, 0, 0], [20, 20, 10], [])
+    a, b = np.array([3.0, 10.0, 5.0]), np.array([12.0, 18.5, 7.0])
+    assert world.segment_clearance(a, b) == pytest.approx(1.5)  # b: 1.5 m below y = 20
+    assert world.segment_clearance(b, a) == world.segment_clearance(a, b)
+
+
 def test_forest_is_deterministic_and_respects_keep_out():
     spec = ForestSpec(count=60, seed=42, size_min=1.0, size_max=3.0, keep_out=2.0, random_yaw=True)
     keep = [np.array([2.0, 2.0, 5.0]), np.array([18.0, 18.0, 5.0])]
@@ -204,16 +225,25 @@ def test_forest_is_deterministic_and_respects_keep_out():
     assert np.all((yaws >= 0.0) & (yaws < np.pi / 2))
     assert stats.kstest(yaws, stats.uniform(0.0, np.pi / 2).cdf).pvalue > 0.01
     assert all(np.array_equal(c.rotation, np.eye(3)) for c in other)
+    # on_ground: every cube stands on the floor, its bottom face at z = 0
+    grounded = generate_forest(ForestSpec(count=30, seed=44, size_min=1.0, size_max=3.0, keep_out=2.0, on_ground=True,
+                                          random_yaw=True), np.zeros(3), np.array([20.0, 20.0, 10.0]), keep)
+    bottoms = np.array([(c.center + (signs * c.size / 2.0) @ c.rotation.T)[:, 2].min() for c in grounded])
+    np.testing.assert_allclose(bottoms, 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("oriented", [False, True])
-def test_candidate_grid_is_exact(oriented):
-    """After the grid is built, vector and scalar clearance equal the brute-force minimum."""
-    world = random_world(11, n=60, oriented=oriented)
+@pytest.mark.parametrize("oriented, shift", [(False, 0.0), (True, 0.0), (True, -37.0)])
+def test_candidate_grid_is_exact(oriented, shift):
+    """After the grid is built, vector and scalar clearance equal the brute-force minimum; also in a world whose
+    lower corner is not the origin (the grid's cells are measured from it)."""
+    base = random_world(11, n=60, oriented=oriented)
+    offset = np.array([shift, -0.5 * shift, 2.0 * shift])
+    world = World(base.lower + offset, base.upper + offset,
+                  [Box(b.center + offset, b.size, b.rotation) for b in base.boxes])
     rng = np.random.default_rng(3)
     assert world.clearance_tables.starts.size > 2  # the candidate grid, not one cell
-    pts = np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
-                          np.round(rng.uniform(0, 20, (500, 3)))])  # on cell and box borders
+    pts = offset + np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
+                                   np.round(rng.uniform(0, 20, (500, 3)))])  # on cell and box borders
     brute = np.minimum(world.obstacle_distances(pts).min(axis=1), world.boundary_clearance(pts))
     assert np.allclose(world.clearance(pts), brute, atol=1e-12)
     scalar = np.array([world.clearance_at(p) for p in pts])
