@@ -223,8 +223,7 @@ def grid_shape(lower: Array, upper: Array) -> Array:
     extent = upper - lower
     shape = np.ones(3, dtype=np.int64)
     free = np.ones(3, dtype=bool)
-    cell = 1.0
-    while free.any():
+    while free.any():  # runs at least once: every axis starts free
         cell = float((np.prod(extent[free]) / _GRID_CELLS) ** (1.0 / free.sum()))
         thin = free & (extent < cell)
         if not thin.any():

@@ -26,6 +26,7 @@ from cable_lift_common.mission import (
     whole_ratio,
 )
 from cable_lift_common.schema import MissionError
+from cable_lift_common.system_model import system_radius
 from cable_lift_common.world import Box, World
 from ground_station.cli import main
 from sim_bridge.plant import nested_ratio
@@ -487,3 +488,12 @@ def test_an_attach_point_beside_the_box_by_more_than_b_takes_any_cable(tmp_path)
     far = load_mission(_cable_mission(tmp_path, "far", 0.05, attach))
     assert far.system.cable_lengths[0] == 0.05
     assert any("attach_points lie outside the payload box" in w for w in far.warnings)
+
+
+def test_r_min_is_the_system_radius_plus_the_clearance_margin(tmp_path):
+    """r_min = system radius at the tilt bounds + limits.clearance_margin (0 by default, so 0.3 m here)."""
+    plain = load_mission(mission(tmp_path, "plain"))
+    margin = load_mission(mission(tmp_path, "margin", "[limits]\nclearance_margin = 0.3\n"))
+    assert margin.r_min == pytest.approx(plain.r_min + 0.3, rel=1e-12)
+    assert plain.r_min == system_radius(plain.system, np.deg2rad(plain.limits.tilt_max_deg),
+                                        np.deg2rad(plain.limits.payload_tilt_max_deg))

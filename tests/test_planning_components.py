@@ -16,6 +16,7 @@ from ground_station.planning.extension import (
     density_step,
     extend,
     softmin,
+    superquadric_gradient,
     total_force,
     turn_step,
 )
@@ -314,14 +315,16 @@ def _expected_extension(p, sq: Superquadric, goal, near, parent, d_obs: float, r
     return near + step * d
 
 
-@pytest.mark.parametrize("fallback", [False, True])
-def test_extend_at_a_generic_state_matches_algorithm_adaptive_expand(fallback: bool) -> None:
+@pytest.mark.parametrize("fallback, weak", [(False, False), (True, False), (False, True)])
+def test_extend_at_a_generic_state_matches_algorithm_adaptive_expand(fallback: bool, weak: bool) -> None:
     """Near an obstacle (d_obs < d0) the direction blends the force at xi_s = xi_near + eps0 u_rand with u_rand;
     when the draw falls at or below p_e it is u_rand alone (eq:fallback_cn). The state is generic: a turn from the
     previous direction, a density step, every coordinate distinct."""
     seed = 7
     draw = np.random.default_rng(seed).random()  # the stream's first draw, the one extend compares with p_e
     p = _extension_params(p_e=draw + 0.01 if fallback else draw - 0.01)
+    if weak:  # |F_tot| well below 1 N: its direction still counts
+        p = p._replace(k_att=0.02 * p.k_att, k_rep=0.02 * p.k_rep, k_line=0.02 * p.k_line, f0=0.02 * p.f0)
     sq = _field(2.0, 2.0)
     goal, near, parent = np.array([9.0, 6.5, -2.2]), np.array([3.1, -1.7, 4.3]), np.array([2.2, -2.9, 3.6])
     rand, d_obs, rho_mean, rho_k = np.array([4.0, 1.5, 7.9]), 1.1, 0.3, 0.45
@@ -389,6 +392,16 @@ def test_extend_takes_u_rand_where_the_force_vanishes() -> None:
     out, probe = np.zeros(3), np.zeros(3)
     extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
     np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)
+
+
+def test_a_far_box_pushes_until_its_exponential_underflows_and_not_before() -> None:
+    """The skip of far boxes changes no bit: on a box's x axis the push is tiny but non-zero while eta C < 745
+    (exp(-eta C) still a double; eta = 0.7, u = x / 2 = 5.2 to 5.6 gives eta C = 511 to 688) and exactly 0 past it."""
+    sq = Superquadric.of(np.zeros((1, 3)), np.eye(3)[None], np.full((1, 3), 2.0), 1.0, 0.7, 2.0, 2.0, 1e-3)
+    for u in (5.2, 5.41, 5.6):
+        g = superquadric_gradient(sq, np.array([2.0 * u, 0.0, 0.0]))
+        assert g[0] < 0.0 and g[1] == g[2] == 0.0, (u, g)
+    assert superquadric_gradient(sq, np.array([2.0 * 5.8, 0.0, 0.0])) == (0.0, 0.0, 0.0)  # eta C = 791
 
 
 def test_superquadric_of_takes_plain_lists() -> None:

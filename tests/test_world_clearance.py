@@ -196,6 +196,15 @@ def test_candidate_grid_is_exact_in_a_sparse_world():
     np.testing.assert_allclose(world.clearance(pts), brute, atol=1e-12)
 
 
+def test_a_segment_far_from_every_box_has_the_walls_clearance_of_its_ends():
+    """A segment nearer the walls than the one box all along prunes that box (no line search): its clearance is the
+    walls' clearance at its nearer end, as in a world without the box."""
+    world = World([0, 0, 0], [20, 20, 20], [Box(np.array([16.0, 16.0, 16.0]), np.full(3, 1.0))])
+    a, b = np.array([2.0, 3.0, 5.0]), np.array([4.0, 2.5, 9.0])
+    assert world.segment_clearance(a, b) == pytest.approx(2.0)  # a: 2 m from x = 0
+    assert world.segment_clearance(a, b) == World([0, 0, 0], [20, 20, 20], []).segment_clearance(a, b)
+
+
 def test_a_segment_in_a_world_without_boxes_has_the_walls_clearance_of_its_nearer_end():
     """No obstacles: the walls' clearance is concave along a line, so the segment's minimum is at an end."""
     world = World([0, 0, 0], [20, 20, 10], [])
