@@ -112,6 +112,22 @@ def test_the_allocation_takes_as_many_rescaling_passes_as_asked(monkeypatch, ite
     assert len(calls) == iterations + 2
 
 
+def test_a_diverging_rescaling_stops_and_keeps_its_best_allocation(monkeypatch) -> None:
+    """A 45 m segment after a 0.6 m one (neighbours allowed 100 times apart): the rescaling diverges within a few
+    passes. It stops there, spending none of the passes left, and the allocation kept is feasible and tight."""
+    knots = np.array([[0.0, 0.0, 5.0], [-3.33, 1.76, 9.52], [-3.28, 1.39, 9.06], [-21.59, 10.19, -31.33]])
+    lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(20.0))
+    calls = []
+    real = timing_module.segment_time_scales
+    monkeypatch.setattr(timing_module, "segment_time_scales", lambda *a, **k: calls.append(1) or real(*a, **k))
+    with np.errstate(all="ignore"):
+        durations = allocate_durations(knots, lim, 5.0, 3, 20, 9, 5, iterations=8, ratio=100.0)
+    assert len(calls) < 8 + 2  # stopped early
+    assert np.all(np.isfinite(durations))
+    scales = real(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 20)
+    assert 1.0 - 1e-3 < scales.max() <= 1.0 + 1e-9  # feasible, and within 0.1 % of a limit
+
+
 def test_time_allocation_meets_limits_and_is_tight(paper_mission) -> None:
     w = np.array(json.loads((DATA / "paper_dense_cubes_path.json").read_text())["waypoints"])
     knots = w[build_corridor(paper_mission.world, w, paper_mission.r_min, 0.3).knot_indices]
