@@ -205,6 +205,15 @@ def test_a_segment_far_from_every_box_has_the_walls_clearance_of_its_ends():
     assert world.segment_clearance(a, b) == World([0, 0, 0], [20, 20, 20], []).segment_clearance(a, b)
 
 
+def test_a_one_metre_segment_finds_its_interior_minimum():
+    """A segment exactly 1 m long passing over a box: its minimum lies inside, found by the line search (only a
+    segment of length 0 keeps its ends' value without one)."""
+    world = World([0, 0, 0], [20, 20, 20], [Box(np.array([10.0, 10.0, 5.0]), np.array([0.5, 0.5, 0.5]))])
+    a, b = np.array([9.5, 10.0, 8.0]), np.array([10.5, 10.0, 8.0])  # ends 0.25 m beside the box's top edges
+    assert world.segment_clearance(a, b) == pytest.approx(2.75, abs=1e-9)  # 8 - (5 + 0.25), over the top face
+    assert world.segment_clearance(a, b) < world.clearance(np.stack([a, b])).min() - 1e-3
+
+
 def test_a_segment_in_a_world_without_boxes_has_the_walls_clearance_of_its_nearer_end():
     """No obstacles: the walls' clearance is concave along a line, so the segment's minimum is at an end."""
     world = World([0, 0, 0], [20, 20, 10], [])
