@@ -443,10 +443,11 @@ def test_a_syntax_error_at_the_end_of_a_one_line_file_is_on_line_1(tmp_path):
     assert err.line == 1 and "at the end of the file" in err.rule, str(err)
 
 
-def _cable_mission(tmp_path: Path, name: str, length: float, attach: str = "") -> Path:
-    """BASE with cable 1 of `length` (the others the default 0.75 m) and optionally the attach points given."""
-    points = f"[system.payload]\nattach_points = {attach}\n" if attach else ""
-    return mission(tmp_path, name, points + f"[system.cables]\nlengths = [{float(length)!r}, 0.75, 0.75]\n")
+def _cable_mission(tmp_path: Path, name: str, length: float, attach: np.ndarray) -> Path:
+    """BASE with cable 1 of `length` (the others the default 0.75 m) and these attach points (3, 3)."""
+    points = ", ".join(f"[{float(x)!r}, {float(y)!r}, {float(z)!r}]" for x, y, z in attach)
+    return mission(tmp_path, name, f"[system.payload]\nattach_points = [{points}]\n"
+                                   f"[system.cables]\nlengths = [{float(length)!r}, 0.75, 0.75]\n")
 
 
 def _shortest_cable(size: np.ndarray, rho: np.ndarray, radius: float) -> float:
@@ -468,13 +469,14 @@ def test_a_cable_exactly_long_enough_loads_and_a_micrometre_less_is_refused(tmp_
     sqrt(b^2 - e^2) (the sphere reaches over the edge); both from the box's distance function here."""
     m = load_mission(mission(tmp_path, "default"))
     size, rho, b = m.system.payload_size, m.system.attach_points.copy(), m.system.uavs[0].bounding_radius
-    rho[0, 1] = size[1] / 2 + beside * b if beside else rho[0, 1]
-    attach = "[" + ", ".join(f"[{float(x)!r}, {float(y)!r}, {float(z)!r}]" for x, y, z in rho) + "]"
+    if beside:
+        rho[0, 1] = size[1] / 2 + beside * b
     need = _shortest_cable(size, rho[0], b)
     assert need == pytest.approx(np.sqrt(b * b - (beside * b) ** 2), abs=1e-9)
-    ok = load_mission(_cable_mission(tmp_path, "enough", need + 1e-12 if beside else b, attach))
+    exact = b if not beside else need + 1e-12  # on the top face b itself; beside, the bisection's bound (rounding)
+    ok = load_mission(_cable_mission(tmp_path, "enough", exact, rho))
     assert ok.system.cable_lengths[0] == pytest.approx(need, abs=1e-9)
-    err = refused(_cable_mission(tmp_path, "short", need - 1e-6, attach))
+    err = refused(_cable_mission(tmp_path, "short", need - 1e-6, rho))
     assert err.key == "system.cables.lengths" and "cable 1" in err.rule, str(err)
 
 
@@ -484,8 +486,7 @@ def test_an_attach_point_beside_the_box_by_more_than_b_takes_any_cable(tmp_path)
     m = load_mission(mission(tmp_path, "default"))
     rho, b = m.system.attach_points.copy(), m.system.uavs[0].bounding_radius
     rho[0, 1] = m.system.payload_size[1] / 2 + 1.5 * b
-    attach = "[" + ", ".join(f"[{float(x)!r}, {float(y)!r}, {float(z)!r}]" for x, y, z in rho) + "]"
-    far = load_mission(_cable_mission(tmp_path, "far", 0.05, attach))
+    far = load_mission(_cable_mission(tmp_path, "far", 0.05, rho))
     assert far.system.cable_lengths[0] == 0.05
     assert any("attach_points lie outside the payload box" in w for w in far.warnings)
 
