@@ -371,24 +371,16 @@ def test_extend_from_the_root_takes_the_zero_turn_step(compiled: bool) -> None:
                                rtol=1e-14)
 
 
-def test_extend_takes_u_rand_when_the_blend_cancels_to_zero() -> None:
-    """The force direction exactly opposite u_rand with alpha = 1/2 makes eq:adaptive_direction's blend the zero
-    vector: the step goes along u_rand, not nowhere. Here the goal lies behind xi_near on u_rand's line (only the
-    attraction acts, k_rep = 0), d_obs = 0 gives alpha_obs = 1, and f0 = |F| gives alpha_F = 1/2, all exact."""
+@pytest.mark.parametrize("goal_x", [2.0, 10.0 + 1.2])
+def test_extend_takes_u_rand_when_the_blend_has_no_direction(goal_x: float) -> None:
+    """Only the attraction acts (k_rep = 0) and d_obs = 0 (alpha_obs = 1), u_rand = (1, 0, 0) from xi_near = (10, 10,
+    10). Goal behind xi_near on that line, f0 = |F| (alpha_F = 1/2): the force is exactly opposite u_rand and
+    eq:adaptive_direction's blend cancels to the zero vector. Goal at xi_s = xi_near + eps0 u_rand: F_tot = 0 and
+    eq:potential_direction has none. Either way the step goes along u_rand, not nowhere."""
     p = _extension_params(p_e=-1.0)._replace(k_rep=0.0)
-    near, rand, goal = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0]), np.array([2.0, 10.0, 10.0])
-    p = p._replace(f0=abs(p.k_att * (goal[0] - (near[0] + p.eps0))))  # |F| at xi_s = xi_near + eps0 (1, 0, 0)
-    out, probe = np.zeros(3), np.zeros(3)
-    extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
-    np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)
-
-
-def test_extend_takes_u_rand_where_the_force_vanishes() -> None:
-    """At a tentative point where F_tot = 0 (the goal there, only the attraction acting) eq:potential_direction
-    has no direction: u_rand stands in for it (and alpha_F = 0 leaves u_rand alone)."""
-    p = _extension_params(p_e=-1.0)._replace(k_rep=0.0)
-    near, rand = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0])
-    goal = near + np.array([p.eps0, 0.0, 0.0])  # xi_s itself
+    near, rand, goal = np.array([10.0, 10.0, 10.0]), np.array([15.0, 10.0, 10.0]), np.array([goal_x, 10.0, 10.0])
+    assert p.eps0 == 1.2  # the second goal is xi_s
+    p = p._replace(f0=abs(p.k_att * (goal[0] - (near[0] + p.eps0))) or p.f0)  # |F| at xi_s, when it is not 0
     out, probe = np.zeros(3), np.zeros(3)
     extend(p, _field(2.0, 2.0), goal, new_stream(0), near, False, near, 0.0, rand, 0.3, 0.3, probe, out)
     np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * np.array([1.0, 0.0, 0.0]), rtol=1e-14)
