@@ -99,15 +99,21 @@ def test_the_papers_allocation_is_each_chord_over_v_ref() -> None:
     np.testing.assert_allclose(paper_durations(knots, 2.0), [2.5, 1.25], rtol=1e-15)
 
 
+def _count_scale_evaluations(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """A list that grows by one at each segment_time_scales call allocate_durations makes."""
+    calls: list[int] = []
+    real = timing_module.segment_time_scales
+    monkeypatch.setattr(timing_module, "segment_time_scales", lambda *a, **k: calls.append(1) or real(*a, **k))
+    return calls
+
+
 @pytest.mark.parametrize("iterations", [0, 3])
 def test_the_allocation_takes_as_many_rescaling_passes_as_asked(monkeypatch, iterations: int) -> None:
     """`iterations` rescaling passes after the first allocation, then one evaluation of the kept one: the segment
     scales are computed iterations + 2 times (on a path whose rescaling does not diverge)."""
     knots = np.array([[0.0, 0.0, 5.0], [4.0, 0.0, 5.0], [4.0, 3.0, 6.0], [9.0, 3.0, 6.0]])
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(20.0))
-    calls = []
-    real = timing_module.segment_time_scales
-    monkeypatch.setattr(timing_module, "segment_time_scales", lambda *a, **k: calls.append(1) or real(*a, **k))
+    calls = _count_scale_evaluations(monkeypatch)
     allocate_durations(knots, lim, 5.0, 3, 20, 9, 5, iterations=iterations, ratio=10.0)
     assert len(calls) == iterations + 2
 
@@ -117,14 +123,12 @@ def test_a_diverging_rescaling_stops_and_keeps_its_best_allocation(monkeypatch) 
     passes. It stops there, spending none of the passes left, and the allocation kept is feasible and tight."""
     knots = np.array([[0.0, 0.0, 5.0], [-3.33, 1.76, 9.52], [-3.28, 1.39, 9.06], [-21.59, 10.19, -31.33]])
     lim = SampleLimits(v_max=2.0, a_max=1.0, tension_min=1.0, tension_max=30.0, tilt_max_rad=np.deg2rad(20.0))
-    calls = []
-    real = timing_module.segment_time_scales
-    monkeypatch.setattr(timing_module, "segment_time_scales", lambda *a, **k: calls.append(1) or real(*a, **k))
+    calls = _count_scale_evaluations(monkeypatch)
     with np.errstate(all="ignore"):
         durations = allocate_durations(knots, lim, 5.0, 3, 20, 9, 5, iterations=8, ratio=100.0)
     assert len(calls) < 8 + 2  # stopped early
     assert np.all(np.isfinite(durations))
-    scales = real(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 20)
+    scales = segment_time_scales(min_derivative_trajectory(knots, durations, 9, 5), lim, 5.0, 3, 20)
     assert 1.0 - 1e-3 < scales.max() <= 1.0 + 1e-9  # feasible, and within 0.1 % of a limit
 
 
