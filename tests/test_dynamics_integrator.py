@@ -143,6 +143,20 @@ def test_a_steps_tension_extremes_start_afresh_whatever_their_buffers_held(quick
     assert np.all(clean.max_tensions < 1e3)
 
 
+def test_a_steps_tension_extremes_include_the_state_it_starts_from(quick_mission):
+    """One physics step reports, per cable, the extremes of the tension at its start and at its end state (the
+    states it passes through), each the same as CascadedDynamics.tensions there."""
+    system = quick_mission.system
+    thrusts, moments = hover_equilibrium(system).thrusts + 2.0, np.zeros((system.n, 3))
+    dyn = CascadedDynamics(system, tumbling_state(system.n, seed=2, speed=0.5), 0.001)
+    before = dyn.tensions(thrusts, moments)
+    report = dyn.step(thrusts, moments, steps=1)
+    after = dyn.tensions(thrusts, moments)
+    assert np.any(before < after) and np.any(before > after)  # some cables tighten, some slacken
+    np.testing.assert_array_equal(report.min_tensions, np.minimum(before, after))
+    np.testing.assert_array_equal(report.max_tensions, np.maximum(before, after))
+
+
 @pytest.mark.parametrize("compiled", [True, False])
 def test_the_6x6_payload_solve_is_numpys_solve(compiled):
     """_solve_spd6 (the payload's translational and rotational accelerations, a 6 x 6 SPD system) agrees with

@@ -23,6 +23,7 @@ from cable_lift_common.mission import (
     MAX_REFERENCE_SAMPLES,
     MAX_SMOOTHER_SAMPLES,
     load_mission,
+    straight_line_time,
     whole_ratio,
 )
 from cable_lift_common.schema import MissionError
@@ -498,3 +499,11 @@ def test_r_min_is_the_system_radius_plus_the_clearance_margin(tmp_path):
     assert margin.r_min == pytest.approx(plain.r_min + 0.3, rel=1e-12)
     assert plain.r_min == system_radius(plain.system, np.deg2rad(plain.limits.tilt_max_deg),
                                         np.deg2rad(plain.limits.payload_tilt_max_deg))
+
+
+@pytest.mark.parametrize("distance, expected", [(4.0, 2.0 * np.sqrt(4.0 / 0.8)),  # triangle: 4 m < v^2 / a = 5 m
+                                                (12.0, 12.0 / 2.0 + 2.0 / 0.8)])  # trapezoid: L / v + v / a
+def test_the_straight_line_time_is_the_rest_to_rest_closed_form(distance, expected):
+    """The flight-size bound's time over the straight line, at v_max = 2 m/s and a_max = 0.8 m/s^2; 4 m is a
+    triangle though above v^2 a = 3.2 m (a ramp length mixed up with v^2 a would make it a trapezoid)."""
+    assert straight_line_time(distance, 2.0, 0.8) == pytest.approx(expected, rel=1e-12)
