@@ -337,6 +337,12 @@ def test_extend_at_a_generic_state_matches_algorithm_adaptive_expand(fallback: b
         assert np.linalg.norm(out - mirrored) > 1e-3
 
 
+def _zero_turn_step(p: ExtensionParams, rho_mean: float, rho_k: float) -> float:
+    """eq:tree_expand's step with no turn: the soft-min of the zero-angle and the density candidates."""
+    return softmin(turn_step(p.eps0, p.tau, p.beta, 0.0),
+                   density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k), p.softmin_alpha)
+
+
 def test_extend_straight_on_takes_the_zero_turn_step() -> None:
     """Going straight on, ell . d is 1 + 2^-52 in floating point for this direction (1, 1, 1): the cosine is clamped,
     so the turn angle is 0 and the step the zero-turn soft-min, not NaN."""
@@ -347,14 +353,7 @@ def test_extend_straight_on_takes_the_zero_turn_step() -> None:
     out, probe = np.zeros(3), np.zeros(3)
     extend(p, _field(2.0, 2.0), np.full(3, 9.0), new_stream(0), near, True, parent, p.d0 + 1.0, rand, 0.3, 0.3,
            probe, out)
-    step = softmin(turn_step(p.eps0, p.tau, p.beta, 0.0), density_step(p.eps0, p.k_lambda, p.s_lambda_max, 0.3, 0.3),
-                   p.softmin_alpha)
-    np.testing.assert_allclose(out, near + step * unit, rtol=1e-14)
-
-
-def _zero_turn_step(p: ExtensionParams, rho_mean: float, rho_k: float) -> float:
-    return softmin(turn_step(p.eps0, p.tau, p.beta, 0.0),
-                   density_step(p.eps0, p.k_lambda, p.s_lambda_max, rho_mean, rho_k), p.softmin_alpha)
+    np.testing.assert_allclose(out, near + _zero_turn_step(p, 0.3, 0.3) * unit, rtol=1e-14)
 
 
 @pytest.mark.parametrize("compiled", [True, False])

@@ -12,10 +12,10 @@ from cable_lift_common.mission import load_mission, straight_line_time
 from cable_lift_common.system_model import E3, GRAVITY
 from cable_lift_common.trajectory_file import Trajectory
 from ground_station.cli import main
+from ground_station.smoothing import timing as timing_module
 from ground_station.smoothing.basis import segment_samples
 from ground_station.smoothing.closed_form import min_derivative_trajectory
 from ground_station.smoothing.corridor import Corridor, assign_balls, build_corridor
-from ground_station.smoothing import timing as timing_module
 from ground_station.smoothing.pinned_knots import PIN_ROOM, TANGENT_FRACTIONS, pinned_allocation
 from ground_station.smoothing.timing import (SampleLimits, allocate_durations, block_max, blocks, cone_contains,
                                              limit_ratio, paper_durations, project_to_tilt_cone, segment_time_scales,

@@ -21,6 +21,12 @@ def random_world(seed: int, n: int = 12, oriented: bool = True) -> World:
     return World([0, 0, 0], [20, 20, 20], boxes)
 
 
+def moved(world: World, offset: np.ndarray) -> World:
+    """The same world with its workspace and every box translated by offset."""
+    return World(world.lower + offset, world.upper + offset,
+                 [Box(box.center + offset, box.size, box.rotation) for box in world.boxes])
+
+
 def brute_force_box_distance(p: np.ndarray, box: Box, n: int = 60) -> float:
     """Signed distance by sampling the six faces densely (independent of the SDF formula)."""
     h = box.size / 2
@@ -174,13 +180,13 @@ def test_segment_clearance_is_the_same_in_a_world_moved_around_the_origin(seed):
     (its length is |b - a|, whatever a + b is): the missions' worlds all lie in positive coordinates."""
     world = random_world(seed)
     shift = np.full(3, -10.0)
-    moved = World(world.lower + shift, world.upper + shift,
-                  [Box(box.center + shift, box.size, box.rotation) for box in world.boxes])
+    centred = moved(world, shift)
     rng = np.random.default_rng(seed)
     for _ in range(10):
         a = rng.uniform(0, 20, 3)
         b = 20.0 - a + rng.normal(scale=0.1, size=3)  # about the mirror of a: a + b near the moved world's origin
-        assert moved.segment_clearance(a + shift, b + shift) == pytest.approx(world.segment_clearance(a, b), abs=1e-9)
+        assert centred.segment_clearance(a + shift, b + shift) == pytest.approx(world.segment_clearance(a, b),
+                                                                                abs=1e-9)
 
 
 def test_candidate_grid_is_exact_in_a_sparse_world():
@@ -254,10 +260,8 @@ def test_forest_is_deterministic_and_respects_keep_out():
 def test_candidate_grid_is_exact(oriented, shift):
     """After the grid is built, vector and scalar clearance equal the brute-force minimum; also in a world whose
     lower corner is not the origin (the grid's cells are measured from it)."""
-    base = random_world(11, n=60, oriented=oriented)
     offset = np.array([shift, -0.5 * shift, 2.0 * shift])
-    world = World(base.lower + offset, base.upper + offset,
-                  [Box(b.center + offset, b.size, b.rotation) for b in base.boxes])
+    world = moved(random_world(11, n=60, oriented=oriented), offset)
     rng = np.random.default_rng(3)
     assert world.clearance_tables.starts.size > 2  # the candidate grid, not one cell
     pts = offset + np.concatenate([rng.uniform(-2, 22, (3000, 3)),        # some outside the workspace
